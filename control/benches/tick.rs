@@ -1,0 +1,94 @@
+//! One AssistOn-Arm control tick, and the 3RRP kinematics it relies on.
+//!
+//! `cargo bench -p exoarm-control --bench tick -- --quick`
+
+use std::hint::black_box;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use exoarm_control::device::{DeviceDescription, DeviceModel};
+use exoarm_control::exercise::ParamValue::{Number as N, Text as T};
+use exoarm_control::exercise::{ExerciseType, Mode, ParamList, plan_exercise};
+use exoarm_control::hardware::{ActuatorCommand, Hardware, SensorFrame};
+use exoarm_control::kinematics::rrp3::{self, Rrp3Geometry, TaskPose};
+use exoarm_control::sim::AssistOnArmSim;
+use exoarm_control::{Command, DeviceRuntime};
+
+/// Hardware that always reports the same frame: isolates the runtime's own cost.
+struct Frozen(SensorFrame);
+
+impl Hardware for Frozen {
+    fn read(&mut self, _now_s: f64, frame: &mut SensorFrame) {
+        *frame = self.0;
+    }
+
+    fn write(&mut self, _now_s: f64, command: &ActuatorCommand) {
+        black_box(command);
+    }
+}
+
+fn running_runtime<H: Hardware>(hardware: H) -> DeviceRuntime<H> {
+    let description = DeviceDescription::for_model(DeviceModel::AssistOnArm);
+    let plan = plan_exercise(
+        &description,
+        ExerciseType::GhMobilisation,
+        Mode::Passive,
+        &ParamList(&[
+            ("pattern", T("circle")),
+            ("amplitude_m", N(0.02)),
+            ("frequency_hz", N(0.5)),
+            ("repetitions", N(200.0)),
+        ]),
+    )
+    .unwrap();
+    let mut rt = DeviceRuntime::new(description, hardware);
+    rt.tick(0.0, &mut |_| {});
+    rt.command(1, Command::Start { token: 1, plan }, &mut |_| {});
+    rt
+}
+
+fn bench(c: &mut Criterion) {
+    let mut rt = running_runtime(AssistOnArmSim::new(1));
+    let mut t = 0.0;
+    c.bench_function(
+        "assiston_tick_with_sim (runtime + 1 ms of 3RRP physics)",
+        |b| {
+            b.iter(|| {
+                t += 1e-3;
+                black_box(rt.tick(t, &mut |e| {
+                    black_box(e);
+                }))
+            })
+        },
+    );
+
+    let mut sim = AssistOnArmSim::new(1);
+    let mut frame = SensorFrame::default();
+    sim.read(0.0, &mut frame);
+    let mut rt = running_runtime(Frozen(frame));
+    let mut t = 0.0;
+    c.bench_function("assiston_tick_runtime_only", |b| {
+        b.iter(|| {
+            t += 1e-3;
+            black_box(rt.tick(t, &mut |e| {
+                black_box(e);
+            }))
+        })
+    });
+
+    let g = Rrp3Geometry::default();
+    let pose = TaskPose {
+        x_m: 0.03,
+        z_m: -0.02,
+        theta_rad: 0.4,
+    };
+    c.bench_function("rrp3_inverse_forward_jacobian", |b| {
+        b.iter(|| {
+            let joints = rrp3::inverse(&g, black_box(&pose)).unwrap();
+            let (p, _) = rrp3::forward(&g, black_box(joints.q_rad)).unwrap();
+            black_box(rrp3::jacobian(&g, &p).unwrap())
+        })
+    });
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -1,0 +1,817 @@
+//! Static description of each supported device: DoFs, force channels, geometry, limits and the
+//! nominal dynamics the controllers use.
+//!
+//! DoF ranges are the intersection of the human range and the device range
+//! (device-facts.md, "Exercise limits are the intersection of the human range, the device range
+//! and the per-patient prescription"); every choice not printed in the seeds is marked
+//! "assumed" in its comment.
+
+use crate::kinematics::rrp3::{HOME_Q_RAD, Rrp3Geometry};
+
+/// Supported device models.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum DeviceModel {
+    /// AssistOn-Arm self-aligning upper-limb exoskeleton (000).
+    AssistOnArm,
+    /// Overconstrained 5-DoF double-spherical shoulder–elbow manipulator (001).
+    Overconstrained5Dof,
+}
+
+impl DeviceModel {
+    /// Every model, in contract order.
+    pub const ALL: [DeviceModel; 2] = [DeviceModel::AssistOnArm, DeviceModel::Overconstrained5Dof];
+
+    /// Contract name (`"assiston_arm"`, `"overconstrained_5dof"`).
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            DeviceModel::AssistOnArm => "assiston_arm",
+            DeviceModel::Overconstrained5Dof => "overconstrained_5dof",
+        }
+    }
+
+    /// Inverse of [`DeviceModel::as_str`].
+    pub fn parse(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|m| m.as_str() == s)
+    }
+}
+
+/// Whether a DoF is driven by a motor or only measured.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum DofKind {
+    /// Driven (directly or, for the 3RRP task coordinates, through the parallel mechanism).
+    Actuated,
+    /// Encoder-measured, passive.
+    Measured,
+}
+
+impl DofKind {
+    /// Contract name (`"actuated"`, `"measured"`).
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            DofKind::Actuated => "actuated",
+            DofKind::Measured => "measured",
+        }
+    }
+}
+
+/// One degree of freedom as exposed to clients.
+#[derive(Debug, Clone, Copy)]
+pub struct DofSpec {
+    /// Contract name, unit suffixed (e.g. `"gh_x_m"`).
+    pub name: &'static str,
+    /// Actuated or measured.
+    pub kind: DofKind,
+    /// `"rad"` or `"m"`.
+    pub unit: &'static str,
+    /// Lower bound of the allowed range (human ∩ device), in `unit`.
+    pub min: f64,
+    /// Upper bound of the allowed range (human ∩ device), in `unit`.
+    pub max: f64,
+}
+
+/// One force/torque channel as exposed to clients.
+#[derive(Debug, Clone, Copy)]
+pub struct ForceChannelSpec {
+    /// Contract name, unit suffixed (e.g. `"ee_fx_n"`).
+    pub name: &'static str,
+    /// `"n"` or `"nm"`.
+    pub unit: &'static str,
+}
+
+/// Every kinematic parameter in use (serialised under `"geometry"` of `GET /devices/{id}`).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Geometry {
+    /// 3RRP shoulder mechanism (AssistOn-Arm only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rrp3: Option<Rrp3Geometry>,
+    /// Overconstrained double-spherical manipulator (5-DoF device only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub oc5: Option<Oc5Geometry>,
+}
+
+/// Thesis geometry of the overconstrained 5-DoF manipulator (kinematics.md §5, 001 §4).
+/// Not used by any kinematics yet (its kinematics land in a later step); exposed so clients see
+/// the parameters the device is described with.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Oc5Geometry {
+    /// Upper 3-RRR legs, first link angle, rad (85°).
+    pub upper_alpha1_rad: f64,
+    /// Upper 3-RRR legs, second link angle, rad (95°).
+    pub upper_alpha2_rad: f64,
+    /// Bottom 3-RRRR legs, link angles gamma1..3, rad (85°, 95°, 35°).
+    pub bottom_gamma_rad: [f64; 3],
+    /// Bottom base angles kappa, rad (120°, 110°, 220°).
+    pub bottom_kappa_rad: [f64; 3],
+    /// Bottom base angles epsilon, rad (−180°, −160°, −200°).
+    pub bottom_epsilon_rad: [f64; 3],
+}
+
+/// Limits of one motor, expressed on the joint side of its transmission.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ActuatorLimit {
+    /// DoF this motor drives (`DofSpec::name`).
+    pub dof: &'static str,
+    /// Index of that DoF in [`DeviceDescription::dofs`] (= hardware channel).
+    pub dof_index: usize,
+    /// Continuous joint-side torque, N·m: the controller never commands more.
+    pub continuous_torque_nm: f64,
+    /// Peak joint-side torque, N·m: the drive saturates here.
+    pub peak_torque_nm: f64,
+    /// Transmission reduction (motor turns per joint turn).
+    pub gear_ratio: f64,
+    /// Encoder counts per joint revolution after quadrature decoding and reduction.
+    pub encoder_counts_per_joint_rev: f64,
+}
+
+/// Safety and actuation limits (serialised under `"limits"` of `GET /devices/{id}`).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Limits {
+    /// Nominal control rate, Hz (000 §3: "control above 1 kHz").
+    pub control_rate_hz: f64,
+    /// Per-motor limits.
+    pub actuators: &'static [ActuatorLimit],
+    /// Supervisor limit on the GH translation speed (3RRP), m/s; `None` without a 3RRP.
+    pub max_translation_speed_m_per_s: Option<f64>,
+    /// Supervisor limit on any rotational DoF speed (joints and 3RRP theta), rad/s.
+    pub max_rotation_speed_rad_per_s: f64,
+    /// Supervisor limit on the interaction force magnitude at the 3RRP F/T sensor, N;
+    /// `None` without such a sensor.
+    pub interaction_force_limit_n: Option<f64>,
+    /// Supervisor limit on the interaction torque at the 3RRP F/T sensor, N·m.
+    pub interaction_torque_limit_nm: Option<f64>,
+    /// How far beyond a translational DoF range the supervisor tolerates before a protective
+    /// stop, m (tracking error and sensor noise must not trip it).
+    pub position_margin_m: f64,
+    /// Same for rotational DoFs, rad.
+    pub position_margin_rad: f64,
+    /// Below these speeds the device counts as "at rest" (Reset is allowed), m/s.
+    pub rest_speed_m_per_s: f64,
+    /// Same for rotational DoFs, rad/s.
+    pub rest_speed_rad_per_s: f64,
+}
+
+/// Nominal dynamics the controllers use for gain design and gravity feed-forward.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct NominalDynamics {
+    /// Apparent task-space inertia of the 3RRP at home (x kg, z kg, theta kg·m²;
+    /// 000 Table 4.7: 2 kg, 1.8 kg, 0.1 kg·m² up to the internal/external module).
+    pub rrp3_task_inertia: Option<[f64; 3]>,
+    /// Weight of the 3RRP moving end effector that gravity pulls along −z, N (assumed 0.7 kg).
+    pub rrp3_gravity_load_n: Option<f64>,
+    /// Joint-side inertia of each actuated joint held in joint space, kg·m² (index = DoF).
+    pub joint_inertia_kgm2: [f64; 16],
+}
+
+/// Everything static about one device.
+#[derive(Debug, Clone)]
+pub struct DeviceDescription {
+    /// Which model this is.
+    pub model: DeviceModel,
+    /// DoFs, in Sample-array order.
+    pub dofs: &'static [DofSpec],
+    /// Force/torque channels, in Sample-array order.
+    pub force_channels: &'static [ForceChannelSpec],
+    /// Kinematic parameters.
+    pub geometry: Geometry,
+    /// Actuation and safety limits.
+    pub limits: Limits,
+    /// Nominal dynamics used by the controllers.
+    pub dynamics: NominalDynamics,
+    /// Home value of every DoF (index = `dofs`), in the DoF's unit.
+    pub home: &'static [f64],
+}
+
+const fn deg(d: f64) -> f64 {
+    d * core::f64::consts::PI / 180.0
+}
+
+const PI: f64 = core::f64::consts::PI;
+
+/// AssistOn-Arm DoF indices (positions in the Sample arrays).
+pub mod assiston {
+    /// `abduction_rad`
+    pub const ABDUCTION: usize = 0;
+    /// `slider_m`
+    pub const SLIDER: usize = 1;
+    /// `gh_x_m`
+    pub const GH_X: usize = 2;
+    /// `gh_z_m`
+    pub const GH_Z: usize = 3;
+    /// `flexion_rad` (3RRP theta)
+    pub const FLEXION: usize = 4;
+    /// `rrp_q1_rad`
+    pub const Q1: usize = 5;
+    /// `rrp_q2_rad`
+    pub const Q2: usize = 6;
+    /// `rrp_q3_rad`
+    pub const Q3: usize = 7;
+    /// `ie_rotation_rad`
+    pub const IE_ROTATION: usize = 8;
+    /// `elbow_rad`
+    pub const ELBOW: usize = 9;
+    /// `elbow_y_m`
+    pub const ELBOW_Y: usize = 10;
+    /// `elbow_z_m`
+    pub const ELBOW_Z: usize = 11;
+    /// `pronation_rad`
+    pub const PRONATION: usize = 12;
+    /// `wrist_flexion_rad`
+    pub const WRIST_FLEXION: usize = 13;
+    /// `wrist_deviation_rad`
+    pub const WRIST_DEVIATION: usize = 14;
+    /// Number of DoFs.
+    pub const DOF_COUNT: usize = 15;
+    /// DoFs the runtime derives from other channels by kinematics (3RRP forward kinematics);
+    /// their hardware channels carry nothing.
+    pub const DERIVED: [usize; 3] = [GH_X, GH_Z, FLEXION];
+    /// Force channel indices.
+    pub const EE_FX: usize = 0;
+    /// `ee_fz_n`
+    pub const EE_FZ: usize = 1;
+    /// `ee_ty_nm`
+    pub const EE_TY: usize = 2;
+    /// `motor_q1_nm` (then q2, q3)
+    pub const MOTOR_Q1: usize = 3;
+}
+
+/// 3RRP actuator (000 Table 4.6, 2nd prototype): 3 × 200 W DC, two-level capstan 1:27.5;
+/// 36.4 N·m continuous / 638 N·m peak for the rotation, which at home is the sum of the three
+/// joint torques (theta row of J is (1/3,1/3,1/3) ⇒ tau_theta = sum tau_i), so per joint 1/3.
+const RRP_GEAR: f64 = 27.5;
+/// 2000 counts/rev after quadrature decoding on the motor shaft, as the brief states (4 × 2000
+/// edges per motor rev), times the reduction.
+const RRP_COUNTS: f64 = 4.0 * 2000.0 * RRP_GEAR;
+
+static ASSISTON_DOFS: [DofSpec; 15] = [
+    // Alpha_1 rotates the sagittal 3RRP plane about the vertical axis: horizontal
+    // abduction (+) / adduction (−), 30° / 140° for human and device (000 Table 4.1).
+    DofSpec {
+        name: "abduction_rad",
+        kind: DofKind::Actuated,
+        unit: "rad",
+        min: deg(-140.0),
+        max: deg(30.0),
+    },
+    // Passive slider d_1; stroke not printed in 000 — assumed ±60 mm.
+    DofSpec {
+        name: "slider_m",
+        kind: DofKind::Measured,
+        unit: "m",
+        min: -0.06,
+        max: 0.06,
+    },
+    // GH translations: human ∩ device (000 Table 4.1): protraction/retraction 25/25 mm,
+    // elevation/depression 30/50 mm; the device disc (±120 mm) is wider on every side.
+    DofSpec {
+        name: "gh_x_m",
+        kind: DofKind::Actuated,
+        unit: "m",
+        min: -0.025,
+        max: 0.025,
+    },
+    DofSpec {
+        name: "gh_z_m",
+        kind: DofKind::Actuated,
+        unit: "m",
+        min: -0.050,
+        max: 0.030,
+    },
+    // Sagittal flexion (+) 180° / extension 50° human ∩ 3RRP rotation ±150° (000 §3.1.1).
+    DofSpec {
+        name: "flexion_rad",
+        kind: DofKind::Actuated,
+        unit: "rad",
+        min: deg(-50.0),
+        max: deg(150.0),
+    },
+    // Arm angles: the whole reporting branch home ± 180° (kinematics.md §1); the task-space
+    // limits above are what restrict motion.
+    DofSpec {
+        name: "rrp_q1_rad",
+        kind: DofKind::Actuated,
+        unit: "rad",
+        min: HOME_Q_RAD[0] - PI,
+        max: HOME_Q_RAD[0] + PI,
+    },
+    DofSpec {
+        name: "rrp_q2_rad",
+        kind: DofKind::Actuated,
+        unit: "rad",
+        min: HOME_Q_RAD[1] - PI,
+        max: HOME_Q_RAD[1] + PI,
+    },
+    DofSpec {
+        name: "rrp_q3_rad",
+        kind: DofKind::Actuated,
+        unit: "rad",
+        min: HOME_Q_RAD[2] - PI,
+        max: HOME_Q_RAD[2] + PI,
+    },
+    // Internal/external rotation: not in the range tables; 000 Ch. 5 drives it with a 90°
+    // amplitude sine, so ±90° is assumed.
+    DofSpec {
+        name: "ie_rotation_rad",
+        kind: DofKind::Actuated,
+        unit: "rad",
+        min: deg(-90.0),
+        max: deg(90.0),
+    },
+    // Elbow flexion 146° human ∩ 170° device, extension 0° (000 Table 4.2).
+    DofSpec {
+        name: "elbow_rad",
+        kind: DofKind::Actuated,
+        unit: "rad",
+        min: 0.0,
+        max: deg(146.0),
+    },
+    // Schmidt coupling translations: circle of 48 mm diameter (000 §3.1.1) ⇒ ±24 mm per axis.
+    DofSpec {
+        name: "elbow_y_m",
+        kind: DofKind::Measured,
+        unit: "m",
+        min: -0.024,
+        max: 0.024,
+    },
+    DofSpec {
+        name: "elbow_z_m",
+        kind: DofKind::Measured,
+        unit: "m",
+        min: -0.024,
+        max: 0.024,
+    },
+    // Pronation (+) 80° / supination 90° human ∩ 60°/60° device (000 Table 4.2).
+    DofSpec {
+        name: "pronation_rad",
+        kind: DofKind::Measured,
+        unit: "rad",
+        min: deg(-60.0),
+        max: deg(60.0),
+    },
+    // Wrist flexion (+) 54° / extension 60° human ∩ 60°/60° device.
+    DofSpec {
+        name: "wrist_flexion_rad",
+        kind: DofKind::Measured,
+        unit: "rad",
+        min: deg(-60.0),
+        max: deg(54.0),
+    },
+    // Ulnar (+) 40° / radial 17° deviation human ∩ 60°/60° device.
+    DofSpec {
+        name: "wrist_deviation_rad",
+        kind: DofKind::Measured,
+        unit: "rad",
+        min: deg(-17.0),
+        max: deg(40.0),
+    },
+];
+
+static ASSISTON_HOME: [f64; 15] = [
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    HOME_Q_RAD[0],
+    HOME_Q_RAD[1],
+    HOME_Q_RAD[2],
+    0.0,
+    deg(90.0),
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+];
+
+static ASSISTON_FORCES: [ForceChannelSpec; 6] = [
+    ForceChannelSpec {
+        name: "ee_fx_n",
+        unit: "n",
+    },
+    ForceChannelSpec {
+        name: "ee_fz_n",
+        unit: "n",
+    },
+    ForceChannelSpec {
+        name: "ee_ty_nm",
+        unit: "nm",
+    },
+    ForceChannelSpec {
+        name: "motor_q1_nm",
+        unit: "nm",
+    },
+    ForceChannelSpec {
+        name: "motor_q2_nm",
+        unit: "nm",
+    },
+    ForceChannelSpec {
+        name: "motor_q3_nm",
+        unit: "nm",
+    },
+];
+
+static ASSISTON_ACTUATORS: [ActuatorLimit; 6] = [
+    // 250 W DC, capstan 1:24, 11.7 / 338 N·m (000 Table 4.6).
+    ActuatorLimit {
+        dof: "abduction_rad",
+        dof_index: 0,
+        continuous_torque_nm: 11.7,
+        peak_torque_nm: 338.0,
+        gear_ratio: 24.0,
+        encoder_counts_per_joint_rev: 4.0 * 2000.0 * 24.0,
+    },
+    ActuatorLimit {
+        dof: "rrp_q1_rad",
+        dof_index: 5,
+        continuous_torque_nm: 36.4 / 3.0,
+        peak_torque_nm: 638.0 / 3.0,
+        gear_ratio: RRP_GEAR,
+        encoder_counts_per_joint_rev: RRP_COUNTS,
+    },
+    ActuatorLimit {
+        dof: "rrp_q2_rad",
+        dof_index: 6,
+        continuous_torque_nm: 36.4 / 3.0,
+        peak_torque_nm: 638.0 / 3.0,
+        gear_ratio: RRP_GEAR,
+        encoder_counts_per_joint_rev: RRP_COUNTS,
+    },
+    ActuatorLimit {
+        dof: "rrp_q3_rad",
+        dof_index: 7,
+        continuous_torque_nm: 36.4 / 3.0,
+        peak_torque_nm: 638.0 / 3.0,
+        gear_ratio: RRP_GEAR,
+        encoder_counts_per_joint_rev: RRP_COUNTS,
+    },
+    // 2 × 150 W DC, capstan 1:25, 9.2 / 100 N·m.
+    ActuatorLimit {
+        dof: "ie_rotation_rad",
+        dof_index: 8,
+        continuous_torque_nm: 9.2,
+        peak_torque_nm: 100.0,
+        gear_ratio: 25.0,
+        encoder_counts_per_joint_rev: 4.0 * 2000.0 * 25.0,
+    },
+    // 200 W DC + harmonic drive, Bowden 1:50, 20.3 / 676.4 N·m.
+    ActuatorLimit {
+        dof: "elbow_rad",
+        dof_index: 9,
+        continuous_torque_nm: 20.3,
+        peak_torque_nm: 676.4,
+        gear_ratio: 50.0,
+        encoder_counts_per_joint_rev: 4.0 * 2000.0 * 50.0,
+    },
+];
+
+/// 5-DoF device DoF indices.
+pub mod oc5 {
+    /// `shoulder_flexion_rad`
+    pub const SHOULDER_FLEXION: usize = 0;
+    /// `shoulder_abduction_rad`
+    pub const SHOULDER_ABDUCTION: usize = 1;
+    /// `ie_rotation_rad`
+    pub const IE_ROTATION: usize = 2;
+    /// `elbow_rad`
+    pub const ELBOW: usize = 3;
+    /// `pronation_rad`
+    pub const PRONATION: usize = 4;
+    /// Number of DoFs.
+    pub const DOF_COUNT: usize = 5;
+}
+
+static OC5_DOFS: [DofSpec; 5] = [
+    // 0°..90° above the transverse plane (kinematics.md §5, 001 §4).
+    DofSpec {
+        name: "shoulder_flexion_rad",
+        kind: DofKind::Actuated,
+        unit: "rad",
+        min: 0.0,
+        max: deg(90.0),
+    },
+    // Horizontal abduction (+) 30° / adduction 140°, human range (000 Table 4.1); 001 gives no
+    // device range for it.
+    DofSpec {
+        name: "shoulder_abduction_rad",
+        kind: DofKind::Actuated,
+        unit: "rad",
+        min: deg(-140.0),
+        max: deg(30.0),
+    },
+    // 90° of internal/external rotation in total (kinematics.md §5) ⇒ ±45°.
+    DofSpec {
+        name: "ie_rotation_rad",
+        kind: DofKind::Actuated,
+        unit: "rad",
+        min: deg(-45.0),
+        max: deg(45.0),
+    },
+    // Device up to 150° (kinematics.md §5) ∩ human 146° (000 Table 4.2).
+    DofSpec {
+        name: "elbow_rad",
+        kind: DofKind::Actuated,
+        unit: "rad",
+        min: 0.0,
+        max: deg(146.0),
+    },
+    // Human pronation (+) 80° / supination 90° (000 Table 4.2).
+    DofSpec {
+        name: "pronation_rad",
+        kind: DofKind::Actuated,
+        unit: "rad",
+        min: deg(-90.0),
+        max: deg(80.0),
+    },
+];
+
+static OC5_HOME: [f64; 5] = [deg(30.0), 0.0, 0.0, deg(90.0), 0.0];
+
+static OC5_FORCES: [ForceChannelSpec; 5] = [
+    ForceChannelSpec {
+        name: "motor_shoulder_flexion_nm",
+        unit: "nm",
+    },
+    ForceChannelSpec {
+        name: "motor_shoulder_abduction_nm",
+        unit: "nm",
+    },
+    ForceChannelSpec {
+        name: "motor_ie_rotation_nm",
+        unit: "nm",
+    },
+    ForceChannelSpec {
+        name: "motor_elbow_nm",
+        unit: "nm",
+    },
+    ForceChannelSpec {
+        name: "motor_pronation_nm",
+        unit: "nm",
+    },
+];
+
+/// Stand-in drive of the 5-DoF device: 001 prints no actuator data, so every joint is assumed
+/// to be a 200 W DC motor with a 1:50 reduction, 20 N·m continuous / 60 N·m peak joint-side.
+const OC5_GEAR: f64 = 50.0;
+const OC5_COUNTS: f64 = 4.0 * 2000.0 * OC5_GEAR;
+
+static OC5_ACTUATORS: [ActuatorLimit; 5] = [
+    ActuatorLimit {
+        dof: "shoulder_flexion_rad",
+        dof_index: 0,
+        continuous_torque_nm: 20.0,
+        peak_torque_nm: 60.0,
+        gear_ratio: OC5_GEAR,
+        encoder_counts_per_joint_rev: OC5_COUNTS,
+    },
+    ActuatorLimit {
+        dof: "shoulder_abduction_rad",
+        dof_index: 1,
+        continuous_torque_nm: 20.0,
+        peak_torque_nm: 60.0,
+        gear_ratio: OC5_GEAR,
+        encoder_counts_per_joint_rev: OC5_COUNTS,
+    },
+    ActuatorLimit {
+        dof: "ie_rotation_rad",
+        dof_index: 2,
+        continuous_torque_nm: 20.0,
+        peak_torque_nm: 60.0,
+        gear_ratio: OC5_GEAR,
+        encoder_counts_per_joint_rev: OC5_COUNTS,
+    },
+    ActuatorLimit {
+        dof: "elbow_rad",
+        dof_index: 3,
+        continuous_torque_nm: 20.0,
+        peak_torque_nm: 60.0,
+        gear_ratio: OC5_GEAR,
+        encoder_counts_per_joint_rev: OC5_COUNTS,
+    },
+    ActuatorLimit {
+        dof: "pronation_rad",
+        dof_index: 4,
+        continuous_torque_nm: 20.0,
+        peak_torque_nm: 60.0,
+        gear_ratio: OC5_GEAR,
+        encoder_counts_per_joint_rev: OC5_COUNTS,
+    },
+];
+
+impl DeviceDescription {
+    /// The description of `model` with its default geometry.
+    pub fn for_model(model: DeviceModel) -> Self {
+        match model {
+            DeviceModel::AssistOnArm => {
+                let mut joint_inertia_kgm2 = [0.0; 16];
+                // Assumed joint-side inertias of the joints held in joint space (not printed in
+                // 000; only used for gain design).
+                joint_inertia_kgm2[assiston::ABDUCTION] = 0.5;
+                joint_inertia_kgm2[assiston::IE_ROTATION] = 0.05;
+                joint_inertia_kgm2[assiston::ELBOW] = 0.05;
+                Self {
+                    model,
+                    dofs: &ASSISTON_DOFS,
+                    force_channels: &ASSISTON_FORCES,
+                    geometry: Geometry {
+                        rrp3: Some(Rrp3Geometry::default()),
+                        oc5: None,
+                    },
+                    limits: Limits {
+                        control_rate_hz: 1000.0,
+                        actuators: &ASSISTON_ACTUATORS,
+                        // GH mobilisation peaks at 0.1 m/s (exercise cap); 3× margin.
+                        max_translation_speed_m_per_s: Some(0.3),
+                        // 100° sine at 0.25 Hz peaks near 0.8 rad/s (000 Ch. 5); 3 rad/s margin.
+                        max_rotation_speed_rad_per_s: 3.0,
+                        // Healthy maximum GH forces are 115–134 N (000 Table 4.4): stop at half.
+                        interaction_force_limit_n: Some(60.0),
+                        // Healthy shoulder flexion maximum 27 N·m: stop at about half.
+                        interaction_torque_limit_nm: Some(15.0),
+                        position_margin_m: 0.005,
+                        position_margin_rad: deg(5.0),
+                        rest_speed_m_per_s: 0.005,
+                        rest_speed_rad_per_s: 0.05,
+                    },
+                    dynamics: NominalDynamics {
+                        rrp3_task_inertia: Some([2.0, 1.8, 0.1]),
+                        rrp3_gravity_load_n: Some(0.7 * 9.81),
+                        joint_inertia_kgm2,
+                    },
+                    home: &ASSISTON_HOME,
+                }
+            }
+            DeviceModel::Overconstrained5Dof => {
+                let mut joint_inertia_kgm2 = [0.0; 16];
+                for j in joint_inertia_kgm2.iter_mut().take(oc5::DOF_COUNT) {
+                    *j = crate::sim::joint_plant::OC5_JOINT_INERTIA_KGM2;
+                }
+                Self {
+                    model,
+                    dofs: &OC5_DOFS,
+                    force_channels: &OC5_FORCES,
+                    geometry: Geometry {
+                        rrp3: None,
+                        oc5: Some(Oc5Geometry {
+                            upper_alpha1_rad: deg(85.0),
+                            upper_alpha2_rad: deg(95.0),
+                            bottom_gamma_rad: [deg(85.0), deg(95.0), deg(35.0)],
+                            bottom_kappa_rad: [deg(120.0), deg(110.0), deg(220.0)],
+                            bottom_epsilon_rad: [deg(-180.0), deg(-160.0), deg(-200.0)],
+                        }),
+                    },
+                    limits: Limits {
+                        control_rate_hz: 1000.0,
+                        actuators: &OC5_ACTUATORS,
+                        max_translation_speed_m_per_s: None,
+                        max_rotation_speed_rad_per_s: 3.0,
+                        interaction_force_limit_n: None,
+                        interaction_torque_limit_nm: None,
+                        position_margin_m: 0.005,
+                        position_margin_rad: deg(5.0),
+                        rest_speed_m_per_s: 0.005,
+                        rest_speed_rad_per_s: 0.05,
+                    },
+                    dynamics: NominalDynamics {
+                        rrp3_task_inertia: None,
+                        rrp3_gravity_load_n: None,
+                        joint_inertia_kgm2,
+                    },
+                    home: &OC5_HOME,
+                }
+            }
+        }
+    }
+
+    /// Index of the DoF called `name`.
+    pub fn dof_index(&self, name: &str) -> Option<usize> {
+        self.dofs.iter().position(|d| d.name == name)
+    }
+
+    /// Index of the force channel called `name`.
+    pub fn force_index(&self, name: &str) -> Option<usize> {
+        self.force_channels.iter().position(|f| f.name == name)
+    }
+
+    /// Whether DoF `index` is computed by the runtime from other channels (its hardware channel
+    /// carries nothing).
+    pub fn is_derived(&self, index: usize) -> bool {
+        match self.model {
+            DeviceModel::AssistOnArm => assiston::DERIVED.contains(&index),
+            DeviceModel::Overconstrained5Dof => false,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_round_trip() {
+        for m in DeviceModel::ALL {
+            assert_eq!(DeviceModel::parse(m.as_str()), Some(m));
+        }
+        assert_eq!(DeviceModel::parse("nope"), None);
+    }
+
+    #[test]
+    fn assiston_dof_order_is_the_contract() {
+        let d = DeviceDescription::for_model(DeviceModel::AssistOnArm);
+        let names: Vec<_> = d.dofs.iter().map(|d| d.name).collect();
+        assert_eq!(
+            names,
+            [
+                "abduction_rad",
+                "slider_m",
+                "gh_x_m",
+                "gh_z_m",
+                "flexion_rad",
+                "rrp_q1_rad",
+                "rrp_q2_rad",
+                "rrp_q3_rad",
+                "ie_rotation_rad",
+                "elbow_rad",
+                "elbow_y_m",
+                "elbow_z_m",
+                "pronation_rad",
+                "wrist_flexion_rad",
+                "wrist_deviation_rad"
+            ]
+        );
+        let measured: Vec<_> = d
+            .dofs
+            .iter()
+            .filter(|d| d.kind == DofKind::Measured)
+            .map(|d| d.name)
+            .collect();
+        assert_eq!(
+            measured,
+            [
+                "slider_m",
+                "elbow_y_m",
+                "elbow_z_m",
+                "pronation_rad",
+                "wrist_flexion_rad",
+                "wrist_deviation_rad"
+            ]
+        );
+        assert_eq!(d.dof_index("gh_z_m"), Some(assiston::GH_Z));
+        assert_eq!(d.home.len(), d.dofs.len());
+        for (spec, home) in d.dofs.iter().zip(d.home) {
+            assert!(
+                spec.min <= *home && *home <= spec.max,
+                "{} home {home}",
+                spec.name
+            );
+            assert!(spec.name.ends_with(&format!("_{}", spec.unit)));
+        }
+    }
+
+    #[test]
+    fn oc5_is_all_actuated() {
+        let d = DeviceDescription::for_model(DeviceModel::Overconstrained5Dof);
+        assert_eq!(d.dofs.len(), 5);
+        assert!(d.dofs.iter().all(|s| s.kind == DofKind::Actuated));
+        assert_eq!(d.force_channels.len(), 5);
+        assert_eq!(d.force_index("motor_elbow_nm"), Some(oc5::ELBOW));
+        for a in d.limits.actuators {
+            assert_eq!(d.dofs[a.dof_index].name, a.dof);
+        }
+    }
+
+    #[test]
+    fn geometry_and_limits_serialise_as_the_contract_says() {
+        let d = DeviceDescription::for_model(DeviceModel::AssistOnArm);
+        let g = serde_json::to_value(d.geometry).unwrap();
+        assert_eq!(
+            g["rrp3"]["arm_lengths_m"],
+            serde_json::json!([0.2, 0.2, 0.2])
+        );
+        assert!(g.get("oc5").is_none());
+        let l = serde_json::to_value(d.limits).unwrap();
+        assert_eq!(l["actuators"][1]["dof"], "rrp_q1_rad");
+        assert!(l["interaction_force_limit_n"].is_number());
+        let o = serde_json::to_value(
+            DeviceDescription::for_model(DeviceModel::Overconstrained5Dof).geometry,
+        )
+        .unwrap();
+        assert!(o.get("rrp3").is_none());
+        assert!(o["oc5"]["bottom_kappa_rad"].is_array());
+    }
+
+    #[test]
+    fn rrp_continuous_torque_per_joint() {
+        let d = DeviceDescription::for_model(DeviceModel::AssistOnArm);
+        let q1 = d
+            .limits
+            .actuators
+            .iter()
+            .find(|a| a.dof == "rrp_q1_rad")
+            .unwrap();
+        approx::assert_abs_diff_eq!(q1.continuous_torque_nm, 12.1333, epsilon = 1e-3);
+        approx::assert_abs_diff_eq!(q1.encoder_counts_per_joint_rev, 220_000.0, epsilon = 1e-9);
+        for a in d.limits.actuators {
+            assert_eq!(d.dofs[a.dof_index].name, a.dof);
+        }
+    }
+}

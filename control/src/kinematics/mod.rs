@@ -1,0 +1,52 @@
+//! Kinematics of the exoskeleton mechanisms (SI units, see `shared/docs/kinematics.md`).
+//!
+//! Only the 3RRP shoulder mechanism of AssistOn-Arm is implemented in this step
+//! (kinematics.md §1); the Schmidt coupling, the forearm–wrist module and the
+//! overconstrained 5-DoF manipulator follow in later work.
+
+pub mod rrp3;
+
+/// Why a kinematic request could not be answered. Never NaN: every failure is one of these.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum KinematicsError {
+    /// An input was NaN or infinite.
+    #[error("input `{field}` is not a finite number")]
+    NonFinite {
+        /// Name of the offending input, e.g. `"x_m"` or `"q_rad[1]"`.
+        field: &'static str,
+    },
+    /// The pose lies outside the mechanism's usable workspace.
+    #[error(
+        "pose is outside the workspace: {quantity} = {value:.6} {unit} but the allowed range is {min:.6} .. {max:.6} {unit}"
+    )]
+    OutsideWorkspace {
+        /// What is out of range, e.g. `"distance of the GH centre from the base centre"`.
+        quantity: &'static str,
+        /// The value that was requested.
+        value: f64,
+        /// Lower bound of the allowed range.
+        min: f64,
+        /// Upper bound of the allowed range.
+        max: f64,
+        /// Unit of `value`, `min` and `max` (`"m"` or `"rad"`).
+        unit: &'static str,
+    },
+    /// Arm `arm` (0-based) cannot reach the pose, or its slider would have to run
+    /// through the end-effector centre (s_i <= 0).
+    #[error(
+        "arm {arm} cannot reach this configuration (prong line out of reach or slider length not positive)"
+    )]
+    Unreachable {
+        /// 0-based arm index.
+        arm: usize,
+    },
+    /// A geometry parameter is not usable (e.g. an arm length that is not positive).
+    #[error("geometry parameter `{field}` must be positive")]
+    InvalidGeometry {
+        /// Name of the offending geometry field.
+        field: &'static str,
+    },
+    /// The configuration is (numerically) singular: the Jacobian cannot be formed or inverted.
+    #[error("the configuration is singular (the Jacobian is not invertible there)")]
+    Singular,
+}

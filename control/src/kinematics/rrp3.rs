@@ -1,0 +1,502 @@
+//! 3RRP planar parallel shoulder mechanism of AssistOn-Arm (000 §2.3.1).
+//!
+//! Conventions, closed forms and errata are those of `kinematics.md §1`; the printed thesis
+//! equations (1)–(6) are inconsistent and are *not* used. Summary:
+//!
+//! * task coordinates `(x, z, theta)`: GH centre S in the sagittal plane (x protraction +,
+//!   z elevation +) and end-effector rotation (shoulder flexion +, counter-clockwise);
+//! * arm `i` of length `l_i` rotates about the base centre O by `q_i` (from +x, CCW); its tip
+//!   slides along prong `i` of the end effector, which points along `a_i = theta + phi_i`,
+//!   `phi = (pi/3, pi, -pi/3)`; `s_i > 0` is the distance from S to the tip along the prong;
+//! * closure: `l_i (cos q_i, sin q_i) = S + s_i (cos a_i, sin a_i)`;
+//! * home: `x = z = theta = 0` ⇔ `q = (pi/3, pi, 5pi/3)`, `s_i = l_i`.
+//!
+//! Joint angles are reported on the continuous branch around the home angles,
+//! `q_i ∈ (home_i − pi, home_i + pi]`, so `inverse(forward(q)) = q` inside the workspace.
+
+use core::f64::consts::PI;
+
+use nalgebra::{Matrix3, Vector3};
+
+use super::KinematicsError;
+
+/// Prong directions of the end effector relative to `theta` (kinematics.md §1).
+pub const PRONG_ANGLES_RAD: [f64; 3] = [PI / 3.0, PI, -PI / 3.0];
+
+/// Arm angles at the home pose, on the branch used for reporting (000 §2.3.1, "homing position").
+pub const HOME_Q_RAD: [f64; 3] = [PI / 3.0, PI, 5.0 * PI / 3.0];
+
+/// Slider lengths below this fraction of the arm length count as "not positive": the prong would
+/// run through the arm tip, which the mechanism cannot do.
+const MIN_SLIDER_FRACTION: f64 = 1e-9;
+
+/// Determinants / cosines below this are treated as singular (dimensionless, relative to `l`).
+const SINGULAR_TOLERANCE: f64 = 1e-9;
+
+/// Geometry of the 3RRP mechanism. Defaults are the built prototype (kinematics.md §1, 000 §3.1.1).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Rrp3Geometry {
+    /// Arm lengths `l_i` from the base centre O to the arm tips, m (default 0.20 m each).
+    pub arm_lengths_m: [f64; 3],
+    /// Radius of the usable translational workspace disc around O, m (default 0.12 m, i.e. the
+    /// 240 mm diameter of 000 §3.1.1).
+    pub workspace_radius_m: f64,
+    /// Lower bound of the end-effector rotation, rad (default −150°; 300° range, 000 §3.1.1).
+    pub theta_min_rad: f64,
+    /// Upper bound of the end-effector rotation, rad (default +150°).
+    pub theta_max_rad: f64,
+}
+
+impl Default for Rrp3Geometry {
+    fn default() -> Self {
+        Self {
+            arm_lengths_m: [0.20; 3],
+            workspace_radius_m: 0.12,
+            theta_min_rad: -150.0_f64.to_radians(),
+            theta_max_rad: 150.0_f64.to_radians(),
+        }
+    }
+}
+
+/// Task-space pose of the 3RRP end effector (GH centre and rotation).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TaskPose {
+    /// Horizontal GH position, protraction +, m.
+    pub x_m: f64,
+    /// Vertical GH position, elevation +, m.
+    pub z_m: f64,
+    /// End-effector rotation about the plane normal, flexion + (CCW), rad.
+    pub theta_rad: f64,
+}
+
+impl TaskPose {
+    /// The home pose (origin, no rotation).
+    pub const HOME: TaskPose = TaskPose {
+        x_m: 0.0,
+        z_m: 0.0,
+        theta_rad: 0.0,
+    };
+
+    /// `(x, z, theta)` as a vector.
+    pub fn to_vector(&self) -> Vector3<f64> {
+        Vector3::new(self.x_m, self.z_m, self.theta_rad)
+    }
+
+    /// Inverse of [`TaskPose::to_vector`].
+    pub fn from_vector(v: &Vector3<f64>) -> Self {
+        Self {
+            x_m: v[0],
+            z_m: v[1],
+            theta_rad: v[2],
+        }
+    }
+}
+
+/// Joint coordinates of the 3RRP mechanism.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rrp3Joints {
+    /// Actuated arm angles, rad, on the branch `(home_i − pi, home_i + pi]`.
+    pub q_rad: [f64; 3],
+    /// Passive slider lengths from S to the arm tip along each prong, m (> 0).
+    pub s_m: [f64; 3],
+}
+
+/// Wraps an angle to `(-pi, pi]`.
+pub fn wrap_pi(angle_rad: f64) -> f64 {
+    let r = angle_rad.rem_euclid(2.0 * PI);
+    if r > PI { r - 2.0 * PI } else { r }
+}
+
+fn check_geometry(geometry: &Rrp3Geometry) -> Result<(), KinematicsError> {
+    const NAMES: [&str; 3] = ["arm_lengths_m[0]", "arm_lengths_m[1]", "arm_lengths_m[2]"];
+    for (i, l) in geometry.arm_lengths_m.iter().enumerate() {
+        if !l.is_finite() {
+            return Err(KinematicsError::NonFinite { field: NAMES[i] });
+        }
+        if *l <= 0.0 {
+            return Err(KinematicsError::InvalidGeometry { field: NAMES[i] });
+        }
+    }
+    Ok(())
+}
+
+fn check_pose_finite(pose: &TaskPose) -> Result<(), KinematicsError> {
+    if !pose.x_m.is_finite() {
+        return Err(KinematicsError::NonFinite { field: "x_m" });
+    }
+    if !pose.z_m.is_finite() {
+        return Err(KinematicsError::NonFinite { field: "z_m" });
+    }
+    if !pose.theta_rad.is_finite() {
+        return Err(KinematicsError::NonFinite { field: "theta_rad" });
+    }
+    Ok(())
+}
+
+/// Checks that `pose` lies in the usable workspace: the disc of `workspace_radius_m` and the
+/// rotation range `[theta_min_rad, theta_max_rad]`.
+pub fn check_workspace(geometry: &Rrp3Geometry, pose: &TaskPose) -> Result<(), KinematicsError> {
+    check_pose_finite(pose)?;
+    let r = pose.x_m.hypot(pose.z_m);
+    if r > geometry.workspace_radius_m {
+        return Err(KinematicsError::OutsideWorkspace {
+            quantity: "distance of the GH centre from the base centre",
+            value: r,
+            min: 0.0,
+            max: geometry.workspace_radius_m,
+            unit: "m",
+        });
+    }
+    if pose.theta_rad < geometry.theta_min_rad || pose.theta_rad > geometry.theta_max_rad {
+        return Err(KinematicsError::OutsideWorkspace {
+            quantity: "end-effector rotation theta",
+            value: pose.theta_rad,
+            min: geometry.theta_min_rad,
+            max: geometry.theta_max_rad,
+            unit: "rad",
+        });
+    }
+    Ok(())
+}
+
+/// Inverse kinematics inside the usable workspace (kinematics.md §1, closed form per arm).
+///
+/// Refuses poses outside the disc or the rotation range with
+/// [`KinematicsError::OutsideWorkspace`]. Use [`inverse_reachable`] to solve any pose the arms
+/// can physically reach (the simulator needs that at the mechanical end stops).
+pub fn inverse(geometry: &Rrp3Geometry, pose: &TaskPose) -> Result<Rrp3Joints, KinematicsError> {
+    check_geometry(geometry)?;
+    check_workspace(geometry, pose)?;
+    inverse_reachable(geometry, pose)
+}
+
+/// Inverse kinematics without the workspace check: succeeds wherever every arm reaches its
+/// prong line (`|K_i| < l_i`) with a positive slider length.
+pub fn inverse_reachable(
+    geometry: &Rrp3Geometry,
+    pose: &TaskPose,
+) -> Result<Rrp3Joints, KinematicsError> {
+    check_geometry(geometry)?;
+    check_pose_finite(pose)?;
+    let mut q_rad = [0.0; 3];
+    let mut s_m = [0.0; 3];
+    for i in 0..3 {
+        let l = geometry.arm_lengths_m[i];
+        let a = pose.theta_rad + PRONG_ANGLES_RAD[i];
+        let (sin_a, cos_a) = a.sin_cos();
+        // d = (cos a, sin a) along the prong, n = (sin a, -cos a) normal to it.
+        let k = pose.x_m * sin_a - pose.z_m * cos_a; // K_i = S · n_i
+        if k.abs() >= l {
+            return Err(KinematicsError::Unreachable { arm: i });
+        }
+        let along = (l * l - k * k).sqrt();
+        let tip_x = k * sin_a + along * cos_a;
+        let tip_z = -k * cos_a + along * sin_a;
+        let s = along - (pose.x_m * cos_a + pose.z_m * sin_a);
+        if s <= MIN_SLIDER_FRACTION * l {
+            return Err(KinematicsError::Unreachable { arm: i });
+        }
+        q_rad[i] = HOME_Q_RAD[i] + wrap_pi(tip_z.atan2(tip_x) - HOME_Q_RAD[i]);
+        s_m[i] = s;
+    }
+    Ok(Rrp3Joints { q_rad, s_m })
+}
+
+/// Forward kinematics (kinematics.md §1, closed form): pose and slider lengths for arm angles.
+///
+/// Accepts any `q` for which the mechanism can be assembled with positive slider lengths; the
+/// returned `theta_rad` is in `(-pi, pi]`. Never returns NaN.
+pub fn forward(
+    geometry: &Rrp3Geometry,
+    q_rad: [f64; 3],
+) -> Result<(TaskPose, [f64; 3]), KinematicsError> {
+    const NAMES: [&str; 3] = ["q_rad[0]", "q_rad[1]", "q_rad[2]"];
+    check_geometry(geometry)?;
+    for (i, q) in q_rad.iter().enumerate() {
+        if !q.is_finite() {
+            return Err(KinematicsError::NonFinite { field: NAMES[i] });
+        }
+    }
+    let mut tips = [(0.0, 0.0); 3];
+    let (mut a_sum, mut b_sum) = (0.0, 0.0);
+    for i in 0..3 {
+        let l = geometry.arm_lengths_m[i];
+        let (sq, cq) = q_rad[i].sin_cos();
+        tips[i] = (l * cq, l * sq);
+        let (sp, cp) = PRONG_ANGLES_RAD[i].sin_cos();
+        // Summing (tip_i - S) · n_i = 0 over the arms eliminates S because sum n_i = 0.
+        a_sum += tips[i].0 * cp + tips[i].1 * sp;
+        b_sum += tips[i].0 * sp - tips[i].1 * cp;
+    }
+    let l_max = geometry
+        .arm_lengths_m
+        .iter()
+        .fold(0.0_f64, |m, l| m.max(*l));
+    if a_sum.hypot(b_sum) < SINGULAR_TOLERANCE * l_max {
+        return Err(KinematicsError::Singular);
+    }
+    let theta0 = (-b_sum).atan2(a_sum);
+    let mut first_bad_arm = 0;
+    for candidate in [theta0, wrap_pi(theta0 + PI)] {
+        // S solves n_i · S = n_i · tip_i (consistent, rank 2); the three normals are 120° apart,
+        // so N^T N = 1.5 I and the least-squares solution is S = (2/3) sum n_i (n_i · tip_i).
+        let mut normals = [(0.0, 0.0); 3];
+        let (mut sx, mut sz) = (0.0, 0.0);
+        for i in 0..3 {
+            let (sin_a, cos_a) = (candidate + PRONG_ANGLES_RAD[i]).sin_cos();
+            normals[i] = (sin_a, -cos_a);
+            let rhs = normals[i].0 * tips[i].0 + normals[i].1 * tips[i].1;
+            sx += normals[i].0 * rhs;
+            sz += normals[i].1 * rhs;
+        }
+        sx *= 2.0 / 3.0;
+        sz *= 2.0 / 3.0;
+        let mut s_m = [0.0; 3];
+        let mut ok = true;
+        for i in 0..3 {
+            // d_i = (-n_i.z, n_i.x)
+            let (dx, dz) = (-normals[i].1, normals[i].0);
+            s_m[i] = (tips[i].0 - sx) * dx + (tips[i].1 - sz) * dz;
+            if s_m[i] <= MIN_SLIDER_FRACTION * geometry.arm_lengths_m[i] {
+                if ok {
+                    first_bad_arm = i;
+                }
+                ok = false;
+            }
+        }
+        if ok {
+            let pose = TaskPose {
+                x_m: sx,
+                z_m: sz,
+                theta_rad: candidate,
+            };
+            return Ok((pose, s_m));
+        }
+    }
+    Err(KinematicsError::Unreachable { arm: first_bad_arm })
+}
+
+/// Closure-derivative matrices at a solved configuration: `A dX = B dq` with
+/// `A_i = (n_i.x, n_i.z, -s_i)` and `B = diag(-l_i cos(q_i - a_i))`.
+///
+/// Derivation: differentiate `(tip_i(q_i) - S) · n_i(theta) = 0`, using `dn_i/dtheta = d_i`
+/// and `(tip_i - S) · d_i = s_i` (kinematics.md §1, "differentiate the closure equations").
+fn closure_matrices(
+    geometry: &Rrp3Geometry,
+    pose: &TaskPose,
+    joints: &Rrp3Joints,
+) -> (Matrix3<f64>, Vector3<f64>) {
+    let mut a = Matrix3::zeros();
+    let mut b = Vector3::zeros();
+    for i in 0..3 {
+        let ang = pose.theta_rad + PRONG_ANGLES_RAD[i];
+        let (sin_a, cos_a) = ang.sin_cos();
+        a[(i, 0)] = sin_a;
+        a[(i, 1)] = -cos_a;
+        a[(i, 2)] = -joints.s_m[i];
+        b[i] = -geometry.arm_lengths_m[i] * (joints.q_rad[i] - ang).cos();
+    }
+    (a, b)
+}
+
+/// Analytic Jacobian `J = d(x, z, theta)/d(q1, q2, q3)` (rows x, z, theta), `J = A^-1 B`.
+///
+/// Accepts any reachable pose (no workspace check, so the runtime can use it at the edge of
+/// the disc); fails with [`KinematicsError::Singular`] where `A` or `B` is not invertible.
+pub fn jacobian(geometry: &Rrp3Geometry, pose: &TaskPose) -> Result<Matrix3<f64>, KinematicsError> {
+    let joints = inverse_reachable(geometry, pose)?;
+    jacobian_at(geometry, pose, &joints)
+}
+
+/// [`jacobian`] for a configuration already solved (saves the inverse kinematics).
+pub fn jacobian_at(
+    geometry: &Rrp3Geometry,
+    pose: &TaskPose,
+    joints: &Rrp3Joints,
+) -> Result<Matrix3<f64>, KinematicsError> {
+    let (a, b) = closure_matrices(geometry, pose, joints);
+    check_singular(geometry, &a, &b)?;
+    let a_inv = a.try_inverse().ok_or(KinematicsError::Singular)?;
+    Ok(a_inv * Matrix3::from_diagonal(&b))
+}
+
+/// Inverse Jacobian `dq/dX = B^-1 A`, formed without a matrix inversion (used by the simulator
+/// to map task velocities to joint velocities and joint torques to task forces).
+pub fn inverse_jacobian_at(
+    geometry: &Rrp3Geometry,
+    pose: &TaskPose,
+    joints: &Rrp3Joints,
+) -> Result<Matrix3<f64>, KinematicsError> {
+    let (a, b) = closure_matrices(geometry, pose, joints);
+    check_singular(geometry, &a, &b)?;
+    let mut j_inv = a;
+    for i in 0..3 {
+        for c in 0..3 {
+            j_inv[(i, c)] /= b[i];
+        }
+    }
+    Ok(j_inv)
+}
+
+fn check_singular(
+    geometry: &Rrp3Geometry,
+    a: &Matrix3<f64>,
+    b: &Vector3<f64>,
+) -> Result<(), KinematicsError> {
+    for i in 0..3 {
+        if b[i].abs() < SINGULAR_TOLERANCE * geometry.arm_lengths_m[i] {
+            return Err(KinematicsError::Singular);
+        }
+    }
+    let l_max = geometry
+        .arm_lengths_m
+        .iter()
+        .fold(0.0_f64, |m, l| m.max(*l));
+    if a.determinant().abs() < SINGULAR_TOLERANCE * l_max {
+        return Err(KinematicsError::Singular);
+    }
+    Ok(())
+}
+
+/// Manipulability `|det J|` (000 §4.2; rad²·m² per rad³ — the thesis normalises it by its maximum).
+pub fn manipulability(jacobian: &Matrix3<f64>) -> f64 {
+    jacobian.determinant().abs()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_abs_diff_eq;
+
+    #[test]
+    fn home_pose_gives_home_angles_and_full_sliders() {
+        let g = Rrp3Geometry::default();
+        let j = inverse(&g, &TaskPose::HOME).unwrap();
+        for i in 0..3 {
+            assert_abs_diff_eq!(j.q_rad[i], HOME_Q_RAD[i], epsilon = 1e-12);
+            assert_abs_diff_eq!(j.s_m[i], g.arm_lengths_m[i], epsilon = 1e-12);
+        }
+    }
+
+    #[test]
+    fn forward_of_home_angles_is_home() {
+        let g = Rrp3Geometry::default();
+        let (pose, s) = forward(&g, HOME_Q_RAD).unwrap();
+        assert_abs_diff_eq!(pose.x_m, 0.0, epsilon = 1e-12);
+        assert_abs_diff_eq!(pose.z_m, 0.0, epsilon = 1e-12);
+        assert_abs_diff_eq!(pose.theta_rad, 0.0, epsilon = 1e-12);
+        for s_i in s {
+            assert_abs_diff_eq!(s_i, 0.20, epsilon = 1e-12);
+        }
+    }
+
+    #[test]
+    fn theta_row_at_home_is_one_third() {
+        let g = Rrp3Geometry::default();
+        let j = jacobian(&g, &TaskPose::HOME).unwrap();
+        for c in 0..3 {
+            assert_abs_diff_eq!(j[(2, c)], 1.0 / 3.0, epsilon = 1e-12);
+        }
+    }
+
+    #[test]
+    fn inverse_jacobian_is_the_inverse() {
+        let g = Rrp3Geometry::default();
+        let pose = TaskPose {
+            x_m: 0.05,
+            z_m: -0.07,
+            theta_rad: 0.8,
+        };
+        let joints = inverse(&g, &pose).unwrap();
+        let j = jacobian_at(&g, &pose, &joints).unwrap();
+        let j_inv = inverse_jacobian_at(&g, &pose, &joints).unwrap();
+        let product = j * j_inv;
+        for r in 0..3 {
+            for c in 0..3 {
+                let expected = if r == c { 1.0 } else { 0.0 };
+                assert_abs_diff_eq!(product[(r, c)], expected, epsilon = 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn outside_disc_and_rotation_range_are_refused() {
+        let g = Rrp3Geometry::default();
+        let far = TaskPose {
+            x_m: 0.10,
+            z_m: 0.07,
+            theta_rad: 0.0,
+        };
+        assert!(matches!(
+            inverse(&g, &far),
+            Err(KinematicsError::OutsideWorkspace { unit: "m", .. })
+        ));
+        let twisted = TaskPose {
+            x_m: 0.0,
+            z_m: 0.0,
+            theta_rad: 2.7,
+        };
+        assert!(matches!(
+            inverse(&g, &twisted),
+            Err(KinematicsError::OutsideWorkspace { unit: "rad", .. })
+        ));
+    }
+
+    #[test]
+    fn non_finite_inputs_name_the_field() {
+        let g = Rrp3Geometry::default();
+        let pose = TaskPose {
+            x_m: 0.0,
+            z_m: f64::NAN,
+            theta_rad: 0.0,
+        };
+        assert_eq!(
+            inverse(&g, &pose),
+            Err(KinematicsError::NonFinite { field: "z_m" })
+        );
+        assert_eq!(
+            forward(&g, [0.0, f64::INFINITY, 0.0]).unwrap_err(),
+            KinematicsError::NonFinite { field: "q_rad[1]" }
+        );
+        assert!(matches!(
+            jacobian(&g, &pose),
+            Err(KinematicsError::NonFinite { .. })
+        ));
+    }
+
+    #[test]
+    fn unreachable_arm_is_named() {
+        let g = Rrp3Geometry::default();
+        // 0.25 m along the normal of prong 0 is beyond the 0.20 m arm.
+        let (sin_a, cos_a) = PRONG_ANGLES_RAD[0].sin_cos();
+        let pose = TaskPose {
+            x_m: 0.25 * sin_a,
+            z_m: -0.25 * cos_a,
+            theta_rad: 0.0,
+        };
+        assert_eq!(
+            inverse_reachable(&g, &pose),
+            Err(KinematicsError::Unreachable { arm: 0 })
+        );
+    }
+
+    #[test]
+    fn errors_read_as_reasons() {
+        let g = Rrp3Geometry::default();
+        let far = TaskPose {
+            x_m: 0.2,
+            z_m: 0.0,
+            theta_rad: 0.0,
+        };
+        let text = inverse(&g, &far).unwrap_err().to_string();
+        assert!(text.contains("outside the workspace"), "{text}");
+        assert!(text.contains("0.12"), "{text}");
+    }
+
+    #[test]
+    fn wrap_pi_range() {
+        assert_abs_diff_eq!(wrap_pi(PI), PI, epsilon = 1e-15);
+        assert_abs_diff_eq!(wrap_pi(-PI), PI, epsilon = 1e-15);
+        assert_abs_diff_eq!(wrap_pi(3.0 * PI / 2.0), -PI / 2.0, epsilon = 1e-12);
+    }
+}

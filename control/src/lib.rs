@@ -1,0 +1,24 @@
+//! exoarm control library: kinematics, device descriptions, hardware boundary, simulator,
+//! impedance control laws, exercises, the real-time device runtime and exercise metrics.
+//!
+//! Pure library: no I/O, no threads, no clocks. Nothing allocates or locks inside
+//! [`DeviceRuntime::tick`].
+
+// Numeric code indexes several fixed-size arrays with one loop variable (arm i of q, s, tips,
+// channels); iterator chains would obscure the equations.
+#![allow(clippy::needless_range_loop)]
+
+pub mod clock;
+pub mod control_law;
+pub mod device;
+pub mod exercise;
+pub mod hardware;
+pub mod kinematics;
+pub mod metrics;
+pub mod runtime;
+pub mod sim;
+
+pub use runtime::{
+    Command, CommandError, DeviceRuntime, DeviceState, Event, ExerciseOutcome, MAX_DOFS,
+    MAX_FORCES, Phase, SafetyKind, Sample,
+};

@@ -1,0 +1,249 @@
+//! The real-time device runtime: one [`DeviceRuntime`] per device, ticked by the loop host.
+//!
+//! State machine (events for every change):
+//!
+//! ```text
+//!  Idle --Start--> Running --Pause--> Paused --Resume--> Running
+//!  Running/Paused --Stop--> Stopping --(ramp done)--> Idle          ExerciseEnded Stopped
+//!  Running --(last cycle done)--> Idle                                ExerciseEnded Completed
+//!  any --Estop--> Estop (latched, limp in the same tick)              ExerciseEnded Aborted
+//!  any enabled --limit/velocity/force--> Stopping (protective hold) --> Fault (limp)
+//!  any --non-finite sensors--> Fault (limp)
+//!  Estop/Fault --Reset (at rest)--> Idle (homing back to the home pose)
+//! ```
+
+mod device_runtime;
+pub mod estimator;
+pub mod motion;
+pub mod supervisor;
+
+pub use device_runtime::{
+    DeviceRuntime, GAIN_BLEND_S, HOMING_SPEED_M_PER_S, HOMING_SPEED_RAD_PER_S, PAUSE_RAMP_S,
+    PROTECTIVE_REST_S, PROTECTIVE_TIMEOUT_S, START_TOLERANCE_M, START_TOLERANCE_RAD, STOP_DECEL_S,
+    STOP_MAX_S, STOP_RETURN_MAX_S,
+};
+
+use crate::exercise::ExercisePlan;
+
+/// Size of the per-DoF arrays of a [`Sample`].
+pub const MAX_DOFS: usize = 16;
+/// Size of the force array of a [`Sample`].
+pub const MAX_FORCES: usize = 8;
+
+/// Device state as the contract names it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum DeviceState {
+    /// Holding home, ready for an exercise.
+    Idle,
+    /// An exercise is running.
+    Running,
+    /// An exercise is paused (held at its reference).
+    Paused,
+    /// Controlled stop in progress (exercise stop or protective stop).
+    Stopping,
+    /// Emergency stop latched; drives disabled.
+    Estop,
+    /// Fault latched; drives disabled.
+    Fault,
+}
+
+impl DeviceState {
+    /// Contract name.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            DeviceState::Idle => "idle",
+            DeviceState::Running => "running",
+            DeviceState::Paused => "paused",
+            DeviceState::Stopping => "stopping",
+            DeviceState::Estop => "estop",
+            DeviceState::Fault => "fault",
+        }
+    }
+}
+
+/// Finer-grained phase of what the reference is doing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Phase {
+    /// No exercise (idle hold or homing, or drives disabled).
+    Idle,
+    /// First cycle: amplitude rising.
+    RampIn,
+    /// Full amplitude.
+    Steady,
+    /// Last cycle: amplitude falling.
+    RampOut,
+    /// Paused (or slowing down into the pause).
+    Paused,
+    /// Exercise stop: slowing down, then returning home.
+    Stopping,
+    /// Protective stop: holding still before going limp.
+    Holding,
+}
+
+impl Phase {
+    /// snake_case name.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Phase::Idle => "idle",
+            Phase::RampIn => "ramp_in",
+            Phase::Steady => "steady",
+            Phase::RampOut => "ramp_out",
+            Phase::Paused => "paused",
+            Phase::Stopping => "stopping",
+            Phase::Holding => "holding",
+        }
+    }
+}
+
+/// One control-loop sample.
+#[derive(Debug, Clone, Copy)]
+pub struct Sample {
+    /// Device time (the `now_s` passed to tick), s.
+    pub t_s: f64,
+    /// Time since the exercise started, s (wall time on the device clock, pauses included;
+    /// 0 without an exercise).
+    pub exercise_t_s: f64,
+    /// Token of the running exercise, 0 = none.
+    pub exercise_token: u64,
+    /// Device state after this tick.
+    pub state: DeviceState,
+    /// Phase after this tick.
+    pub phase: Phase,
+    /// Completed cycles of the exercise.
+    pub rep: u32,
+    /// Reference per DoF; NaN where the DoF has no reference (and beyond the DoF count).
+    pub reference: [f64; MAX_DOFS],
+    /// Measured position per DoF (index = `DeviceDescription::dofs`; NaN beyond the count).
+    pub position: [f64; MAX_DOFS],
+    /// Force/torque per channel (index = `DeviceDescription::force_channels`; NaN beyond).
+    pub force: [f64; MAX_FORCES],
+}
+
+/// Commands from the loop host (`Copy`: they cross a lock-free queue).
+#[derive(Debug, Clone, Copy)]
+pub enum Command {
+    /// Start `plan`; `token` identifies the exercise in samples and events (non-zero).
+    Start {
+        /// Caller-chosen identifier (0 is reserved for "no exercise").
+        token: u64,
+        /// Validated plan for this device.
+        plan: ExercisePlan,
+    },
+    /// Slow the exercise to a halt and hold.
+    Pause,
+    /// Continue a paused exercise.
+    Resume,
+    /// Controlled stop and return home.
+    Stop,
+    /// Emergency stop: drives off at once, latched.
+    Estop,
+    /// Leave Estop/Fault (device must be at rest).
+    Reset,
+}
+
+/// Why a command was refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum CommandError {
+    /// An exercise is already running (or pausing/stopping).
+    #[error("the device is busy with an exercise")]
+    Busy,
+    /// The command does not apply in this state.
+    #[error("the command is not allowed while the device is {}", state.as_str())]
+    WrongState {
+        /// State at the time of the command.
+        state: DeviceState,
+    },
+    /// The command would not be safe now.
+    #[error("not safe: {reason}")]
+    NotSafe {
+        /// Human-readable reason.
+        reason: &'static str,
+    },
+}
+
+/// Kinds of safety event.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum SafetyKind {
+    /// A DoF left its range.
+    PositionLimit,
+    /// A DoF moved too fast.
+    VelocityLimit,
+    /// A commanded torque was clipped at the continuous limit.
+    TorqueLimit,
+    /// The interaction force/torque exceeded its limit.
+    ForceLimit,
+    /// Sensor data were missing or not finite.
+    SensorFault,
+    /// Emergency stop.
+    Estop,
+    /// A protective stop ended (device limp, Fault latched).
+    ProtectiveStop,
+}
+
+impl SafetyKind {
+    /// snake_case name.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            SafetyKind::PositionLimit => "position_limit",
+            SafetyKind::VelocityLimit => "velocity_limit",
+            SafetyKind::TorqueLimit => "torque_limit",
+            SafetyKind::ForceLimit => "force_limit",
+            SafetyKind::SensorFault => "sensor_fault",
+            SafetyKind::Estop => "estop",
+            SafetyKind::ProtectiveStop => "protective_stop",
+        }
+    }
+}
+
+/// How an exercise ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ExerciseOutcome {
+    /// All repetitions / the whole duration done.
+    Completed,
+    /// Stopped on request.
+    Stopped,
+    /// Ended by an e-stop, a protective stop or a fault.
+    Aborted,
+}
+
+impl ExerciseOutcome {
+    /// snake_case name.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            ExerciseOutcome::Completed => "completed",
+            ExerciseOutcome::Stopped => "stopped",
+            ExerciseOutcome::Aborted => "aborted",
+        }
+    }
+}
+
+/// Something the host should know about (forwarded to clients).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Event {
+    /// The device state changed.
+    StateChanged {
+        /// New state.
+        state: DeviceState,
+    },
+    /// A safety event.
+    Safety {
+        /// What happened.
+        kind: SafetyKind,
+        /// Human-readable detail.
+        detail: &'static str,
+    },
+    /// An exercise ended.
+    ExerciseEnded {
+        /// Its token.
+        token: u64,
+        /// How.
+        outcome: ExerciseOutcome,
+    },
+    /// A command was applied or refused.
+    CommandDone {
+        /// The host's request id.
+        request_id: u64,
+        /// Outcome.
+        result: Result<(), CommandError>,
+    },
+}

@@ -1,0 +1,321 @@
+//! Safety supervisor checks run inside every tick (allocation-free): sensor sanity, DoF ranges,
+//! speeds and interaction forces. The runtime decides what to do with a violation
+//! (fault or protective stop).
+
+use super::{MAX_DOFS, SafetyKind};
+use crate::device::DeviceDescription;
+use crate::hardware::SensorFrame;
+
+/// A violated limit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Violation {
+    /// Which kind of limit.
+    pub kind: SafetyKind,
+    /// Human-readable detail (names the DoF or channel).
+    pub detail: &'static str,
+}
+
+macro_rules! per_dof_detail {
+    ($fn_name:ident, $suffix:literal, $fallback:literal, [$($name:literal),* $(,)?]) => {
+        fn $fn_name(name: &str) -> &'static str {
+            match name {
+                $($name => concat!($name, $suffix),)*
+                _ => $fallback,
+            }
+        }
+    };
+}
+
+per_dof_detail!(
+    position_detail,
+    " is outside its allowed range",
+    "a DoF is outside its allowed range",
+    [
+        "abduction_rad",
+        "slider_m",
+        "gh_x_m",
+        "gh_z_m",
+        "flexion_rad",
+        "rrp_q1_rad",
+        "rrp_q2_rad",
+        "rrp_q3_rad",
+        "ie_rotation_rad",
+        "elbow_rad",
+        "elbow_y_m",
+        "elbow_z_m",
+        "pronation_rad",
+        "wrist_flexion_rad",
+        "wrist_deviation_rad",
+        "shoulder_flexion_rad",
+        "shoulder_abduction_rad",
+    ]
+);
+
+per_dof_detail!(
+    velocity_detail,
+    " moves faster than its speed limit",
+    "a DoF moves faster than its speed limit",
+    [
+        "abduction_rad",
+        "slider_m",
+        "gh_x_m",
+        "gh_z_m",
+        "flexion_rad",
+        "rrp_q1_rad",
+        "rrp_q2_rad",
+        "rrp_q3_rad",
+        "ie_rotation_rad",
+        "elbow_rad",
+        "elbow_y_m",
+        "elbow_z_m",
+        "pronation_rad",
+        "wrist_flexion_rad",
+        "wrist_deviation_rad",
+        "shoulder_flexion_rad",
+        "shoulder_abduction_rad",
+    ]
+);
+
+per_dof_detail!(
+    tracking_detail,
+    " does not follow the homing motion",
+    "a DoF does not follow the homing motion",
+    [
+        "abduction_rad",
+        "slider_m",
+        "gh_x_m",
+        "gh_z_m",
+        "flexion_rad",
+        "rrp_q1_rad",
+        "rrp_q2_rad",
+        "rrp_q3_rad",
+        "ie_rotation_rad",
+        "elbow_rad",
+        "elbow_y_m",
+        "elbow_z_m",
+        "pronation_rad",
+        "wrist_flexion_rad",
+        "wrist_deviation_rad",
+        "shoulder_flexion_rad",
+        "shoulder_abduction_rad",
+    ]
+);
+
+/// While homing, a translational DoF may lag its reference by this much before the supervisor
+/// gives up, m.
+pub const HOMING_TRACKING_LIMIT_M: f64 = 0.02;
+/// Same for rotational DoFs, rad.
+pub const HOMING_TRACKING_LIMIT_RAD: f64 = 0.2;
+
+/// Pre-computed limit tables for one device.
+#[derive(Debug, Clone, Copy)]
+pub struct Supervisor {
+    count: usize,
+    force_count: usize,
+    min: [f64; MAX_DOFS],
+    max: [f64; MAX_DOFS],
+    is_angle: [bool; MAX_DOFS],
+    derived: [bool; MAX_DOFS],
+    names: [&'static str; MAX_DOFS],
+    gh_xz: Option<(usize, usize)>,
+    interaction_force: Option<(usize, usize, f64)>,
+    interaction_torque: Option<(usize, f64)>,
+    max_translation_speed_m_per_s: f64,
+    max_rotation_speed_rad_per_s: f64,
+    rest_speed_m_per_s: f64,
+    rest_speed_rad_per_s: f64,
+}
+
+impl Supervisor {
+    /// Tables for `d`.
+    pub fn new(d: &DeviceDescription) -> Self {
+        let count = d.dofs.len().min(MAX_DOFS);
+        let mut s = Self {
+            count,
+            force_count: d.force_channels.len().min(super::MAX_FORCES),
+            min: [0.0; MAX_DOFS],
+            max: [0.0; MAX_DOFS],
+            is_angle: [false; MAX_DOFS],
+            derived: [false; MAX_DOFS],
+            names: [""; MAX_DOFS],
+            gh_xz: None,
+            interaction_force: None,
+            interaction_torque: None,
+            max_translation_speed_m_per_s: d
+                .limits
+                .max_translation_speed_m_per_s
+                .unwrap_or(f64::INFINITY),
+            max_rotation_speed_rad_per_s: d.limits.max_rotation_speed_rad_per_s,
+            rest_speed_m_per_s: d.limits.rest_speed_m_per_s,
+            rest_speed_rad_per_s: d.limits.rest_speed_rad_per_s,
+        };
+        for (i, spec) in d.dofs.iter().take(count).enumerate() {
+            s.is_angle[i] = spec.unit == "rad";
+            let margin = if s.is_angle[i] {
+                d.limits.position_margin_rad
+            } else {
+                d.limits.position_margin_m
+            };
+            s.min[i] = spec.min - margin;
+            s.max[i] = spec.max + margin;
+            s.derived[i] = d.is_derived(i);
+            s.names[i] = spec.name;
+        }
+        if let (Some(x), Some(z)) = (d.dof_index("gh_x_m"), d.dof_index("gh_z_m")) {
+            s.gh_xz = Some((x, z));
+        }
+        if let (Some(fx), Some(fz), Some(limit)) = (
+            d.force_index("ee_fx_n"),
+            d.force_index("ee_fz_n"),
+            d.limits.interaction_force_limit_n,
+        ) {
+            s.interaction_force = Some((fx, fz, limit));
+        }
+        if let (Some(ty), Some(limit)) = (
+            d.force_index("ee_ty_nm"),
+            d.limits.interaction_torque_limit_nm,
+        ) {
+            s.interaction_torque = Some((ty, limit));
+        }
+        s
+    }
+
+    /// Whether DoF `i` is an angle.
+    pub fn is_angle(&self, i: usize) -> bool {
+        self.is_angle[i]
+    }
+
+    /// The frame is usable: flagged valid, and every non-derived position and every force
+    /// channel finite.
+    pub fn sensors_ok(&self, frame: &SensorFrame) -> bool {
+        frame.valid
+            && (0..self.count).all(|i| self.derived[i] || frame.position[i].is_finite())
+            && frame.force[..self.force_count]
+                .iter()
+                .all(|f| f.is_finite())
+    }
+
+    /// First DoF outside its range (with the margin of `Limits`).
+    pub fn position(&self, position: &[f64; MAX_DOFS]) -> Option<Violation> {
+        (0..self.count)
+            .find(|&i| !(self.min[i]..=self.max[i]).contains(&position[i]))
+            .map(|i| Violation {
+                kind: SafetyKind::PositionLimit,
+                detail: position_detail(self.names[i]),
+            })
+    }
+
+    /// First controlled DoF lagging its (homing) reference by more than the homing tolerance.
+    pub fn tracking(
+        &self,
+        position: &[f64; MAX_DOFS],
+        reference: &[f64; MAX_DOFS],
+        dofs: &[usize],
+    ) -> Option<Violation> {
+        dofs.iter()
+            .copied()
+            .find(|&i| {
+                let limit = if self.is_angle[i] {
+                    HOMING_TRACKING_LIMIT_RAD
+                } else {
+                    HOMING_TRACKING_LIMIT_M
+                };
+                reference[i].is_finite() && (position[i] - reference[i]).abs() > limit
+            })
+            .map(|i| Violation {
+                kind: SafetyKind::PositionLimit,
+                detail: tracking_detail(self.names[i]),
+            })
+    }
+
+    /// First DoF over its speed limit (the GH translation counts as one 2-D speed).
+    pub fn velocity(&self, velocity: &[f64; MAX_DOFS]) -> Option<Violation> {
+        if let Some((x, z)) = self.gh_xz
+            && velocity[x].hypot(velocity[z]) > self.max_translation_speed_m_per_s
+        {
+            return Some(Violation {
+                kind: SafetyKind::VelocityLimit,
+                detail: "GH translation faster than its speed limit",
+            });
+        }
+        (0..self.count)
+            .find(|&i| {
+                let limit = if self.is_angle[i] {
+                    self.max_rotation_speed_rad_per_s
+                } else {
+                    self.max_translation_speed_m_per_s
+                };
+                velocity[i].abs() > limit
+            })
+            .map(|i| Violation {
+                kind: SafetyKind::VelocityLimit,
+                detail: velocity_detail(self.names[i]),
+            })
+    }
+
+    /// Interaction force or torque over its limit.
+    pub fn force(&self, force: &[f64; super::MAX_FORCES]) -> Option<Violation> {
+        if let Some((fx, fz, limit)) = self.interaction_force
+            && force[fx].hypot(force[fz]) > limit
+        {
+            return Some(Violation {
+                kind: SafetyKind::ForceLimit,
+                detail: "interaction force at the shoulder above its limit",
+            });
+        }
+        if let Some((ty, limit)) = self.interaction_torque
+            && force[ty].abs() > limit
+        {
+            return Some(Violation {
+                kind: SafetyKind::ForceLimit,
+                detail: "interaction torque at the shoulder above its limit",
+            });
+        }
+        None
+    }
+
+    /// Every DoF slower than the rest speeds of `Limits`.
+    pub fn at_rest(&self, velocity: &[f64; MAX_DOFS]) -> bool {
+        (0..self.count).all(|i| {
+            let limit = if self.is_angle[i] {
+                self.rest_speed_rad_per_s
+            } else {
+                self.rest_speed_m_per_s
+            };
+            velocity[i].abs() < limit
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::device::{DeviceModel, assiston};
+
+    #[test]
+    fn details_name_the_dof() {
+        assert_eq!(
+            position_detail("gh_z_m"),
+            "gh_z_m is outside its allowed range"
+        );
+        let d = DeviceDescription::for_model(DeviceModel::AssistOnArm);
+        let s = Supervisor::new(&d);
+        let mut p = [0.0; MAX_DOFS];
+        p[..d.home.len()].copy_from_slice(d.home);
+        assert_eq!(s.position(&p), None);
+        p[assiston::GH_Z] = -0.056;
+        assert_eq!(
+            s.position(&p).unwrap().detail,
+            "gh_z_m is outside its allowed range"
+        );
+        p[assiston::GH_Z] = -0.054; // within the 5 mm margin
+        assert_eq!(s.position(&p), None);
+        let mut v = [0.0; MAX_DOFS];
+        v[assiston::GH_X] = 0.25;
+        v[assiston::GH_Z] = 0.25;
+        assert_eq!(s.velocity(&v).unwrap().kind, SafetyKind::VelocityLimit);
+        let mut f = [0.0; super::super::MAX_FORCES];
+        f[assiston::EE_FX] = 61.0;
+        assert_eq!(s.force(&f).unwrap().kind, SafetyKind::ForceLimit);
+    }
+}

@@ -1,0 +1,115 @@
+//! Typed configuration: what `exoarm serve` needs, parsed once at start-up.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::str::FromStr;
+
+use exoarm_control::device::DeviceModel;
+
+/// Everything the application needs to start.
+#[derive(Debug, Clone)]
+pub struct Settings {
+    /// Address to listen on; port 0 picks a free port (tests).
+    pub bind: SocketAddr,
+    /// SQLite database file; created and migrated if missing.
+    pub database_path: PathBuf,
+    /// Which simulated devices to host.
+    pub sim_devices: SimDevicesSpec,
+}
+
+impl Settings {
+    pub const DEFAULT_BIND: &'static str = "127.0.0.1:8080";
+    pub const DEFAULT_DATABASE: &'static str = "./exoarm.db";
+}
+
+/// How many simulated devices of each model to host: `assiston_arm=N,overconstrained_5dof=M`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SimDevicesSpec {
+    counts: Vec<(DeviceModel, usize)>,
+}
+
+impl SimDevicesSpec {
+    /// At most this many devices of one model: each owns a 1 kHz thread on a small server.
+    pub const MAX_PER_MODEL: usize = 64;
+
+    pub fn counts(&self) -> &[(DeviceModel, usize)] {
+        &self.counts
+    }
+
+    /// Stable device ids across restarts: `<model>-<n>`, counted from 1.
+    pub fn device_ids(&self) -> Vec<(String, DeviceModel)> {
+        let mut ids = Vec::new();
+        for &(model, count) in &self.counts {
+            for n in 1..=count {
+                ids.push((format!("{}-{}", model.as_str().replace('_', "-"), n), model));
+            }
+        }
+        ids
+    }
+}
+
+impl Default for SimDevicesSpec {
+    /// One simulated device of each model (the contract's default).
+    fn default() -> Self {
+        Self {
+            counts: DeviceModel::ALL.iter().map(|&m| (m, 1)).collect(),
+        }
+    }
+}
+
+impl FromStr for SimDevicesSpec {
+    type Err = String;
+
+    fn from_str(spec: &str) -> Result<Self, Self::Err> {
+        let mut counts: Vec<(DeviceModel, usize)> = Vec::new();
+        for part in spec.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+            let (name, n) = part
+                .split_once('=')
+                .ok_or_else(|| format!("`{part}`: expected MODEL=COUNT"))?;
+            let model = DeviceModel::parse(name.trim()).ok_or_else(|| {
+                format!("`{name}`: unknown device model (assiston_arm, overconstrained_5dof)")
+            })?;
+            let n: usize = n
+                .trim()
+                .parse()
+                .map_err(|_| format!("`{n}`: count must be a whole number"))?;
+            if n > Self::MAX_PER_MODEL {
+                return Err(format!(
+                    "{n} devices of {name}: at most {}",
+                    Self::MAX_PER_MODEL
+                ));
+            }
+            if counts.iter().any(|(m, _)| *m == model) {
+                return Err(format!("`{name}` given twice"));
+            }
+            counts.push((model, n));
+        }
+        Ok(Self { counts })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_the_contract_spec() {
+        let spec: SimDevicesSpec = "assiston_arm=2,overconstrained_5dof=0".parse().unwrap();
+        let ids = spec.device_ids();
+        assert_eq!(ids.len(), 2);
+        assert_eq!(ids[0].0, "assiston-arm-1");
+        assert_eq!(ids[1].1, DeviceModel::AssistOnArm);
+    }
+
+    #[test]
+    fn rejects_unknown_models_and_bad_counts() {
+        assert!("lokomat=1".parse::<SimDevicesSpec>().is_err());
+        assert!("assiston_arm=two".parse::<SimDevicesSpec>().is_err());
+        assert!(
+            "assiston_arm=1,assiston_arm=2"
+                .parse::<SimDevicesSpec>()
+                .is_err()
+        );
+        assert!("assiston_arm=1000".parse::<SimDevicesSpec>().is_err());
+    }
+}

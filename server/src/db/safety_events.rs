@@ -1,0 +1,22 @@
+use serde::Serialize;
+use sqlx::SqlitePool;
+
+#[derive(Debug, Clone, Serialize, sqlx::FromRow)]
+pub struct SafetyEventRow {
+    pub device_id: String,
+    pub session_id: Option<String>,
+    pub exercise_id: Option<String>,
+    pub kind: String,
+    pub detail: String,
+    pub at: String,
+}
+
+pub async fn for_session(pool: &SqlitePool, session_id: &str) -> sqlx::Result<Vec<SafetyEventRow>> {
+    sqlx::query_as(
+        "SELECT device_id, session_id, exercise_id, kind, detail, at FROM safety_events \
+         WHERE session_id = ? ORDER BY id",
+    )
+    .bind(session_id.to_owned())
+    .fetch_all(pool)
+    .await
+}

@@ -1,0 +1,211 @@
+//! Therapy sessions and their exercises.
+
+use sqlx::SqlitePool;
+
+use crate::domain::new_id;
+use crate::time_fmt::now_rfc3339;
+
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct SessionRow {
+    pub id: String,
+    pub patient_id: String,
+    pub device_id: String,
+    pub device_model: String,
+    pub state: String,
+    pub created_by: String,
+    pub started_at: String,
+    pub ended_at: Option<String>,
+}
+
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct ExerciseRow {
+    pub id: String,
+    pub session_id: String,
+    pub seq: i64,
+    #[sqlx(rename = "type")]
+    pub kind: String,
+    pub mode: String,
+    pub params: String,
+    pub state: String,
+    pub channels: String,
+    pub started_at: String,
+    pub ended_at: Option<String>,
+    pub metrics: Option<String>,
+}
+
+pub async fn insert(
+    pool: &SqlitePool,
+    patient_id: &str,
+    device_id: &str,
+    device_model: &str,
+    created_by: &str,
+) -> sqlx::Result<SessionRow> {
+    let row = SessionRow {
+        id: new_id("ses"),
+        patient_id: patient_id.to_owned(),
+        device_id: device_id.to_owned(),
+        device_model: device_model.to_owned(),
+        state: "open".into(),
+        created_by: created_by.to_owned(),
+        started_at: now_rfc3339(),
+        ended_at: None,
+    };
+    sqlx::query(
+        "INSERT INTO sessions (id, patient_id, device_id, device_model, state, created_by, started_at) \
+         VALUES (?, ?, ?, ?, ?, ?, ?)",
+    )
+    .bind(row.id.clone())
+    .bind(row.patient_id.clone())
+    .bind(row.device_id.clone())
+    .bind(row.device_model.clone())
+    .bind(row.state.clone())
+    .bind(row.created_by.clone())
+    .bind(row.started_at.clone())
+    .execute(pool)
+    .await?;
+    Ok(row)
+}
+
+pub async fn by_id(pool: &SqlitePool, id: &str) -> sqlx::Result<Option<SessionRow>> {
+    sqlx::query_as(
+        "SELECT id, patient_id, device_id, device_model, state, created_by, started_at, ended_at \
+         FROM sessions WHERE id = ?",
+    )
+    .bind(id.to_owned())
+    .fetch_optional(pool)
+    .await
+}
+
+pub async fn list_for_patient(
+    pool: &SqlitePool,
+    patient_id: &str,
+) -> sqlx::Result<Vec<SessionRow>> {
+    sqlx::query_as(
+        "SELECT id, patient_id, device_id, device_model, state, created_by, started_at, ended_at \
+         FROM sessions WHERE patient_id = ? ORDER BY started_at, id",
+    )
+    .bind(patient_id.to_owned())
+    .fetch_all(pool)
+    .await
+}
+
+pub async fn close(pool: &SqlitePool, id: &str) -> sqlx::Result<()> {
+    sqlx::query(
+        "UPDATE sessions SET state = 'closed', ended_at = ? WHERE id = ? AND state = 'open'",
+    )
+    .bind(now_rfc3339())
+    .bind(id.to_owned())
+    .execute(pool)
+    .await?;
+    Ok(())
+}
+
+/// At start-up: whatever was open or running when the server last stopped is
+/// marked `interrupted`; no device is in use and none moves.
+pub async fn mark_interrupted(pool: &SqlitePool) -> sqlx::Result<(u64, u64)> {
+    let now = now_rfc3339();
+    let mut tx = pool.begin().await?;
+    let exercises = sqlx::query(
+        "UPDATE exercises SET state = 'interrupted', ended_at = COALESCE(ended_at, ?) \
+         WHERE state IN ('running', 'paused', 'stopping')",
+    )
+    .bind(now.clone())
+    .execute(&mut *tx)
+    .await?
+    .rows_affected();
+    let sessions = sqlx::query(
+        "UPDATE sessions SET state = 'interrupted', ended_at = COALESCE(ended_at, ?) WHERE state = 'open'",
+    )
+    .bind(now)
+    .execute(&mut *tx)
+    .await?
+    .rows_affected();
+    tx.commit().await?;
+    Ok((sessions, exercises))
+}
+
+#[derive(Debug)]
+pub struct NewExercise<'a> {
+    pub session_id: &'a str,
+    pub kind: &'a str,
+    pub mode: &'a str,
+    pub params: &'a serde_json::Value,
+    pub channels: &'a serde_json::Value,
+}
+
+pub async fn insert_exercise(pool: &SqlitePool, e: NewExercise<'_>) -> sqlx::Result<ExerciseRow> {
+    let mut tx = pool.begin().await?;
+    let seq: i64 =
+        sqlx::query_scalar("SELECT COALESCE(MAX(seq), 0) + 1 FROM exercises WHERE session_id = ?")
+            .bind(e.session_id.to_owned())
+            .fetch_one(&mut *tx)
+            .await?;
+    let row = ExerciseRow {
+        id: new_id("exr"),
+        session_id: e.session_id.to_owned(),
+        seq,
+        kind: e.kind.to_owned(),
+        mode: e.mode.to_owned(),
+        params: e.params.to_string(),
+        state: "running".into(),
+        channels: e.channels.to_string(),
+        started_at: now_rfc3339(),
+        ended_at: None,
+        metrics: None,
+    };
+    sqlx::query(
+        "INSERT INTO exercises (id, session_id, seq, type, mode, params, state, channels, started_at) \
+         VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+    )
+    .bind(row.id.clone())
+    .bind(row.session_id.clone())
+    .bind(row.seq)
+    .bind(row.kind.clone())
+    .bind(row.mode.clone())
+    .bind(row.params.clone())
+    .bind(row.state.clone())
+    .bind(row.channels.clone())
+    .bind(row.started_at.clone())
+    .execute(&mut *tx)
+    .await?;
+    tx.commit().await?;
+    Ok(row)
+}
+
+const EXERCISE_COLUMNS: &str =
+    "id, session_id, seq, type, mode, params, state, channels, started_at, ended_at, metrics";
+
+pub async fn exercises(pool: &SqlitePool, session_id: &str) -> sqlx::Result<Vec<ExerciseRow>> {
+    sqlx::query_as(sqlx::AssertSqlSafe(format!(
+        "SELECT {EXERCISE_COLUMNS} FROM exercises WHERE session_id = ? ORDER BY seq"
+    )))
+    .bind(session_id.to_owned())
+    .fetch_all(pool)
+    .await
+}
+
+pub async fn exercise(
+    pool: &SqlitePool,
+    session_id: &str,
+    exercise_id: &str,
+) -> sqlx::Result<Option<ExerciseRow>> {
+    sqlx::query_as(sqlx::AssertSqlSafe(format!(
+        "SELECT {EXERCISE_COLUMNS} FROM exercises WHERE session_id = ? AND id = ?"
+    )))
+    .bind(session_id.to_owned())
+    .bind(exercise_id.to_owned())
+    .fetch_optional(pool)
+    .await
+}
+
+/// A live state change (paused, running, stopping) of an exercise still in progress.
+pub async fn set_exercise_state(pool: &SqlitePool, id: &str, state: &str) -> sqlx::Result<()> {
+    sqlx::query(
+        "UPDATE exercises SET state = ? WHERE id = ? AND state IN ('running', 'paused', 'stopping')",
+    )
+    .bind(state.to_owned())
+    .bind(id.to_owned())
+    .execute(pool)
+    .await?;
+    Ok(())
+}

@@ -1,0 +1,9 @@
+//! Parse-don't-validate newtypes for what clients send us.
+
+mod ids;
+mod patient;
+mod user;
+
+pub use ids::new_id;
+pub use patient::{AffectedSide, DisplayName, NewPatient};
+pub use user::{Password, Role, Username};

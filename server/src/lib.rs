@@ -1,0 +1,23 @@
+//! exoarm server: the axum application around the `exoarm_control` core.
+//!
+//! Code map: [`startup`] builds the [`Application`]; [`configuration`] holds typed
+//! settings; [`routes`] has one `Router` per resource; [`realtime`] hosts one
+//! control-loop thread per device; [`telemetry`] moves samples from the loops to
+//! WebSocket clients and SQLite; [`db`] owns the pool and the queries.
+
+pub mod auth;
+pub mod configuration;
+pub mod db;
+pub mod domain;
+pub mod error;
+pub mod json;
+pub mod realtime;
+pub mod routes;
+pub mod startup;
+pub mod state;
+pub mod telemetry;
+pub mod time_fmt;
+pub mod web_assets;
+
+pub use configuration::{Settings, SimDevicesSpec};
+pub use startup::Application;

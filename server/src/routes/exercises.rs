@@ -1,0 +1,283 @@
+use std::sync::Arc;
+
+use axum::extract::{Path, State};
+use axum::http::StatusCode;
+use axum::routing::post;
+use axum::{Json, Router};
+use exoarm_control::exercise::{ExerciseType, Mode, plan_exercise};
+use exoarm_control::runtime::Command;
+use serde_json::{Map, Value, json};
+
+use super::devices::command_error;
+use super::sessions::{exercise_json, load_session};
+use crate::auth::CurrentUser;
+use crate::db::{self, sessions::NewExercise};
+use crate::error::{ApiError, ApiResult, FieldProblem};
+use crate::json::{Fields, JsonObject, JsonParams};
+use crate::realtime::{CurrentExercise, DeviceHandle, RecordingSpec};
+use crate::state::AppState;
+use crate::telemetry::csv::ChannelLayout;
+
+pub fn router() -> Router<AppState> {
+    Router::new()
+        .route("/sessions/{id}/exercises", post(start))
+        .route("/sessions/{id}/exercises/{eid}/pause", post(pause))
+        .route("/sessions/{id}/exercises/{eid}/resume", post(resume))
+        .route("/sessions/{id}/exercises/{eid}/stop", post(stop))
+}
+
+fn device_of(state: &AppState, device_id: &str) -> ApiResult<Arc<DeviceHandle>> {
+    state.devices.get(device_id).cloned().ok_or_else(|| {
+        ApiError::Conflict(format!(
+            "device `{device_id}` is not hosted by this server any more"
+        ))
+    })
+}
+
+fn parse_kind(f: &mut Fields<'_>) -> (Option<ExerciseType>, Option<Mode>) {
+    let kind = f.required_str("type").and_then(|s| {
+        let t = ExerciseType::parse(s);
+        if t.is_none() {
+            let names: Vec<_> = ExerciseType::ALL.iter().map(|t| t.as_str()).collect();
+            f.problem(
+                "type",
+                format!("unknown exercise type `{s}`; one of {}", names.join(", ")),
+            );
+        }
+        t
+    });
+    let mode = f.required_str("mode").and_then(|s| {
+        let m = Mode::parse(s);
+        if m.is_none() {
+            let names: Vec<_> = Mode::ALL.iter().map(|m| m.as_str()).collect();
+            f.problem(
+                "mode",
+                format!("unknown mode `{s}`; one of {}", names.join(", ")),
+            );
+        }
+        m
+    });
+    (kind, mode)
+}
+
+async fn start(
+    user: CurrentUser,
+    State(state): State<AppState>,
+    Path(session_id): Path<String>,
+    JsonObject(body): JsonObject,
+) -> ApiResult<(StatusCode, Json<Value>)> {
+    user.require_operator("start exercises")?;
+    let session = load_session(&state, &session_id).await?;
+    if session.state != "open" {
+        return Err(ApiError::Conflict(format!(
+            "session `{session_id}` is {}",
+            session.state
+        )));
+    }
+    let device = device_of(&state, &session.device_id)?;
+
+    let empty = Map::new();
+    let mut f = Fields::new(&body);
+    let (kind, mode) = parse_kind(&mut f);
+    let params = f.optional_object("params").unwrap_or(&empty);
+    let mut problems = f.into_problems();
+    let (Some(kind), Some(mode)) = (kind, mode) else {
+        return Err(ApiError::Validation(problems));
+    };
+    let plan = match plan_exercise(&device.description, kind, mode, &JsonParams(params)) {
+        Ok(plan) if problems.is_empty() => plan,
+        Ok(_) => return Err(ApiError::Validation(problems)),
+        Err(errors) => {
+            problems.extend(errors.into_iter().map(FieldProblem::from));
+            return Err(ApiError::Validation(problems));
+        }
+    };
+
+    let state_now = device.state();
+    if state_now.as_str() != "idle" {
+        return Err(ApiError::Conflict(format!(
+            "device `{}` is {}; an exercise starts only from idle",
+            device.id,
+            state_now.as_str()
+        )));
+    }
+    let token = device.new_token();
+    {
+        let mut current = device.current.lock().unwrap();
+        if let Some(c) = current.as_ref() {
+            return Err(ApiError::Conflict(format!(
+                "exercise `{}` is already running",
+                c.exercise_id
+            )));
+        }
+        *current = Some(CurrentExercise {
+            session_id: session_id.clone(),
+            exercise_id: String::new(),
+            token,
+        });
+    }
+    let release = |device: &DeviceHandle| {
+        let mut current = device.current.lock().unwrap();
+        if current.as_ref().is_some_and(|c| c.token == token) {
+            *current = None;
+        }
+    };
+
+    let dofs: Vec<usize> = plan.recorded_dofs().to_vec();
+    let layout = ChannelLayout {
+        dofs: dofs
+            .iter()
+            .map(|&i| device.description.dofs[i].name.to_owned())
+            .collect(),
+        forces: device
+            .description
+            .force_channels
+            .iter()
+            .map(|c| c.name.to_owned())
+            .collect(),
+    };
+    let params_value = Value::Object(params.clone());
+    let row = match db::sessions::insert_exercise(
+        &state.pool,
+        NewExercise {
+            session_id: &session_id,
+            kind: kind.as_str(),
+            mode: mode.as_str(),
+            params: &params_value,
+            channels: &serde_json::to_value(&layout).unwrap_or_default(),
+        },
+    )
+    .await
+    {
+        Ok(row) => row,
+        Err(e) => {
+            release(&device);
+            return Err(e.into());
+        }
+    };
+    if let Some(c) = device
+        .current
+        .lock()
+        .unwrap()
+        .as_mut()
+        .filter(|c| c.token == token)
+    {
+        c.exercise_id = row.id.clone();
+    }
+    device.register_recording(
+        token,
+        RecordingSpec {
+            session_id: session_id.clone(),
+            exercise_id: row.id.clone(),
+            dofs,
+            n_forces: layout.forces.len(),
+            plan,
+        },
+    );
+    if let Err(e) = device.send(Command::Start { token, plan }).await {
+        release(&device);
+        device.recordings.lock().unwrap().remove(&token);
+        db::sessions::set_exercise_state(&state.pool, &row.id, "aborted").await?;
+        return Err(command_error(e));
+    }
+    tracing::info!(device = %device.id, exercise = %row.id, kind = kind.as_str(), mode = mode.as_str(), "exercise started");
+    Ok((StatusCode::CREATED, Json(exercise_json(&row))))
+}
+
+/// The device running exercise `eid` of session `sid`, or 404/409.
+async fn running_exercise(
+    state: &AppState,
+    session_id: &str,
+    exercise_id: &str,
+) -> ApiResult<(Arc<DeviceHandle>, db::sessions::ExerciseRow)> {
+    let session = load_session(state, session_id).await?;
+    let row = db::sessions::exercise(&state.pool, session_id, exercise_id)
+        .await?
+        .ok_or_else(|| ApiError::not_found("exercise", exercise_id))?;
+    let device = device_of(state, &session.device_id)?;
+    let is_current = device
+        .current
+        .lock()
+        .unwrap()
+        .as_ref()
+        .is_some_and(|c| c.exercise_id == exercise_id);
+    if !is_current {
+        return Err(ApiError::Conflict(format!(
+            "exercise `{exercise_id}` is {}, not in progress",
+            row.state
+        )));
+    }
+    Ok((device, row))
+}
+
+async fn control(
+    user: CurrentUser,
+    state: AppState,
+    session_id: String,
+    exercise_id: String,
+    command: Command,
+    new_state: &'static str,
+    action: &'static str,
+) -> ApiResult<Json<Value>> {
+    user.require_operator(action)?;
+    let (device, _) = running_exercise(&state, &session_id, &exercise_id).await?;
+    device.send(command).await.map_err(command_error)?;
+    db::sessions::set_exercise_state(&state.pool, &exercise_id, new_state).await?;
+    let row = db::sessions::exercise(&state.pool, &session_id, &exercise_id)
+        .await?
+        .ok_or_else(|| ApiError::not_found("exercise", &exercise_id))?;
+    let mut v = exercise_json(&row);
+    v["device_state"] = json!(device.state().as_str());
+    Ok(Json(v))
+}
+
+async fn pause(
+    user: CurrentUser,
+    State(state): State<AppState>,
+    Path((sid, eid)): Path<(String, String)>,
+) -> ApiResult<Json<Value>> {
+    control(
+        user,
+        state,
+        sid,
+        eid,
+        Command::Pause,
+        "paused",
+        "pause exercises",
+    )
+    .await
+}
+
+async fn resume(
+    user: CurrentUser,
+    State(state): State<AppState>,
+    Path((sid, eid)): Path<(String, String)>,
+) -> ApiResult<Json<Value>> {
+    control(
+        user,
+        state,
+        sid,
+        eid,
+        Command::Resume,
+        "running",
+        "resume exercises",
+    )
+    .await
+}
+
+async fn stop(
+    user: CurrentUser,
+    State(state): State<AppState>,
+    Path((sid, eid)): Path<(String, String)>,
+) -> ApiResult<Json<Value>> {
+    control(
+        user,
+        state,
+        sid,
+        eid,
+        Command::Stop,
+        "stopping",
+        "stop exercises",
+    )
+    .await
+}

@@ -1,0 +1,174 @@
+//! `GET /api/v1/openapi.json`: the OpenAPI 3.1 description of every endpoint.
+//!
+//! Written by hand next to the routes it describes; the API tests check that every
+//! routed path appears here.
+
+use axum::routing::get;
+use axum::{Json, Router};
+use serde_json::{Value, json};
+
+use crate::state::AppState;
+
+pub fn router() -> Router<AppState> {
+    Router::new().route("/openapi.json", get(|| async { Json(document()) }))
+}
+
+fn problem_responses(codes: &[u16]) -> Value {
+    let mut m = serde_json::Map::new();
+    for code in codes {
+        m.insert(
+            code.to_string(),
+            json!({"description": reason(*code), "content": {"application/problem+json": {"schema": {"$ref": "#/components/schemas/Problem"}}}}),
+        );
+    }
+    Value::Object(m)
+}
+
+fn reason(code: u16) -> &'static str {
+    match code {
+        400 => "Malformed body",
+        401 => "Not authenticated",
+        403 => "Role not allowed",
+        404 => "Unknown id",
+        409 => "Conflict (device busy, wrong state)",
+        422 => "Invalid (out of range, unreachable, unsafe)",
+        503 => "Device loop unavailable",
+        _ => "Error",
+    }
+}
+
+/// One operation: summary, optional JSON request schema, success status and schema, error codes.
+fn op(summary: &str, request: Option<Value>, ok: u16, response: Value, errors: &[u16]) -> Value {
+    let mut responses = problem_responses(errors);
+    responses[ok.to_string()] = if ok == 204 {
+        json!({"description": "No content"})
+    } else {
+        json!({"description": "OK", "content": {"application/json": {"schema": response}}})
+    };
+    let mut o = json!({"summary": summary, "responses": responses});
+    if let Some(schema) = request {
+        o["requestBody"] =
+            json!({"required": true, "content": {"application/json": {"schema": schema}}});
+    }
+    o
+}
+
+fn with_params(mut o: Value, names: &[&str]) -> Value {
+    o["parameters"] = names
+        .iter()
+        .map(|n| json!({"name": n, "in": "path", "required": true, "schema": {"type": "string"}}))
+        .collect();
+    o
+}
+
+fn r(name: &str) -> Value {
+    json!({"$ref": format!("#/components/schemas/{name}")})
+}
+
+pub fn document() -> Value {
+    let authed = [401];
+    let obj = json!({"type": "object"});
+    let exercise_control = |s: &str| {
+        with_params(
+            json!({"post": op(s, None, 200, r("Exercise"), &[401, 403, 404, 409, 503])}),
+            &["id", "eid"],
+        )
+    };
+    json!({
+        "openapi": "3.1.0",
+        "info": {"title": "exoarm", "version": env!("CARGO_PKG_VERSION"),
+                 "description": "Therapy-session server for upper-limb rehabilitation exoskeletons. SI units; the unit is in each field name."},
+        "servers": [{"url": "/api/v1"}],
+        "security": [{"session": []}],
+        "paths": {
+            "/auth/login": {"post": {
+                "security": [],
+                "summary": "Log in; sets the session cookie",
+                "requestBody": {"required": true, "content": {"application/json": {"schema": r("Login")}}},
+                "responses": {"200": {"description": "OK", "content": {"application/json": {"schema": {"type": "object", "properties": {"user": r("User")}}}}},
+                               "400": {"description": "Malformed body"}, "401": {"description": "Wrong username or password"}, "422": {"description": "Missing field"}}}},
+            "/auth/logout": {"post": op("Log out (revokes the session server-side)", None, 204, obj.clone(), &[])},
+            "/auth/me": {"get": op("The current user", None, 200, r("User"), &authed)},
+            "/devices": {"get": op("Hosted devices", None, 200, json!({"type": "array", "items": r("Device")}), &authed)},
+            "/devices/{id}": with_params(json!({"get": op("One device with its geometry and limits", None, 200, r("Device"), &[401, 404])}), &["id"]),
+            "/devices/{id}/estop": with_params(json!({"post": op("Emergency stop: actuators limp at once, latched", None, 200, r("Device"), &[401, 403, 404, 503])}), &["id"]),
+            "/devices/{id}/reset": with_params(json!({"post": op("Leave e-stop or fault back to idle", None, 200, r("Device"), &[401, 403, 404, 409, 503])}), &["id"]),
+            "/devices/{id}/loop": with_params(json!({"get": op("Control-loop timing", None, 200, r("LoopReport"), &[401, 404])}), &["id"]),
+            "/devices/{id}/telemetry": with_params(json!({"get": {
+                "summary": "Live telemetry WebSocket (upgrade); query rate_hz 1..1000, default 50",
+                "parameters": [{"name": "rate_hz", "in": "query", "required": false, "schema": {"type": "integer", "minimum": 1, "maximum": 1000}}],
+                "responses": {"101": {"description": "Switching protocols"}, "401": {"description": "Not authenticated"}, "404": {"description": "Unknown device"}, "422": {"description": "Bad rate_hz"}}}}), &["id"]),
+            "/patients": {
+                "get": op("Patients", None, 200, json!({"type": "array", "items": r("Patient")}), &authed),
+                "post": op("Create a patient", Some(r("NewPatient")), 201, r("Patient"), &[400, 401, 403, 422]),
+            },
+            "/patients/{id}": with_params(json!({"get": op("One patient", None, 200, r("Patient"), &[401, 404])}), &["id"]),
+            "/sessions": {"post": op("Open a session of a patient on a device", Some(r("NewSession")), 201, r("Session"), &[400, 401, 403, 409, 422])},
+            "/sessions/{id}": with_params(json!({"get": op("A session with its exercises and safety events", None, 200, r("Session"), &[401, 404])}), &["id"]),
+            "/sessions/{id}/close": with_params(json!({"post": op("Close a session (stops a running exercise)", None, 200, r("Session"), &[401, 403, 404, 409])}), &["id"]),
+            "/sessions/{id}/exercises": with_params(json!({"post": op("Start an exercise on the session's device at once", Some(r("NewExercise")), 201, r("Exercise"), &[400, 401, 403, 404, 409, 422, 503])}), &["id"]),
+            "/sessions/{id}/exercises/{eid}/pause": exercise_control("Pause (controlled hold)"),
+            "/sessions/{id}/exercises/{eid}/resume": exercise_control("Resume"),
+            "/sessions/{id}/exercises/{eid}/stop": exercise_control("Stop (controlled ramp to standstill)"),
+            "/sessions/{id}/exercises/{eid}/telemetry.csv": with_params(json!({"get": {
+                "summary": "Every recorded control-loop sample of the exercise",
+                "responses": {"200": {"description": "CSV: t_s, ref.<dof>, pos.<dof>, force.<name>, phase, rep", "content": {"text/csv": {"schema": {"type": "string"}}}},
+                               "401": {"description": "Not authenticated"}, "404": {"description": "Unknown id"}}}}), &["id", "eid"]),
+            "/openapi.json": {"get": {"security": [], "summary": "This document", "responses": {"200": {"description": "OK", "content": {"application/json": {"schema": obj}}}}}},
+        },
+        "components": {
+            "securitySchemes": {"session": {"type": "apiKey", "in": "cookie", "name": "exoarm_session"}},
+            "schemas": schemas(),
+        }
+    })
+}
+
+fn schemas() -> Value {
+    let num = json!({"type": "number"});
+    let s = json!({"type": "string"});
+    let ns = json!({"type": ["string", "null"]});
+    let nn = json!({"type": ["number", "null"]});
+    json!({
+        "Problem": {"type": "object", "required": ["type", "title", "status", "detail"], "properties": {
+            "type": s, "title": s, "status": {"type": "integer"}, "detail": s,
+            "errors": {"type": "array", "items": {"type": "object", "required": ["field", "message"], "properties": {"field": s, "message": s}}}}},
+        "Login": {"type": "object", "required": ["username", "password"], "properties": {"username": s, "password": s}},
+        "User": {"type": "object", "required": ["id", "username", "role"], "properties": {"id": s, "username": s, "role": {"enum": ["therapist", "clinician", "admin"]}}},
+        "Dof": {"type": "object", "required": ["name", "kind", "unit", "min", "max"], "properties": {"name": s, "kind": {"enum": ["actuated", "measured"]}, "unit": s, "min": num, "max": num}},
+        "Device": {"type": "object", "required": ["id", "model", "state", "dofs"], "properties": {
+            "id": s, "model": {"enum": ["assiston_arm", "overconstrained_5dof"]},
+            "state": {"enum": ["idle", "running", "paused", "stopping", "estop", "fault"]},
+            "dofs": {"type": "array", "items": {"$ref": "#/components/schemas/Dof"}},
+            "session_id": ns, "exercise_id": ns, "geometry": {"type": "object"}, "limits": {"type": "object"},
+            "force_channels": {"type": "array", "items": {"type": "object", "properties": {"name": s, "unit": s}}}}},
+        "LoopReport": {"type": "object", "required": ["rate_hz", "ticks", "overruns", "tick_compute_us", "period_error_us"], "properties": {
+            "rate_hz": {"type": "integer"}, "ticks": {"type": "integer"}, "overruns": {"type": "integer"}, "dropped_messages": {"type": "integer"},
+            "tick_compute_us": {"$ref": "#/components/schemas/Percentiles"}, "period_error_us": {"$ref": "#/components/schemas/Percentiles"}}},
+        "Percentiles": {"type": "object", "required": ["p50", "p99", "max"], "properties": {"p50": num, "p99": num, "max": num}},
+        "NewPatient": {"type": "object", "required": ["display_name", "affected_side"], "properties": {
+            "display_name": {"type": "string", "minLength": 1, "maxLength": 100}, "affected_side": {"enum": ["left", "right"]},
+            "birth_year": {"type": "integer", "minimum": 1900, "maximum": 2026}, "sex": {"enum": ["female", "male", "other"]},
+            "height_m": {"type": "number", "minimum": 1.0, "maximum": 2.3}, "mass_kg": {"type": "number", "minimum": 25, "maximum": 250},
+            "upper_arm_length_m": {"type": "number", "minimum": 0.155, "maximum": 0.465}, "forearm_length_m": {"type": "number", "minimum": 0.2, "maximum": 0.31},
+            "notes": {"type": "string", "maxLength": 2000}}},
+        "Patient": {"type": "object", "required": ["id", "display_name", "affected_side", "created_at"], "properties": {
+            "id": s, "display_name": s, "affected_side": {"enum": ["left", "right"]}, "birth_year": {"type": ["integer", "null"]}, "sex": ns,
+            "height_m": nn, "mass_kg": nn, "upper_arm_length_m": nn, "forearm_length_m": nn, "notes": ns, "created_at": s}},
+        "NewSession": {"type": "object", "required": ["patient_id", "device_id"], "properties": {"patient_id": s, "device_id": s}},
+        "Session": {"type": "object", "required": ["id", "patient_id", "device_id", "state", "started_at"], "properties": {
+            "id": s, "patient_id": s, "device_id": s, "device_model": s, "state": {"enum": ["open", "closed", "interrupted"]},
+            "created_by": s, "started_at": s, "ended_at": ns,
+            "exercises": {"type": "array", "items": {"$ref": "#/components/schemas/Exercise"}},
+            "safety_events": {"type": "array", "items": {"type": "object"}}}},
+        "NewExercise": {"type": "object", "required": ["type", "mode"], "properties": {
+            "type": {"enum": ["gh_mobilisation", "scapular_stabilisation", "sh_rhythm", "shoulder_flexion_extension", "shoulder_abduction_adduction", "internal_external_rotation", "elbow_flexion_extension", "pronation_supination"]},
+            "mode": {"enum": ["passive", "active_assisted", "active", "resistive"]},
+            "params": {"type": "object", "description": "gh_mobilisation: pattern (elevation|protraction|circle|figure_eight), amplitude_m, frequency_hz, repetitions | duration_s, optional stiffness_n_per_m",
+                       "properties": {"pattern": {"enum": ["elevation", "protraction", "circle", "figure_eight"]}, "amplitude_m": num, "frequency_hz": num,
+                                      "repetitions": {"type": "integer", "minimum": 1}, "duration_s": num, "stiffness_n_per_m": num}}}},
+        "Exercise": {"type": "object", "required": ["id", "type", "mode", "params", "state", "started_at"], "properties": {
+            "id": s, "session_id": s, "seq": {"type": "integer"}, "type": s, "mode": s, "params": {"type": "object"},
+            "state": {"enum": ["running", "paused", "stopping", "completed", "stopped", "aborted", "interrupted"]},
+            "started_at": s, "ended_at": ns, "metrics": {"type": "object"}, "device_state": s}},
+    })
+}

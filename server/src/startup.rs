@@ -1,0 +1,159 @@
+//! Building and running the [`Application`]: database, device loops, router, listener.
+
+use std::future::Future;
+use std::net::SocketAddr;
+use std::sync::Arc;
+use std::time::Duration;
+
+use anyhow::Context;
+use exoarm_control::device::DeviceDescription;
+use exoarm_control::sim::simulated_hardware;
+use tokio::net::TcpListener;
+use tokio::sync::watch;
+use tokio::task::JoinHandle;
+
+use crate::configuration::Settings;
+use crate::db;
+use crate::domain::{Password, Role, Username};
+use crate::realtime::{DeviceHandle, Devices};
+use crate::routes;
+use crate::state::AppState;
+use crate::telemetry::recorder::Recorder;
+
+/// A built, bound, not yet serving application. Tests bind port 0 and read [`Application::port`].
+pub struct Application {
+    listener: TcpListener,
+    state: AppState,
+    writer: JoinHandle<()>,
+    shutdown_tx: watch::Sender<bool>,
+    admin_password: Option<String>,
+}
+
+impl std::fmt::Debug for Application {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Application")
+            .field("addr", &self.local_addr())
+            .finish_non_exhaustive()
+    }
+}
+
+/// How long shutdown waits for the telemetry writer to commit what is queued.
+const WRITER_DRAIN_TIMEOUT: Duration = Duration::from_secs(10);
+
+impl Application {
+    pub async fn build(settings: Settings) -> anyhow::Result<Self> {
+        let pool = db::connect(&settings.database_path).await?;
+        let (sessions, exercises) = db::sessions::mark_interrupted(&pool).await?;
+        if sessions + exercises > 0 {
+            tracing::warn!(
+                sessions,
+                exercises,
+                "marked records left open by the last run as interrupted"
+            );
+        }
+        let admin_password = bootstrap_admin(&pool).await?;
+
+        let (recorder, writer) = Recorder::spawn(pool.clone());
+        let mut devices = Vec::new();
+        for (seed, (id, model)) in settings.sim_devices.device_ids().into_iter().enumerate() {
+            let hardware = simulated_hardware(model, seed as u64 + 1);
+            let handle = DeviceHandle::spawn(
+                id,
+                DeviceDescription::for_model(model),
+                hardware,
+                recorder.clone(),
+            )
+            .context("starting a device loop")?;
+            devices.push(handle);
+        }
+        let (shutdown_tx, shutdown_rx) = watch::channel(false);
+        let state = AppState {
+            pool,
+            devices: Arc::new(Devices::new(devices)),
+            recorder,
+            shutdown: shutdown_rx,
+        };
+        let listener = TcpListener::bind(settings.bind)
+            .await
+            .with_context(|| format!("binding {}", settings.bind))?;
+        Ok(Self {
+            listener,
+            state,
+            writer,
+            shutdown_tx,
+            admin_password,
+        })
+    }
+
+    pub fn local_addr(&self) -> SocketAddr {
+        self.listener
+            .local_addr()
+            .expect("a bound listener has an address")
+    }
+
+    pub fn port(&self) -> u16 {
+        self.local_addr().port()
+    }
+
+    /// The bootstrap admin's password, when this start created the account.
+    pub fn admin_password(&self) -> Option<&str> {
+        self.admin_password.as_deref()
+    }
+
+    pub fn state(&self) -> &AppState {
+        &self.state
+    }
+
+    /// Serves until `signal` completes, then brings every device to rest, commits
+    /// the telemetry still queued and closes the database.
+    pub async fn run_until_stopped(
+        self,
+        signal: impl Future<Output = ()> + Send + 'static,
+    ) -> anyhow::Result<()> {
+        let Self {
+            listener,
+            state,
+            writer,
+            shutdown_tx,
+            ..
+        } = self;
+        let router = routes::router(state.clone());
+        let shutdown = async move {
+            signal.await;
+            let _ = shutdown_tx.send(true);
+        };
+        axum::serve(
+            listener,
+            router.into_make_service_with_connect_info::<SocketAddr>(),
+        )
+        .with_graceful_shutdown(shutdown)
+        .await
+        .context("serving HTTP")?;
+
+        let devices = state.devices.clone();
+        tokio::task::spawn_blocking(move || devices.shutdown()).await?;
+        let pool = state.pool.clone();
+        drop(state);
+        // The writer ends once every pump (and with it every sender) has finished.
+        if tokio::time::timeout(WRITER_DRAIN_TIMEOUT, writer)
+            .await
+            .is_err()
+        {
+            tracing::error!("the telemetry writer did not finish in time");
+        }
+        pool.close().await;
+        Ok(())
+    }
+}
+
+/// On a database with no users, creates `admin` with a random password and returns it.
+async fn bootstrap_admin(pool: &sqlx::SqlitePool) -> anyhow::Result<Option<String>> {
+    if db::users::count(pool).await? > 0 {
+        return Ok(None);
+    }
+    let password = crate::auth::password::generate();
+    let username = Username::parse("admin").map_err(anyhow::Error::msg)?;
+    let parsed = Password::parse(&password).map_err(anyhow::Error::msg)?;
+    db::users::create(pool, &username, Role::Admin, &parsed).await?;
+    Ok(Some(password))
+}

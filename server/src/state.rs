@@ -1,0 +1,17 @@
+use std::sync::Arc;
+
+use sqlx::SqlitePool;
+use tokio::sync::watch;
+
+use crate::realtime::Devices;
+use crate::telemetry::recorder::Recorder;
+
+/// The one state every handler shares.
+#[derive(Debug, Clone)]
+pub struct AppState {
+    pub pool: SqlitePool,
+    pub devices: Arc<Devices>,
+    pub recorder: Recorder,
+    /// Turns true when the server begins to shut down (WebSocket tasks end on it).
+    pub shutdown: watch::Receiver<bool>,
+}

@@ -1,0 +1,215 @@
+//! One WebSocket client of a device's telemetry.
+//!
+//! Each client subscribes to the device's broadcast hub, keeps every sample
+//! whose time has reached its next decimation slot (`rate_hz`), and sends what
+//! it kept at most [`MAX_MESSAGES_PER_S`] times a second. A client that falls
+//! behind the hub loses the oldest batches (`Lagged`), never slows the loop or
+//! the other clients.
+
+use std::fmt::Write;
+use std::sync::Arc;
+use std::time::Duration;
+
+use axum::extract::ws::{Message, WebSocket};
+use exoarm_control::runtime::Sample;
+use futures_util::{SinkExt, StreamExt};
+use tokio::sync::{broadcast, watch};
+use tokio::time::Instant;
+
+use crate::realtime::{DeviceHandle, HubMessage};
+
+pub const DEFAULT_RATE_HZ: u32 = 50;
+/// Telemetry messages per second at most (contract: about 20).
+pub const MAX_MESSAGES_PER_S: u32 = 20;
+
+/// Keeps samples at `rate_hz` of device time.
+#[derive(Debug)]
+pub struct Decimator {
+    interval_s: f64,
+    next_t_s: f64,
+}
+
+impl Decimator {
+    pub fn new(rate_hz: u32) -> Self {
+        Self {
+            interval_s: 1.0 / f64::from(rate_hz.max(1)),
+            next_t_s: f64::NEG_INFINITY,
+        }
+    }
+
+    pub fn keep(&mut self, t_s: f64) -> bool {
+        if t_s + 1e-9 < self.next_t_s {
+            return false;
+        }
+        // Slots advance on a fixed grid; after a gap, restart from this sample.
+        self.next_t_s = if t_s - self.next_t_s > self.interval_s {
+            t_s + self.interval_s
+        } else {
+            self.next_t_s + self.interval_s
+        };
+        true
+    }
+}
+
+fn push_number(out: &mut String, v: f64) {
+    // JSON has no NaN: callers skip non-finite values.
+    let _ = write!(out, "{v}");
+}
+
+fn write_sample(out: &mut String, device: &DeviceHandle, s: &Sample) {
+    let d = &device.description;
+    out.push_str("{\"t_s\":");
+    push_number(out, s.t_s);
+    out.push_str(",\"exercise_t_s\":");
+    push_number(out, s.exercise_t_s);
+    out.push_str(",\"ref\":{");
+    let mut first = true;
+    for (i, dof) in d.dofs.iter().enumerate() {
+        let v = s.reference[i];
+        if v.is_finite() {
+            if !first {
+                out.push(',');
+            }
+            first = false;
+            let _ = write!(out, "\"{}\":", dof.name);
+            push_number(out, v);
+        }
+    }
+    out.push_str("},\"pos\":{");
+    first = true;
+    for (i, dof) in d.dofs.iter().enumerate() {
+        let v = s.position[i];
+        if v.is_finite() {
+            if !first {
+                out.push(',');
+            }
+            first = false;
+            let _ = write!(out, "\"{}\":", dof.name);
+            push_number(out, v);
+        }
+    }
+    out.push_str("},\"force\":{");
+    first = true;
+    for (i, ch) in d.force_channels.iter().enumerate() {
+        let v = s.force[i];
+        if v.is_finite() {
+            if !first {
+                out.push(',');
+            }
+            first = false;
+            let _ = write!(out, "\"{}\":", ch.name);
+            push_number(out, v);
+        }
+    }
+    let _ = write!(
+        out,
+        "}},\"phase\":\"{}\",\"rep\":{},\"state\":\"{}\"}}",
+        s.phase.as_str(),
+        s.rep,
+        s.state.as_str()
+    );
+}
+
+fn telemetry_message(seq: u64, device: &DeviceHandle, samples: &[Sample]) -> String {
+    let mut out = String::with_capacity(64 + samples.len() * 400);
+    let _ = write!(out, "{{\"type\":\"telemetry\",\"seq\":{seq},\"samples\":[");
+    for (i, s) in samples.iter().enumerate() {
+        if i > 0 {
+            out.push(',');
+        }
+        write_sample(&mut out, device, s);
+    }
+    out.push_str("]}");
+    out
+}
+
+fn hub_text(msg: &HubMessage) -> Option<String> {
+    let v = match msg {
+        HubMessage::Samples(_) => return None,
+        HubMessage::State(state) => serde_json::json!({"type": "state", "state": state.as_str()}),
+        HubMessage::Safety { kind, detail } => {
+            serde_json::json!({"type": "event", "kind": kind.as_str(), "detail": detail})
+        }
+        HubMessage::ExerciseEnded { exercise_id, state } => {
+            serde_json::json!({"type": "exercise", "exercise_id": exercise_id, "state": state})
+        }
+    };
+    Some(v.to_string())
+}
+
+pub async fn serve(
+    socket: WebSocket,
+    device: Arc<DeviceHandle>,
+    rate_hz: u32,
+    mut shutdown: watch::Receiver<bool>,
+) {
+    let (mut tx, mut rx) = socket.split();
+    let mut hub = device.hub.subscribe();
+    let mut decimator = Decimator::new(rate_hz);
+    let flush_every = Duration::from_secs(1) / MAX_MESSAGES_PER_S;
+    let mut pending: Vec<Sample> = Vec::new();
+    let mut last_flush = Instant::now();
+    let mut seq: u64 = 0;
+
+    let hello = serde_json::json!({"type": "state", "state": device.state().as_str()}).to_string();
+    if tx.send(Message::Text(hello.into())).await.is_err() {
+        return;
+    }
+    loop {
+        tokio::select! {
+            msg = hub.recv() => match msg {
+                Ok(HubMessage::Samples(batch)) => {
+                    pending.extend(batch.iter().filter(|s| decimator.keep(s.t_s)).copied());
+                    if !pending.is_empty() && last_flush.elapsed() >= flush_every {
+                        seq += 1;
+                        let text = telemetry_message(seq, &device, &pending);
+                        pending.clear();
+                        last_flush = Instant::now();
+                        if tx.send(Message::Text(text.into())).await.is_err() {
+                            return;
+                        }
+                    }
+                }
+                Ok(other) => {
+                    if let Some(text) = hub_text(&other)
+                        && tx.send(Message::Text(text.into())).await.is_err()
+                    {
+                        return;
+                    }
+                }
+                Err(broadcast::error::RecvError::Lagged(missed)) => {
+                    tracing::debug!(device = %device.id, missed, "slow telemetry client skipped batches");
+                }
+                Err(broadcast::error::RecvError::Closed) => return,
+            },
+            incoming = rx.next() => match incoming {
+                Some(Ok(Message::Close(_))) | None | Some(Err(_)) => return,
+                // Heartbeats are accepted; the deadman that acts on them is a later step.
+                Some(Ok(_)) => {}
+            },
+            _ = shutdown.changed() => {
+                let _ = tx.send(Message::Close(None)).await;
+                return;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Decimator;
+
+    #[test]
+    fn decimation_keeps_the_requested_rate() {
+        let mut d = Decimator::new(50);
+        let kept = (0..1000).filter(|i| d.keep(f64::from(*i) * 0.001)).count();
+        assert_eq!(kept, 50);
+    }
+
+    #[test]
+    fn full_rate_keeps_every_sample() {
+        let mut d = Decimator::new(1000);
+        let kept = (0..1000).filter(|i| d.keep(f64::from(*i) * 0.001)).count();
+        assert_eq!(kept, 1000);
+    }
+}

@@ -1,0 +1,384 @@
+//! `spawn_app`: the real server on port 0 with a fresh database, plus typed request helpers.
+
+use std::time::Duration;
+
+use exoarm_server::domain::{Password, Role, Username};
+use exoarm_server::{Application, Settings, SimDevicesSpec, db};
+use reqwest::StatusCode;
+use serde_json::{Value, json};
+use tempfile::TempDir;
+use tokio::sync::oneshot;
+use tokio::task::JoinHandle;
+
+pub const PASSWORD: &str = "a therapist's long password";
+
+pub struct TestApp {
+    pub address: String,
+    pub port: u16,
+    pub pool: sqlx::SqlitePool,
+    pub admin_password: Option<String>,
+    dir: TempDir,
+    shutdown: Option<oneshot::Sender<()>>,
+    server: Option<JoinHandle<anyhow::Result<()>>>,
+}
+
+/// A logged-in (or anonymous) HTTP client with its session cookie.
+#[derive(Clone)]
+pub struct Client {
+    pub http: reqwest::Client,
+    pub base: String,
+    pub cookie: Option<String>,
+}
+
+pub async fn spawn_app() -> TestApp {
+    spawn_app_with("assiston_arm=1,overconstrained_5dof=1").await
+}
+
+pub async fn spawn_app_with(devices: &str) -> TestApp {
+    let dir = tempfile::tempdir().expect("a temporary folder");
+    start(dir, devices).await
+}
+
+async fn start(dir: TempDir, devices: &str) -> TestApp {
+    let db_path = dir.path().join("exoarm.db");
+    let settings = Settings {
+        bind: "127.0.0.1:0".parse().unwrap(),
+        database_path: db_path.clone(),
+        sim_devices: devices.parse::<SimDevicesSpec>().unwrap(),
+    };
+    let app = Application::build(settings)
+        .await
+        .expect("the application builds");
+    let port = app.port();
+    let admin_password = app.admin_password().map(str::to_owned);
+    let pool = app.state().pool.clone();
+    let (tx, rx) = oneshot::channel::<()>();
+    let server = tokio::spawn(app.run_until_stopped(async {
+        let _ = rx.await;
+    }));
+    TestApp {
+        address: format!("http://127.0.0.1:{port}"),
+        port,
+        pool,
+        admin_password,
+        dir,
+        shutdown: Some(tx),
+        server: Some(server),
+    }
+}
+
+impl TestApp {
+    /// Graceful shutdown, then a new server on the same database file.
+    pub async fn restart(mut self) -> TestApp {
+        self.stop().await;
+        let dir = std::mem::replace(&mut self.dir, tempfile::tempdir().unwrap());
+        start(dir, "assiston_arm=1,overconstrained_5dof=1").await
+    }
+
+    pub async fn stop(&mut self) {
+        if let Some(tx) = self.shutdown.take() {
+            let _ = tx.send(());
+        }
+        if let Some(server) = self.server.take() {
+            tokio::time::timeout(Duration::from_secs(20), server)
+                .await
+                .expect("the server stops within 20 s")
+                .expect("the server task does not panic")
+                .expect("the server stops cleanly");
+        }
+    }
+
+    pub fn anonymous(&self) -> Client {
+        Client {
+            http: reqwest::Client::builder().build().unwrap(),
+            base: self.address.clone(),
+            cookie: None,
+        }
+    }
+
+    /// Creates a user directly in the database (the admin API is a later step).
+    pub async fn create_user(&self, username: &str, role: Role) {
+        db::users::create(
+            &self.pool,
+            &Username::parse(username).unwrap(),
+            role,
+            &Password::parse(PASSWORD).unwrap(),
+        )
+        .await
+        .expect("user created");
+    }
+
+    /// A client logged in as a new user with `role`.
+    pub async fn logged_in(&self, role: Role) -> Client {
+        let username = format!("{}-{}", role.as_str(), rand_suffix());
+        self.create_user(&username, role).await;
+        let mut client = self.anonymous();
+        let response = client.login(&username, PASSWORD).await;
+        assert_eq!(response.status(), StatusCode::OK, "login as {username}");
+        client
+    }
+
+    pub async fn therapist(&self) -> Client {
+        self.logged_in(Role::Therapist).await
+    }
+}
+
+fn rand_suffix() -> String {
+    use std::sync::atomic::{AtomicU32, Ordering};
+    static N: AtomicU32 = AtomicU32::new(0);
+    format!("{}", N.fetch_add(1, Ordering::Relaxed))
+}
+
+impl Client {
+    fn url(&self, path: &str) -> String {
+        format!("{}{path}", self.base)
+    }
+
+    fn with_cookie(&self, rb: reqwest::RequestBuilder) -> reqwest::RequestBuilder {
+        match &self.cookie {
+            Some(c) => rb.header(reqwest::header::COOKIE, c),
+            None => rb,
+        }
+    }
+
+    pub async fn get(&self, path: &str) -> reqwest::Response {
+        self.with_cookie(self.http.get(self.url(path)))
+            .send()
+            .await
+            .expect("request sent")
+    }
+
+    pub async fn post(&self, path: &str, body: &Value) -> reqwest::Response {
+        self.with_cookie(self.http.post(self.url(path)).json(body))
+            .send()
+            .await
+            .expect("request sent")
+    }
+
+    pub async fn post_empty(&self, path: &str) -> reqwest::Response {
+        self.with_cookie(self.http.post(self.url(path)))
+            .send()
+            .await
+            .expect("request sent")
+    }
+
+    pub async fn login(&mut self, username: &str, password: &str) -> reqwest::Response {
+        let response = self
+            .http
+            .post(self.url("/api/v1/auth/login"))
+            .json(&json!({"username": username, "password": password}))
+            .send()
+            .await
+            .expect("request sent");
+        if let Some(set_cookie) = response.headers().get(reqwest::header::SET_COOKIE) {
+            let pair = set_cookie
+                .to_str()
+                .unwrap()
+                .split(';')
+                .next()
+                .unwrap()
+                .to_owned();
+            self.cookie = Some(pair);
+        }
+        response
+    }
+
+    pub async fn create_patient(&self, body: &Value) -> reqwest::Response {
+        self.post("/api/v1/patients", body).await
+    }
+
+    pub async fn new_patient(&self) -> String {
+        let r = self
+            .create_patient(&json!({"display_name": "Test Patient", "affected_side": "left"}))
+            .await;
+        assert_eq!(r.status(), StatusCode::CREATED);
+        body(r).await["id"].as_str().unwrap().to_owned()
+    }
+
+    pub async fn devices(&self) -> Vec<Value> {
+        let r = self.get("/api/v1/devices").await;
+        assert_eq!(r.status(), StatusCode::OK);
+        body(r).await.as_array().unwrap().clone()
+    }
+
+    pub async fn device(&self, id: &str) -> Value {
+        let r = self.get(&format!("/api/v1/devices/{id}")).await;
+        assert_eq!(r.status(), StatusCode::OK);
+        body(r).await
+    }
+
+    /// The id of the first device of `model`.
+    pub async fn device_of(&self, model: &str) -> String {
+        self.devices()
+            .await
+            .iter()
+            .find(|d| d["model"] == model)
+            .and_then(|d| d["id"].as_str())
+            .expect("a device of that model")
+            .to_owned()
+    }
+
+    pub async fn open_session(&self, patient_id: &str, device_id: &str) -> reqwest::Response {
+        self.post(
+            "/api/v1/sessions",
+            &json!({"patient_id": patient_id, "device_id": device_id}),
+        )
+        .await
+    }
+
+    /// A new patient and an open session on the AssistOn-Arm: (session id, device id).
+    pub async fn new_session(&self) -> (String, String) {
+        let patient = self.new_patient().await;
+        let device = self.device_of("assiston_arm").await;
+        let r = self.open_session(&patient, &device).await;
+        assert_eq!(r.status(), StatusCode::CREATED);
+        (body(r).await["id"].as_str().unwrap().to_owned(), device)
+    }
+
+    pub async fn start_exercise(&self, session_id: &str, body: &Value) -> reqwest::Response {
+        self.post(&format!("/api/v1/sessions/{session_id}/exercises"), body)
+            .await
+    }
+
+    pub async fn session(&self, session_id: &str) -> Value {
+        let r = self.get(&format!("/api/v1/sessions/{session_id}")).await;
+        assert_eq!(r.status(), StatusCode::OK);
+        body(r).await
+    }
+
+    /// Polls until the exercise has ended (completed, stopped, aborted); returns it.
+    pub async fn wait_exercise_ended(
+        &self,
+        session_id: &str,
+        exercise_id: &str,
+        timeout: Duration,
+    ) -> Value {
+        let deadline = tokio::time::Instant::now() + timeout;
+        loop {
+            let s = self.session(session_id).await;
+            let e = s["exercises"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|e| e["id"] == exercise_id)
+                .cloned()
+                .expect("the exercise is listed");
+            if matches!(
+                e["state"].as_str(),
+                Some("completed" | "stopped" | "aborted")
+            ) {
+                return e;
+            }
+            assert!(
+                tokio::time::Instant::now() < deadline,
+                "exercise still {} after {timeout:?}",
+                e["state"]
+            );
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    }
+
+    pub async fn telemetry_csv(&self, session_id: &str, exercise_id: &str) -> reqwest::Response {
+        self.get(&format!(
+            "/api/v1/sessions/{session_id}/exercises/{exercise_id}/telemetry.csv"
+        ))
+        .await
+    }
+
+    /// Opens the telemetry WebSocket of a device with this client's cookie.
+    pub async fn telemetry_ws(&self, device_id: &str, rate_hz: u32) -> Ws {
+        use tokio_tungstenite::tungstenite::client::IntoClientRequest;
+        let url = format!(
+            "{}/api/v1/devices/{device_id}/telemetry?rate_hz={rate_hz}",
+            self.base.replacen("http", "ws", 1)
+        );
+        let mut request = url.into_client_request().unwrap();
+        if let Some(c) = &self.cookie {
+            request.headers_mut().insert("cookie", c.parse().unwrap());
+        }
+        let (stream, _) = tokio_tungstenite::connect_async(request)
+            .await
+            .expect("WebSocket connects");
+        Ws { stream }
+    }
+}
+
+pub struct Ws {
+    stream: tokio_tungstenite::WebSocketStream<
+        tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>,
+    >,
+}
+
+impl Ws {
+    /// The next JSON text message, within `timeout`.
+    pub async fn next_json(&mut self, timeout: Duration) -> Value {
+        use futures_util::StreamExt;
+        use tokio_tungstenite::tungstenite::Message;
+        loop {
+            let msg = tokio::time::timeout(timeout, self.stream.next())
+                .await
+                .expect("a WebSocket message in time")
+                .expect("the stream is open")
+                .expect("a valid frame");
+            if let Message::Text(t) = msg {
+                return serde_json::from_str(&t).expect("JSON text");
+            }
+        }
+    }
+
+    /// The next message of `type`.
+    pub async fn next_of_type(&mut self, kind: &str, timeout: Duration) -> Value {
+        let deadline = tokio::time::Instant::now() + timeout;
+        loop {
+            let left = deadline.saturating_duration_since(tokio::time::Instant::now());
+            let v = self.next_json(left).await;
+            if v["type"] == kind {
+                return v;
+            }
+        }
+    }
+
+    pub async fn send_json(&mut self, v: &Value) {
+        use futures_util::SinkExt;
+        self.stream
+            .send(tokio_tungstenite::tungstenite::Message::Text(
+                v.to_string().into(),
+            ))
+            .await
+            .expect("sent");
+    }
+}
+
+pub async fn body(r: reqwest::Response) -> Value {
+    let text = r.text().await.expect("a body");
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("JSON body ({e}): {text}"))
+}
+
+/// Asserts a problem+json response with `status` and returns its body.
+pub async fn problem(r: reqwest::Response, status: StatusCode) -> Value {
+    assert_eq!(r.status(), status);
+    let ct = r
+        .headers()
+        .get("content-type")
+        .unwrap()
+        .to_str()
+        .unwrap()
+        .to_owned();
+    assert_eq!(ct, "application/problem+json");
+    let v = body(r).await;
+    assert_eq!(v["status"], status.as_u16());
+    assert!(v["detail"].as_str().is_some_and(|d| !d.is_empty()));
+    v
+}
+
+/// The field names of a validation problem.
+pub fn problem_fields(v: &Value) -> Vec<String> {
+    v["errors"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .map(|e| e["field"].as_str().unwrap().to_owned())
+                .collect()
+        })
+        .unwrap_or_default()
+}

@@ -1,0 +1,10 @@
+//! HTTP API tests: each test spawns the real server on a random port with a fresh database.
+
+mod auth;
+mod devices;
+mod exercises;
+mod health;
+mod helpers;
+mod patients;
+mod persistence;
+mod telemetry;

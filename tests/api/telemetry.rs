@@ -1,0 +1,158 @@
+use std::time::Duration;
+
+use reqwest::StatusCode;
+use serde_json::Value;
+
+use crate::exercises::circle;
+use crate::helpers::{body, problem, spawn_app};
+
+/// Column index by header name.
+fn column(header: &[&str], name: &str) -> usize {
+    header
+        .iter()
+        .position(|h| *h == name)
+        .unwrap_or_else(|| panic!("column {name} in {header:?}"))
+}
+
+#[tokio::test]
+async fn websocket_frames_arrive_in_sequence_and_the_gh_centre_tracks_its_reference() {
+    let app = spawn_app().await;
+    let client = app.therapist().await;
+    let (session, device) = client.new_session().await;
+    let mut ws = client.telemetry_ws(&device, 50).await;
+    let first = ws.next_json(Duration::from_secs(2)).await;
+    assert_eq!(first["type"], "state");
+
+    let r = client.start_exercise(&session, &circle(0.02, 6.0)).await;
+    assert_eq!(r.status(), StatusCode::CREATED);
+
+    let mut last_seq = 0u64;
+    let mut tracked: Vec<(f64, f64)> = Vec::new();
+    let mut messages = 0;
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(4);
+    while tokio::time::Instant::now() < deadline {
+        ws.send_json(&serde_json::json!({"type": "heartbeat"}))
+            .await;
+        let m = ws.next_of_type("telemetry", Duration::from_secs(2)).await;
+        let seq = m["seq"].as_u64().unwrap();
+        assert!(
+            last_seq == 0 || seq == last_seq + 1,
+            "seq {seq} after {last_seq}"
+        );
+        last_seq = seq;
+        messages += 1;
+        for s in m["samples"].as_array().unwrap() {
+            if let (Some(r), Some(p)) = (s["ref"]["gh_x_m"].as_f64(), s["pos"]["gh_x_m"].as_f64()) {
+                tracked.push((r, p));
+            }
+        }
+    }
+    // At most about 20 messages a second, 50 samples a second.
+    assert!((40..=100).contains(&messages), "{messages} messages in 4 s");
+    assert!(
+        tracked.len() >= 150,
+        "{} samples with a reference",
+        tracked.len()
+    );
+    let span = tracked.iter().map(|t| t.0).fold(f64::MIN, f64::max)
+        - tracked.iter().map(|t| t.0).fold(f64::MAX, f64::min);
+    assert!(span > 0.02, "the reference moved through {span} m");
+    let rms =
+        (tracked.iter().map(|(r, p)| (r - p).powi(2)).sum::<f64>() / tracked.len() as f64).sqrt();
+    assert!(rms < 0.003, "RMS tracking error {rms} m");
+}
+
+#[tokio::test]
+async fn a_stopped_exercise_has_about_1000_csv_rows_per_second() {
+    let app = spawn_app().await;
+    let client = app.therapist().await;
+    let (session, _) = client.new_session().await;
+    let e = body(client.start_exercise(&session, &circle(0.015, 30.0)).await).await;
+    let eid = e["id"].as_str().unwrap().to_owned();
+
+    tokio::time::sleep(Duration::from_secs(2)).await;
+    let r = client
+        .post_empty(&format!("/api/v1/sessions/{session}/exercises/{eid}/stop"))
+        .await;
+    assert_eq!(r.status(), StatusCode::OK);
+    let ended = client
+        .wait_exercise_ended(&session, &eid, Duration::from_secs(10))
+        .await;
+
+    let r = client.telemetry_csv(&session, &eid).await;
+    assert_eq!(r.status(), StatusCode::OK);
+    assert!(
+        r.headers()["content-type"]
+            .to_str()
+            .unwrap()
+            .starts_with("text/csv")
+    );
+    let text = r.text().await.unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(header[0], "t_s");
+    for c in [
+        "ref.gh_x_m",
+        "pos.gh_x_m",
+        "ref.gh_z_m",
+        "pos.gh_z_m",
+        "force.ee_fx_n",
+    ] {
+        column(&header, c);
+    }
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert!(rows.iter().all(|r| r.len() == header.len()));
+    let t: Vec<f64> = rows.iter().map(|r| r[0].parse().unwrap()).collect();
+    let duration_s = t.last().unwrap() - t.first().unwrap();
+    assert!(duration_s > 2.0, "recorded {duration_s} s");
+    let rate = (rows.len() - 1) as f64 / duration_s;
+    assert!(
+        (950.0..=1050.0).contains(&rate),
+        "{} rows over {duration_s} s = {rate}/s",
+        rows.len()
+    );
+    let backwards: Vec<_> = t
+        .windows(2)
+        .enumerate()
+        .filter(|(_, w)| w[1] <= w[0])
+        .take(3)
+        .collect();
+    assert!(backwards.is_empty(), "time increases: {backwards:?}");
+    // The stored metrics agree with the samples.
+    let metrics: &Value = &ended["metrics"];
+    assert_eq!(metrics["samples"].as_u64().unwrap() as usize, rows.len());
+}
+
+#[tokio::test]
+async fn a_websocket_without_a_cookie_or_with_a_bad_rate_is_refused() {
+    let app = spawn_app().await;
+    let client = app.therapist().await;
+    let device = client.device_of("assiston_arm").await;
+    let anon = app.anonymous();
+    problem(
+        anon.get(&format!("/api/v1/devices/{device}/telemetry"))
+            .await,
+        StatusCode::UNAUTHORIZED,
+    )
+    .await;
+    let url = format!(
+        "ws://127.0.0.1:{}/api/v1/devices/{device}/telemetry",
+        app.port
+    );
+    assert!(tokio_tungstenite::connect_async(url).await.is_err());
+    let r = client
+        .http
+        .get(format!(
+            "{}/api/v1/devices/{device}/telemetry?rate_hz=5000",
+            client.base
+        ))
+        .header("cookie", client.cookie.clone().unwrap())
+        .header("connection", "upgrade")
+        .header("upgrade", "websocket")
+        .header("sec-websocket-version", "13")
+        .header("sec-websocket-key", "dGhlIHNhbXBsZSBub25jZQ==")
+        .send()
+        .await
+        .unwrap();
+    problem(r, StatusCode::UNPROCESSABLE_ENTITY).await;
+}

@@ -1,0 +1,55 @@
+// Live GH-centre plot and current phase / repetition / position.
+import { GhPlot } from '../plot.js';
+import { fmtNum } from '../format.js';
+
+const $ = (id) => document.getElementById(id);
+
+let plot = null;
+let last = null;        // last sample received
+let live = false;
+let pending = false;
+
+export function initLive() {
+  plot = new GhPlot($('plot-container'));
+}
+
+/** Create the chart (call once the app view is visible). */
+export function ensurePlot() { plot.ensure(); }
+
+export function pushSamples(samples) {
+  if (!live) return; // never mix data into a chart marked "not live"
+  plot.push(samples);
+  last = samples[samples.length - 1];
+  if (!pending) {
+    pending = true;
+    requestAnimationFrame(() => { pending = false; renderValues(); });
+  }
+}
+
+export function telemetryGap() { plot.gap(); }
+
+/** Connection status → live or not; on every new connection the old trace is dropped. */
+export function setConnStatus(status) {
+  const nowLive = status === 'live';
+  if (nowLive && !live) { plot.clear(); last = null; }
+  live = nowLive;
+  $('plot-container').dataset.live = String(live);
+  const ov = $('plot-overlay');
+  ov.hidden = live;
+  ov.textContent = {
+    offline: 'No device selected',
+    connecting: 'Connecting…',
+    stale: 'No data — NOT LIVE',
+    lost: 'Connection lost — NOT LIVE',
+  }[status] || 'Not live';
+  renderValues();
+}
+
+function renderValues() {
+  const s = live ? last : null;
+  const mm = (v) => (typeof v === 'number' && Number.isFinite(v) ? fmtNum(v * 1000) : '—');
+  $('live-phase').textContent = s && s.phase ? String(s.phase) : '—';
+  $('live-rep').textContent = s && typeof s.rep === 'number' ? String(s.rep) : '—';
+  $('live-x').textContent = s && s.pos ? mm(s.pos.gh_x_m) : '—';
+  $('live-z').textContent = s && s.pos ? mm(s.pos.gh_z_m) : '—';
+}
