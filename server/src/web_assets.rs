@@ -1,4 +1,7 @@
 //! The dashboard (`/web`), embedded at compile time so the binary serves it from anywhere.
+//!
+//! For work on the dashboard, `EXOARM_WEB_DIR=web` serves the files from disk
+//! instead, so an edit shows on reload without rebuilding.
 
 use axum::extract::Path;
 use axum::http::{HeaderValue, StatusCode, header};
@@ -21,10 +24,17 @@ fn content_type(path: &str) -> &'static str {
     }
 }
 
+fn read(path: &str) -> Option<Vec<u8>> {
+    match std::env::var_os("EXOARM_WEB_DIR") {
+        Some(dir) => std::fs::read(std::path::Path::new(&dir).join(path)).ok(),
+        None => WEB.get_file(path).map(|f| f.contents().to_vec()),
+    }
+}
+
 fn serve(path: &str) -> Response {
-    match WEB.get_file(path) {
-        Some(file) => {
-            let mut r = file.contents().into_response();
+    match read(path) {
+        Some(bytes) => {
+            let mut r = bytes.into_response();
             let headers = r.headers_mut();
             headers.insert(
                 header::CONTENT_TYPE,

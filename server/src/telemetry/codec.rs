@@ -155,3 +155,62 @@ pub fn phase_name(code: u8) -> &'static str {
         .unwrap_or(Phase::Idle)
         .as_str()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+    use exoarm_control::runtime::{DeviceState, MAX_DOFS, MAX_FORCES};
+
+    fn sample(i: usize) -> Sample {
+        let t = i as f64 * 0.001;
+        let mut reference = [f64::NAN; MAX_DOFS];
+        let mut position = [f64::NAN; MAX_DOFS];
+        let mut force = [f64::NAN; MAX_FORCES];
+        reference[2] = 0.02 * t.sin();
+        position[2] = 0.02 * t.sin() + 1e-5;
+        position[7] = 5.0 + t;
+        force[0] = -3.5 * t;
+        Sample {
+            t_s: 100.0 + t,
+            exercise_t_s: t,
+            exercise_token: 7,
+            state: DeviceState::Running,
+            phase: if i < 3 { Phase::RampIn } else { Phase::Steady },
+            rep: (i / 4) as u32,
+            reference,
+            position,
+            force,
+        }
+    }
+
+    #[test]
+    fn a_chunk_round_trips_with_f32_precision() {
+        let samples: Vec<Sample> = (0..10).map(sample).collect();
+        let bytes = encode(&samples, &[2, 7], 1);
+        let chunk = decode(&bytes).unwrap();
+
+        assert_eq!(chunk.len(), 10);
+        assert_eq!(chunk.reference.len(), 2);
+        for (i, s) in samples.iter().enumerate() {
+            assert_eq!(chunk.t_s[i], s.exercise_t_s, "time is kept exactly");
+            assert_relative_eq!(f64::from(chunk.reference[0][i]), s.reference[2], epsilon = 1e-7);
+            assert_relative_eq!(f64::from(chunk.position[1][i]), s.position[7], max_relative = 1e-6);
+            assert!(chunk.reference[1][i].is_nan(), "no reference stays no reference");
+            assert_relative_eq!(f64::from(chunk.force[0][i]), s.force[0], max_relative = 1e-6);
+            assert_eq!(phase_name(chunk.phase[i]), s.phase.as_str());
+            assert_eq!(chunk.rep[i], s.rep);
+        }
+    }
+
+    #[test]
+    fn truncated_or_unknown_chunks_are_errors_not_panics() {
+        let bytes = encode(&[sample(0), sample(1)], &[2], 1);
+        for cut in [0, 1, 8, bytes.len() - 1] {
+            assert_eq!(decode(&bytes[..cut]), Err(DecodeError::Truncated), "cut at {cut}");
+        }
+        let mut wrong = bytes.clone();
+        wrong[0] = 99;
+        assert_eq!(decode(&wrong), Err(DecodeError::Version(99)));
+    }
+}
