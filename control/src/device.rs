@@ -6,6 +6,7 @@
 //! and the per-patient prescription"); every choice not printed in the seeds is marked
 //! "assumed" in its comment.
 
+pub use crate::kinematics::oc5::Oc5Geometry;
 use crate::kinematics::rrp3::{HOME_Q_RAD, Rrp3Geometry};
 
 /// Supported device models.
@@ -87,23 +88,6 @@ pub struct Geometry {
     /// Overconstrained double-spherical manipulator (5-DoF device only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub oc5: Option<Oc5Geometry>,
-}
-
-/// Thesis geometry of the overconstrained 5-DoF manipulator (kinematics.md §5, 001 §4).
-/// Not used by any kinematics yet (its kinematics land in a later step); exposed so clients see
-/// the parameters the device is described with.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-pub struct Oc5Geometry {
-    /// Upper 3-RRR legs, first link angle, rad (85°).
-    pub upper_alpha1_rad: f64,
-    /// Upper 3-RRR legs, second link angle, rad (95°).
-    pub upper_alpha2_rad: f64,
-    /// Bottom 3-RRRR legs, link angles gamma1..3, rad (85°, 95°, 35°).
-    pub bottom_gamma_rad: [f64; 3],
-    /// Bottom base angles kappa, rad (120°, 110°, 220°).
-    pub bottom_kappa_rad: [f64; 3],
-    /// Bottom base angles epsilon, rad (−180°, −160°, −200°).
-    pub bottom_epsilon_rad: [f64; 3],
 }
 
 /// Limits of one motor, expressed on the joint side of its transmission.
@@ -651,13 +635,7 @@ impl DeviceDescription {
                     force_channels: &OC5_FORCES,
                     geometry: Geometry {
                         rrp3: None,
-                        oc5: Some(Oc5Geometry {
-                            upper_alpha1_rad: deg(85.0),
-                            upper_alpha2_rad: deg(95.0),
-                            bottom_gamma_rad: [deg(85.0), deg(95.0), deg(35.0)],
-                            bottom_kappa_rad: [deg(120.0), deg(110.0), deg(220.0)],
-                            bottom_epsilon_rad: [deg(-180.0), deg(-160.0), deg(-200.0)],
-                        }),
+                        oc5: Some(Oc5Geometry::default()),
                     },
                     limits: Limits {
                         control_rate_hz: 1000.0,

@@ -1,10 +1,14 @@
 //! Kinematics of the exoskeleton mechanisms (SI units, see `shared/docs/kinematics.md`).
 //!
-//! Only the 3RRP shoulder mechanism of AssistOn-Arm is implemented in this step
-//! (kinematics.md §1); the Schmidt coupling, the forearm–wrist module and the
-//! overconstrained 5-DoF manipulator follow in later work.
+//! AssistOn-Arm: [`rrp3`] (3RRP shoulder, §1), [`schmidt`] (elbow coupling, §2),
+//! [`wrist`] (forearm–wrist module, §3), [`arm`] (the whole chain, §4).
+//! The overconstrained 5-DoF manipulator: [`oc5`] (§5).
 
+pub mod arm;
+pub mod oc5;
 pub mod rrp3;
+pub mod schmidt;
+pub mod wrist;
 
 /// Why a kinematic request could not be answered. Never NaN: every failure is one of these.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
@@ -49,4 +53,32 @@ pub enum KinematicsError {
     /// The configuration is (numerically) singular: the Jacobian cannot be formed or inverted.
     #[error("the configuration is singular (the Jacobian is not invertible there)")]
     Singular,
+    /// The configuration is within the configured distance of a singularity.
+    #[error(
+        "the configuration is too close to a singularity: {measure} = {value:.3e}, below the threshold {threshold:.3e}"
+    )]
+    NearSingular {
+        /// Which measure, e.g. `"|det J| of the upper manipulator"`.
+        measure: &'static str,
+        /// Its value here.
+        value: f64,
+        /// The refusal threshold.
+        threshold: f64,
+    },
+    /// A closure equation has no real solution for this pose (e.g. a leg cannot reach).
+    #[error("no solution: {what}")]
+    NoSolution {
+        /// What could not be solved, e.g. `"upper leg 2 cannot reach the platform axis"`.
+        what: &'static str,
+    },
+    /// A numeric inverse stopped without meeting its tolerance.
+    #[error(
+        "the numeric inverse did not converge: residual {residual:.3e} after {iterations} iterations"
+    )]
+    DidNotConverge {
+        /// Iterations run.
+        iterations: usize,
+        /// Final residual (position m + orientation rad, as documented by the solver).
+        residual: f64,
+    },
 }

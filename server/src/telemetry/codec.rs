@@ -194,10 +194,25 @@ mod tests {
         assert_eq!(chunk.reference.len(), 2);
         for (i, s) in samples.iter().enumerate() {
             assert_eq!(chunk.t_s[i], s.exercise_t_s, "time is kept exactly");
-            assert_relative_eq!(f64::from(chunk.reference[0][i]), s.reference[2], epsilon = 1e-7);
-            assert_relative_eq!(f64::from(chunk.position[1][i]), s.position[7], max_relative = 1e-6);
-            assert!(chunk.reference[1][i].is_nan(), "no reference stays no reference");
-            assert_relative_eq!(f64::from(chunk.force[0][i]), s.force[0], max_relative = 1e-6);
+            assert_relative_eq!(
+                f64::from(chunk.reference[0][i]),
+                s.reference[2],
+                epsilon = 1e-7
+            );
+            assert_relative_eq!(
+                f64::from(chunk.position[1][i]),
+                s.position[7],
+                max_relative = 1e-6
+            );
+            assert!(
+                chunk.reference[1][i].is_nan(),
+                "no reference stays no reference"
+            );
+            assert_relative_eq!(
+                f64::from(chunk.force[0][i]),
+                s.force[0],
+                max_relative = 1e-6
+            );
             assert_eq!(phase_name(chunk.phase[i]), s.phase.as_str());
             assert_eq!(chunk.rep[i], s.rep);
         }
@@ -207,7 +222,11 @@ mod tests {
     fn truncated_or_unknown_chunks_are_errors_not_panics() {
         let bytes = encode(&[sample(0), sample(1)], &[2], 1);
         for cut in [0, 1, 8, bytes.len() - 1] {
-            assert_eq!(decode(&bytes[..cut]), Err(DecodeError::Truncated), "cut at {cut}");
+            assert_eq!(
+                decode(&bytes[..cut]),
+                Err(DecodeError::Truncated),
+                "cut at {cut}"
+            );
         }
         let mut wrong = bytes.clone();
         wrong[0] = 99;

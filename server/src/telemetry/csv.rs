@@ -68,8 +68,14 @@ mod tests {
 
     #[test]
     fn the_header_follows_the_contract_and_empty_references_stay_empty() {
-        let layout = ChannelLayout { dofs: vec!["gh_x_m".into()], forces: vec!["ee_fx_n".into()] };
-        assert_eq!(layout.header(), "t_s,ref.gh_x_m,pos.gh_x_m,force.ee_fx_n,phase,rep\n");
+        let layout = ChannelLayout {
+            dofs: vec!["gh_x_m".into()],
+            forces: vec!["ee_fx_n".into()],
+        };
+        assert_eq!(
+            layout.header(),
+            "t_s,ref.gh_x_m,pos.gh_x_m,force.ee_fx_n,phase,rep\n"
+        );
         let chunk = DecodedChunk {
             t_s: vec![0.0, 0.001],
             reference: vec![vec![f32::NAN, 0.5]],
@@ -80,6 +86,9 @@ mod tests {
         };
         let mut out = String::new();
         write_rows(&mut out, &chunk);
-        assert_eq!(out, "0.000000,,0.25,1.5,ramp_in,0\n0.001000,0.5,0.5,-2,steady,1\n");
+        assert_eq!(
+            out,
+            "0.000000,,0.25,1.5,ramp_in,0\n0.001000,0.5,0.5,-2,steady,1\n"
+        );
     }
 }
