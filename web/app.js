@@ -8,8 +8,8 @@ import { renderTopbar } from './views/topbar.js';
 import { initPatients, loadPatients, renderPatients } from './views/patients.js';
 import { initDevices, loadDevices, refreshDevice, renderDevices } from './views/devices.js';
 import { initSession, renderSession, restoreSession, forget } from './views/session.js';
-import { initExercise, renderExercise, watchExercise, stopWatching, onDeviceState } from './views/exercise.js';
-import { initSafety, renderSafety, showEvent } from './views/safety.js';
+import { initExercise, renderExercise, watchExercise, stopWatching, onDeviceState, onExerciseMessage } from './views/exercise.js';
+import { initSafety, renderSafety, showEvent, homingSamples, startHoming, endHoming } from './views/safety.js';
 import { initLive, ensurePlot, pushSamples, setConnStatus, telemetryGap } from './views/live.js';
 import { renderMetrics } from './views/metrics.js';
 
@@ -26,14 +26,17 @@ const telemetry = new TelemetryClient({
     // (Re)connected: changes may have been missed while away — re-read the device.
     if (status === 'live' && !wasLive && state.deviceId) refreshDevice(state.deviceId);
   },
-  onSamples: (samples) => pushSamples(samples),
+  onSamples: (samples) => { pushSamples(samples); homingSamples(samples); },
   onGap: () => telemetryGap(),
   onState: (devState) => {
+    // Reset (by anyone): the device now drives back to its home pose while reported "idle".
+    if (devState === 'idle' && (state.deviceState === 'estop' || state.deviceState === 'fault')) startHoming();
     const devices = state.devices.map((d) => (String(d.id) === String(state.deviceId) ? { ...d, state: devState } : d));
     update({ deviceState: devState, devices });
     onDeviceState(devState);
   },
   onEvent: (msg) => showEvent(msg),
+  onExercise: (msg) => onExerciseMessage(msg),
   onDisconnect: () => checkAuth(),
 });
 
@@ -76,6 +79,7 @@ function showView(name) {
 
 function teardown() {
   telemetry.stop();
+  endHoming();
   stopWatching();
   update({
     user: null, canControl: false, patients: [], patientId: '', devices: [], deviceId: '',

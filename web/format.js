@@ -50,8 +50,11 @@ export function metricUnit(key) {
   return { label: humanize(key), unit: '', factor: 1 };
 }
 
+const ACRONYMS = { gh: 'GH', rms: 'RMS', rrp: 'RRP', ie: 'IE', rom: 'ROM', ee: 'EE', sh: 'SH' };
+
 export function humanize(key) {
-  const s = String(key).replace(/[_.]+/g, ' ').trim();
+  const s = String(key).replace(/[_.]+/g, ' ').trim()
+    .split(' ').map((w) => ACRONYMS[w.toLowerCase()] || w).join(' ');
   return s ? s[0].toUpperCase() + s.slice(1) : String(key);
 }
 

@@ -13,6 +13,7 @@ export const state = {
   session: null,         // {id, state, patient_id?, device_id?, exercises?}
   exercise: null,        // the current/last exercise {id, state, ...}
   results: null,         // {sessionId, exercises: [...]} from GET /sessions/{id}
+  homing: false,         // after a reset: the device returns to its home pose (still "idle" on the API)
 };
 
 const listeners = new Set();

@@ -13,7 +13,7 @@ export class TelemetryClient {
   /**
    * @param {object} h handlers
    *   onStatus({status, retryInS, gaps})  status: connecting|live|stale|lost|offline
-   *   onSamples(samples, msg)  onState(state, msg)  onEvent(msg)
+   *   onSamples(samples, msg)  onState(state, msg)  onEvent(msg)  onExercise(msg)
    *   onDisconnect()  — after a failed/closed connection (e.g. to re-check auth)
    */
   constructor(h) {
@@ -112,6 +112,9 @@ export class TelemetryClient {
         break;
       case 'event':
         this.h.onEvent?.(msg);
+        break;
+      case 'exercise': // server extension: an exercise ended (completed|stopped|aborted)
+        this.h.onExercise?.(msg);
         break;
       default:
         break; // unknown message types are ignored (forward compatible)

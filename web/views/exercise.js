@@ -7,9 +7,8 @@ import { refreshSession, persist } from './session.js';
 
 const $ = (id) => document.getElementById(id);
 
-/** Human range of the scapular translations (device-facts, Table 4.1). */
+/** Human range of the scapular translations (device-facts, Table 4.1) — a hint; the server enforces it. */
 export const AMPLITUDE_MAX_MM = { elevation: 30, protraction: 25, circle: 25, figure_eight: 25 };
-export const AMPLITUDE_MIN_MM = 0.5;
 export const FREQ_MIN_HZ = 0.05;
 export const FREQ_MAX_HZ = 1.0;
 const FIELDS = ['pattern', 'amplitude_mm', 'frequency_hz', 'mode', 'repetitions', 'duration_s'];
@@ -54,12 +53,11 @@ export function readForm() {
   const mode = $('param-mode').value;
   const amp = num('param-amplitude_mm');
   const freq = num('param-frequency_hz');
-  const maxAmp = AMPLITUDE_MAX_MM[pattern] ?? 25;
+  // Ranges are the server's to enforce (its 422 message names the limit and why, and is
+  // shown beside the field); here only what cannot be sent at all is caught.
   if (!AMPLITUDE_MAX_MM[pattern]) errors.pattern = 'Choose a pattern.';
-  if (!Number.isFinite(amp)) errors.amplitude_mm = 'Enter an amplitude in mm.';
-  else if (amp < AMPLITUDE_MIN_MM || amp > maxAmp) errors.amplitude_mm = `Amplitude must be ${AMPLITUDE_MIN_MM}–${maxAmp} mm for ${pattern.replace('_', ' ')}.`;
-  if (!Number.isFinite(freq)) errors.frequency_hz = 'Enter a frequency in Hz.';
-  else if (freq < FREQ_MIN_HZ || freq > FREQ_MAX_HZ) errors.frequency_hz = `Frequency must be ${FREQ_MIN_HZ}–${FREQ_MAX_HZ} Hz.`;
+  if (!Number.isFinite(amp) || amp <= 0) errors.amplitude_mm = 'Enter an amplitude in mm (more than 0).';
+  if (!Number.isFinite(freq) || freq <= 0) errors.frequency_hz = 'Enter a frequency in Hz (more than 0).';
   if (!['passive', 'active_assisted', 'active', 'resistive'].includes(mode)) errors.mode = 'Choose a mode.';
   const params = { pattern, amplitude_m: mmToM(amp), frequency_hz: freq };
   if (limitKind() === 'repetitions') {
@@ -87,7 +85,7 @@ function updateHints() {
   const pattern = $('param-pattern').value;
   const max = AMPLITUDE_MAX_MM[pattern] ?? 25;
   $('param-amplitude_mm').max = String(max);
-  $('amplitude-range').textContent = `${AMPLITUDE_MIN_MM}–${max} mm`;
+  $('amplitude-range').textContent = `up to ${max} mm`;
   const f = num('param-frequency_hz');
   let txt = '';
   if (Number.isFinite(f) && f > 0) {
@@ -162,6 +160,15 @@ export function onDeviceState(devState) {
   }
 }
 
+/** Telemetry `{"type":"exercise","exercise_id","state"}`: the exercise ended — show it and fetch the metrics. */
+export function onExerciseMessage(msg) {
+  const ex = state.exercise;
+  if (!ex || String(msg.exercise_id) !== String(ex.id) || typeof msg.state !== 'string') return;
+  if (ex.state !== msg.state) update({ exercise: { ...ex, state: msg.state } });
+  pollsAfterEnd = 0;
+  schedulePoll(150);
+}
+
 async function action(name) {
   const ex = state.exercise;
   const err = $('exercise-control-error');
@@ -216,6 +223,8 @@ export function initExercise(ctx) {
       update({ exercise: { type: body.type, mode: body.mode, params: body.params, state: 'running', ...ex } });
       persist();
       ctx.onExerciseStarted?.();
+      // Keep the live plot and Pause / Stop in view (the form may have been scrolled to reach Start).
+      $('live-panel').scrollIntoView({ block: 'nearest' });
       watchExercise();
     } catch (e) {
       if (e.status === 422 || e.fieldErrors.length) showServerErrors(e);
@@ -243,11 +252,12 @@ export function renderExercise(s) {
   const live = s.conn.status === 'live'; // no motion without live feedback on screen
   $('exercise-fieldset').disabled = !s.session || active || !supported || submitting;
   const start = $('exercise-start');
-  start.disabled = !s.session || active || !supported || submitting || latched || !live;
+  start.disabled = !s.session || active || !supported || submitting || latched || !live || s.homing;
   start.textContent = submitting ? 'Starting…'
     : !s.session ? 'Start a session first'
     : latched ? 'Reset the device first'
     : !live ? 'Waiting for live telemetry…'
+    : s.homing ? 'Device returning to home pose…'
     : 'Start exercise';
 
   $('exercise-pause').disabled = busyAction || !ex || ex.state !== 'running';

@@ -1,6 +1,5 @@
 // Live GH-centre plot and current phase / repetition / position.
 import { GhPlot } from '../plot.js';
-import { fmtNum } from '../format.js';
 
 const $ = (id) => document.getElementById(id);
 
@@ -47,7 +46,8 @@ export function setConnStatus(status) {
 
 function renderValues() {
   const s = live ? last : null;
-  const mm = (v) => (typeof v === 'number' && Number.isFinite(v) ? fmtNum(v * 1000) : '—');
+  // 0.1 mm resolution, fixed width (no "5.65e-19" or sensor noise in the last digits; no "-0.0").
+  const mm = (v) => (typeof v === 'number' && Number.isFinite(v) ? (Math.round(v * 10000) / 10 || 0).toFixed(1) : '—');
   $('live-phase').textContent = s && s.phase ? String(s.phase) : '—';
   $('live-rep').textContent = s && typeof s.rep === 'number' ? String(s.rep) : '—';
   $('live-x').textContent = s && s.pos ? mm(s.pos.gh_x_m) : '—';

@@ -9,7 +9,13 @@ const $ = (id) => document.getElementById(id);
 const CONFIRM_WINDOW_S = 5;
 const CONFIRM_GUARD_MS = 400; // a double tap on "Reset" must not confirm it
 
+const HOMING_REST_S = 1.0;      // at rest: no measured DoF moved more than HOMING_EPS over this long
+const HOMING_EPS = 2e-4;        // m or rad
+const HOMING_MAX_MS = 20000;    // give up waiting (the server still refuses a start while unsafe)
+
 let confirmTimer = null;
+let homingTimer = null;
+let restRef = null;             // {t_s, pos} of the sample the current "at rest" stretch started with
 let armedAt = 0;
 let estopBusy = false;
 
@@ -73,6 +79,7 @@ async function confirmReset(ctx) {
   btn.disabled = true;
   try {
     await api.resetDevice(id);
+    startHoming();
     update({ deviceState: 'idle' });
     refreshDevice(id);
   } catch (e) {
@@ -82,8 +89,43 @@ async function confirmReset(ctx) {
   }
 }
 
+// ---- homing after a reset ----
+// The API reports "idle" while the device drives back to its home pose and answers a start
+// with 409 until it is there; the telemetry shows the motion, so wait for it to settle.
+export function startHoming() {
+  restRef = null;
+  clearTimeout(homingTimer);
+  homingTimer = setTimeout(endHoming, HOMING_MAX_MS);
+  update({ homing: true });
+}
+
+export function endHoming() {
+  clearTimeout(homingTimer);
+  homingTimer = null;
+  restRef = null;
+  if (state.homing) update({ homing: false });
+}
+
+/** Feed live samples: ends the homing phase once the measured positions have settled. */
+export function homingSamples(samples) {
+  if (!state.homing) return;
+  for (const smp of samples) {
+    if (!smp || !smp.pos || typeof smp.t_s !== 'number') continue;
+    if (!restRef) { restRef = smp; continue; }
+    let moved = false;
+    for (const [k, v] of Object.entries(smp.pos)) {
+      const r = restRef.pos[k];
+      if (typeof v === 'number' && typeof r === 'number' && Math.abs(v - r) > HOMING_EPS) { moved = true; break; }
+    }
+    if (moved || smp.t_s < restRef.t_s) restRef = smp;
+    else if (smp.t_s - restRef.t_s >= HOMING_REST_S) { endHoming(); return; }
+  }
+}
+
 /** Show a safety event from the telemetry stream. */
 export function showEvent(msg) {
+  // An e-stop already has its own (latched, red) banner; a second one would only cover the screen.
+  if (msg.kind === 'estop') return;
   $('event-kind').textContent = humanize(msg.kind || 'event');
   $('event-detail').textContent = msg.detail || '';
   $('event-time').textContent = new Date().toLocaleTimeString();

@@ -110,7 +110,13 @@ export function renderSession(s) {
   const dev = s.devices.find((d) => String(d.id) === String(s.deviceId));
   const p = selectedPatient();
   if (s.session) {
-    st.textContent = `Session ${s.session.id} open — ${p ? p.display_name : 'patient'} on ${dev ? modelName(dev.model) : 'device'} ${s.deviceId}.`;
+    // Patient and device panels are hidden while the session is open: name them here.
+    const who = document.createElement('strong');
+    who.textContent = p ? p.display_name : 'patient';
+    const id = document.createElement('span');
+    id.className = 'session-id';
+    id.textContent = `session ${s.session.id}`;
+    st.replaceChildren(who, ` on ${dev ? modelName(dev.model) : 'device'} ${s.deviceId}`, id);
     st.dataset.sessionId = String(s.session.id);
   } else {
     st.textContent = 'No session open. Choose a patient and a device, then start a session.';

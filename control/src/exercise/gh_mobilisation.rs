@@ -215,6 +215,10 @@ impl GhMobilisationPlan {
     }
 }
 
+/// Smallest prescribable amplitude, m: below the 3RRP's tracking error and the
+/// scale a therapist can see, a smaller motion is no exercise (assumed, 1 mm).
+pub const MIN_AMPLITUDE_M: f64 = 0.001;
+
 /// Default translational stiffness per mode, N/m. Until the mode-specific laws land (next
 /// issue) every mode runs the same task-space impedance and differs only in this default:
 /// passive is stiff (the device moves the limb), the others progressively softer so the
@@ -268,12 +272,16 @@ pub fn plan(
     };
 
     let amplitude_m = super::required_number(params, "amplitude_m", &mut errors).and_then(|a| {
-        if a > 0.0 {
+        if a >= MIN_AMPLITUDE_M {
             Some(a)
         } else {
             errors.push(field(
                 "params.amplitude_m",
-                format!("amplitude must be greater than 0 mm (got {:.1} mm)", mm(a)),
+                format!(
+                    "amplitude must be at least {:.0} mm (got {:.1} mm)",
+                    mm(MIN_AMPLITUDE_M),
+                    mm(a)
+                ),
             ));
             None
         }
@@ -309,13 +317,13 @@ pub fn plan(
         if a > allowed + 1e-12 {
             let why = match p {
                 GhPattern::Elevation => {
-                    "scapular elevation/depression is 30 mm up / 50 mm down in the human range (000 Table 4.1)"
+                    "scapular elevation/depression is 30 mm up / 50 mm down in the human range (AssistOn-Arm thesis, Table 4.1)"
                 }
                 GhPattern::Protraction => {
-                    "scapular protraction/retraction is 25 mm / 25 mm in the human range (000 Table 4.1)"
+                    "scapular protraction/retraction is 25 mm / 25 mm in the human range (AssistOn-Arm thesis, Table 4.1)"
                 }
                 GhPattern::Circle | GhPattern::FigureEight => {
-                    "the pattern reaches ±A horizontally and protraction/retraction is 25 mm / 25 mm in the human range (000 Table 4.1)"
+                    "the pattern reaches ±A horizontally and protraction/retraction is 25 mm / 25 mm in the human range (AssistOn-Arm thesis, Table 4.1)"
                 }
             };
             errors.push(field(

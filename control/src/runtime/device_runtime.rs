@@ -806,6 +806,7 @@ impl<H: Hardware> DeviceRuntime<H> {
 
     fn phase(&self) -> Phase {
         match self.state {
+            DeviceState::Idle if self.homing => Phase::Homing,
             DeviceState::Idle | DeviceState::Estop | DeviceState::Fault => Phase::Idle,
             DeviceState::Running => self.exercise.map_or(Phase::Idle, |e| e.phase),
             DeviceState::Paused => Phase::Paused,

@@ -78,6 +78,8 @@ pub enum Phase {
     Stopping,
     /// Protective stop: holding still before going limp.
     Holding,
+    /// Idle, moving back to the home pose (after a reset); exercises start once home.
+    Homing,
 }
 
 impl Phase {
@@ -91,6 +93,7 @@ impl Phase {
             Phase::Paused => "paused",
             Phase::Stopping => "stopping",
             Phase::Holding => "holding",
+            Phase::Homing => "homing",
         }
     }
 }

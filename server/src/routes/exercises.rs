@@ -210,19 +210,39 @@ async fn running_exercise(
     Ok((device, row))
 }
 
-async fn control(
-    user: CurrentUser,
-    state: AppState,
-    session_id: String,
-    exercise_id: String,
+/// What one exercise-control endpoint does.
+struct Control {
     command: Command,
     new_state: &'static str,
     action: &'static str,
+}
+
+const PAUSE: Control = Control {
+    command: Command::Pause,
+    new_state: "paused",
+    action: "pause exercises",
+};
+const RESUME: Control = Control {
+    command: Command::Resume,
+    new_state: "running",
+    action: "resume exercises",
+};
+const STOP: Control = Control {
+    command: Command::Stop,
+    new_state: "stopping",
+    action: "stop exercises",
+};
+
+async fn control(
+    user: CurrentUser,
+    state: AppState,
+    (session_id, exercise_id): (String, String),
+    what: Control,
 ) -> ApiResult<Json<Value>> {
-    user.require_operator(action)?;
+    user.require_operator(what.action)?;
     let (device, _) = running_exercise(&state, &session_id, &exercise_id).await?;
-    device.send(command).await.map_err(command_error)?;
-    db::sessions::set_exercise_state(&state.pool, &exercise_id, new_state).await?;
+    device.send(what.command).await.map_err(command_error)?;
+    db::sessions::set_exercise_state(&state.pool, &exercise_id, what.new_state).await?;
     let row = db::sessions::exercise(&state.pool, &session_id, &exercise_id)
         .await?
         .ok_or_else(|| ApiError::not_found("exercise", &exercise_id))?;
@@ -231,53 +251,28 @@ async fn control(
     Ok(Json(v))
 }
 
+type Ids = Path<(String, String)>;
+
 async fn pause(
     user: CurrentUser,
     State(state): State<AppState>,
-    Path((sid, eid)): Path<(String, String)>,
+    Path(ids): Ids,
 ) -> ApiResult<Json<Value>> {
-    control(
-        user,
-        state,
-        sid,
-        eid,
-        Command::Pause,
-        "paused",
-        "pause exercises",
-    )
-    .await
+    control(user, state, ids, PAUSE).await
 }
 
 async fn resume(
     user: CurrentUser,
     State(state): State<AppState>,
-    Path((sid, eid)): Path<(String, String)>,
+    Path(ids): Ids,
 ) -> ApiResult<Json<Value>> {
-    control(
-        user,
-        state,
-        sid,
-        eid,
-        Command::Resume,
-        "running",
-        "resume exercises",
-    )
-    .await
+    control(user, state, ids, RESUME).await
 }
 
 async fn stop(
     user: CurrentUser,
     State(state): State<AppState>,
-    Path((sid, eid)): Path<(String, String)>,
+    Path(ids): Ids,
 ) -> ApiResult<Json<Value>> {
-    control(
-        user,
-        state,
-        sid,
-        eid,
-        Command::Stop,
-        "stopping",
-        "stop exercises",
-    )
-    .await
+    control(user, state, ids, STOP).await
 }

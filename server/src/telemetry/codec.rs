@@ -134,7 +134,8 @@ pub fn decode(bytes: &[u8]) -> Result<DecodedChunk, DecodeError> {
     })
 }
 
-const PHASES: [Phase; 7] = [
+/// Stored phase codes: append only, never reorder (stored chunks keep their codes).
+const PHASES: [Phase; 8] = [
     Phase::Idle,
     Phase::RampIn,
     Phase::Steady,
@@ -142,6 +143,7 @@ const PHASES: [Phase; 7] = [
     Phase::Paused,
     Phase::Stopping,
     Phase::Holding,
+    Phase::Homing,
 ];
 
 fn phase_code(p: Phase) -> u8 {

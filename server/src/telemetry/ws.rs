@@ -51,59 +51,47 @@ impl Decimator {
     }
 }
 
-fn push_number(out: &mut String, v: f64) {
-    // JSON has no NaN: callers skip non-finite values.
-    let _ = write!(out, "{v}");
+/// `"key":{"name":value,...}` for the finite values only (JSON has no NaN).
+fn write_named_values<'a>(
+    out: &mut String,
+    key: &str,
+    names: impl Iterator<Item = &'a str>,
+    values: &[f64],
+) {
+    let _ = write!(out, "\"{key}\":{{");
+    let mut first = true;
+    for (name, v) in names.zip(values) {
+        if v.is_finite() {
+            if !first {
+                out.push(',');
+            }
+            first = false;
+            let _ = write!(out, "\"{name}\":{v}");
+        }
+    }
+    out.push('}');
 }
 
 fn write_sample(out: &mut String, device: &DeviceHandle, s: &Sample) {
     let d = &device.description;
-    out.push_str("{\"t_s\":");
-    push_number(out, s.t_s);
-    out.push_str(",\"exercise_t_s\":");
-    push_number(out, s.exercise_t_s);
-    out.push_str(",\"ref\":{");
-    let mut first = true;
-    for (i, dof) in d.dofs.iter().enumerate() {
-        let v = s.reference[i];
-        if v.is_finite() {
-            if !first {
-                out.push(',');
-            }
-            first = false;
-            let _ = write!(out, "\"{}\":", dof.name);
-            push_number(out, v);
-        }
-    }
-    out.push_str("},\"pos\":{");
-    first = true;
-    for (i, dof) in d.dofs.iter().enumerate() {
-        let v = s.position[i];
-        if v.is_finite() {
-            if !first {
-                out.push(',');
-            }
-            first = false;
-            let _ = write!(out, "\"{}\":", dof.name);
-            push_number(out, v);
-        }
-    }
-    out.push_str("},\"force\":{");
-    first = true;
-    for (i, ch) in d.force_channels.iter().enumerate() {
-        let v = s.force[i];
-        if v.is_finite() {
-            if !first {
-                out.push(',');
-            }
-            first = false;
-            let _ = write!(out, "\"{}\":", ch.name);
-            push_number(out, v);
-        }
-    }
     let _ = write!(
         out,
-        "}},\"phase\":\"{}\",\"rep\":{},\"state\":\"{}\"}}",
+        "{{\"t_s\":{},\"exercise_t_s\":{},",
+        s.t_s, s.exercise_t_s
+    );
+    write_named_values(out, "ref", d.dofs.iter().map(|x| x.name), &s.reference);
+    out.push(',');
+    write_named_values(out, "pos", d.dofs.iter().map(|x| x.name), &s.position);
+    out.push(',');
+    write_named_values(
+        out,
+        "force",
+        d.force_channels.iter().map(|x| x.name),
+        &s.force,
+    );
+    let _ = write!(
+        out,
+        ",\"phase\":\"{}\",\"rep\":{},\"state\":\"{}\"}}",
         s.phase.as_str(),
         s.rep,
         s.state.as_str()
