@@ -6,8 +6,10 @@
 //! and the per-patient prescription"); every choice not printed in the seeds is marked
 //! "assumed" in its comment.
 
+pub use crate::kinematics::arm::ArmGeometry;
 pub use crate::kinematics::oc5::Oc5Geometry;
 use crate::kinematics::rrp3::{HOME_Q_RAD, Rrp3Geometry};
+pub use crate::kinematics::schmidt::SchmidtGeometry;
 
 /// Supported device models.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -88,6 +90,12 @@ pub struct Geometry {
     /// Overconstrained double-spherical manipulator (5-DoF device only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub oc5: Option<Oc5Geometry>,
+    /// Schmidt-coupling elbow (AssistOn-Arm only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub schmidt: Option<SchmidtGeometry>,
+    /// Whole-chain link offsets, sliders and column limits (AssistOn-Arm only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub arm: Option<ArmGeometry>,
 }
 
 /// Limits of one motor, expressed on the joint side of its transmission.
@@ -599,6 +607,8 @@ impl DeviceDescription {
                     geometry: Geometry {
                         rrp3: Some(Rrp3Geometry::default()),
                         oc5: None,
+                        schmidt: Some(SchmidtGeometry::default()),
+                        arm: Some(ArmGeometry::default()),
                     },
                     limits: Limits {
                         control_rate_hz: 1000.0,
@@ -636,6 +646,8 @@ impl DeviceDescription {
                     geometry: Geometry {
                         rrp3: None,
                         oc5: Some(Oc5Geometry::default()),
+                        schmidt: None,
+                        arm: None,
                     },
                     limits: Limits {
                         control_rate_hz: 1000.0,

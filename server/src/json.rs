@@ -108,6 +108,60 @@ impl<'a> Fields<'a> {
         }
     }
 
+    pub fn required_f64(&mut self, key: &str) -> Option<f64> {
+        if self.present(key).is_none() {
+            self.problem(key, "is required");
+            return None;
+        }
+        self.optional_f64(key)
+    }
+
+    /// A JSON array of exactly `N` finite numbers.
+    pub fn required_f64_array<const N: usize>(&mut self, key: &str) -> Option<[f64; N]> {
+        match self.present(key) {
+            None => {
+                self.problem(key, "is required");
+                None
+            }
+            Some(v) => match parse_f64_array::<N>(v) {
+                Ok(a) => Some(a),
+                Err(message) => {
+                    self.problem(key, message);
+                    None
+                }
+            },
+        }
+    }
+
+    /// A JSON array of `N` arrays of `M` finite numbers (a matrix, row-major).
+    pub fn required_matrix<const N: usize, const M: usize>(
+        &mut self,
+        key: &str,
+    ) -> Option<[[f64; M]; N]> {
+        let Some(v) = self.present(key) else {
+            self.problem(key, "is required");
+            return None;
+        };
+        let rows = match v.as_array() {
+            Some(rows) if rows.len() == N => rows,
+            _ => {
+                self.problem(key, format!("must be an array of {N} rows"));
+                return None;
+            }
+        };
+        let mut out = [[0.0; M]; N];
+        for (i, row) in rows.iter().enumerate() {
+            match parse_f64_array::<M>(row) {
+                Ok(r) => out[i] = r,
+                Err(message) => {
+                    self.problem(key, format!("row {i}: {message}"));
+                    return None;
+                }
+            }
+        }
+        Some(out)
+    }
+
     pub fn optional_object(&mut self, key: &str) -> Option<&'a Map<String, Value>> {
         match self.present(key) {
             None => None,
@@ -133,6 +187,21 @@ impl<'a> Fields<'a> {
     pub fn into_problems(self) -> Vec<FieldProblem> {
         self.problems
     }
+}
+
+fn parse_f64_array<const N: usize>(v: &Value) -> Result<[f64; N], String> {
+    let items = v
+        .as_array()
+        .filter(|a| a.len() == N)
+        .ok_or_else(|| format!("must be an array of {N} numbers"))?;
+    let mut out = [0.0; N];
+    for (slot, item) in out.iter_mut().zip(items) {
+        *slot = item
+            .as_f64()
+            .filter(|x| x.is_finite())
+            .ok_or_else(|| format!("must be an array of {N} finite numbers"))?;
+    }
+    Ok(out)
 }
 
 /// Exercise parameters as the control core reads them (`params.*` field names).

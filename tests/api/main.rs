@@ -5,6 +5,7 @@ mod devices;
 mod exercises;
 mod health;
 mod helpers;
+mod kinematics;
 mod patients;
 mod persistence;
 mod telemetry;

@@ -34,7 +34,7 @@ const MIN_SLIDER_FRACTION: f64 = 1e-9;
 const SINGULAR_TOLERANCE: f64 = 1e-9;
 
 /// Geometry of the 3RRP mechanism. Defaults are the built prototype (kinematics.md §1, 000 §3.1.1).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Rrp3Geometry {
     /// Arm lengths `l_i` from the base centre O to the arm tips, m (default 0.20 m each).
     pub arm_lengths_m: [f64; 3],
@@ -363,6 +363,118 @@ pub fn manipulability(jacobian: &Matrix3<f64>) -> f64 {
     jacobian.determinant().abs()
 }
 
+/// Distance from a singularity: the normalised manipulability
+/// `w = |det J(pose)| / |det J(centre)|`, dimensionless, in `(0, 1]` over the reachable set.
+///
+/// Derivation (from the closure matrices `A`, `B` of [`jacobian`]): `det J = det B / det A` with
+/// `det B = Π(−l_i c_i)`, `c_i = cos(q_i − a_i) = sqrt(1 − (K_i / l_i)²)` (the cosine between
+/// arm `i` and its prong, ≥ 0 on the `+sqrt` branch), and `det A = −(√3/2) Σ s_i` because the
+/// prong normals are 120° apart. Using `Σ s_i = Σ l_i c_i − S · Σ d_i = Σ l_i c_i`:
+///
+/// ```text
+/// w = Π c_i · Σ l_i / Σ (l_i c_i)
+/// ```
+///
+/// At the centre (`S = 0`, any `theta`) every `c_i = 1` and `w = 1`; since `Σ l_i c_i ≥
+/// min c · Σ l_i ≥ Π c · Σ l_i`, `w ≤ 1` everywhere, so `|det J(centre)|` is the maximum over the
+/// workspace (the thesis' normalisation, 000 §4.2). `det A` never vanishes for positive sliders
+/// (no parallel singularity), so `w → 0` exactly at the serial singularities, where an arm
+/// becomes perpendicular to its prong (`|K_i| → l_i`). `w` is independent of `theta` at the
+/// centre and decreases towards the edge of reachability (`|S| → l`, where a slider bottoms
+/// out).
+///
+/// Accepts any reachable pose (no workspace-disc check); unreachable poses fail as in
+/// [`inverse_reachable`].
+pub fn singularity_distance(
+    geometry: &Rrp3Geometry,
+    pose: &TaskPose,
+) -> Result<f64, KinematicsError> {
+    check_geometry(geometry)?;
+    check_pose_finite(pose)?;
+    let mut prod = 1.0;
+    let mut sum_l = 0.0;
+    let mut sum_lc = 0.0;
+    for i in 0..3 {
+        let l = geometry.arm_lengths_m[i];
+        let a = pose.theta_rad + PRONG_ANGLES_RAD[i];
+        let (sin_a, cos_a) = a.sin_cos();
+        let k = pose.x_m * sin_a - pose.z_m * cos_a;
+        if k.abs() >= l {
+            return Err(KinematicsError::Unreachable { arm: i });
+        }
+        let along = (l * l - k * k).sqrt();
+        if along - (pose.x_m * cos_a + pose.z_m * sin_a) <= MIN_SLIDER_FRACTION * l {
+            return Err(KinematicsError::Unreachable { arm: i });
+        }
+        let c = along / l;
+        prod *= c;
+        sum_l += l;
+        sum_lc += l * c;
+    }
+    Ok(prod * sum_l / sum_lc)
+}
+
+/// Largest grid accepted by [`translational_workspace`] per axis (larger requests are clamped).
+pub const MAX_WORKSPACE_GRID_N: usize = 1024;
+
+/// One grid point of [`translational_workspace`].
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct WorkspacePoint {
+    /// Horizontal GH position, m.
+    pub x_m: f64,
+    /// Vertical GH position, m.
+    pub z_m: f64,
+    /// Whether every arm reaches its prong with a positive slider ([`inverse_reachable`]).
+    pub reachable: bool,
+    /// [`singularity_distance`] (= `|det J| / max |det J|`, 000 §4.2) where reachable, else 0.
+    pub manipulability_ratio: f64,
+}
+
+/// Translational workspace at a fixed rotation `theta_rad` as plottable data (000 Fig. 4.1a,
+/// Fig. 4.2): a `grid_n × grid_n` grid over the square `[−l_max, l_max]²` (which contains the
+/// whole reachable set `|S| < l`), row-major with `z` outer (from `−l_max`) and `x` inner.
+///
+/// `grid_n = 1` gives the centre only; `grid_n` is clamped to [`MAX_WORKSPACE_GRID_N`]. A
+/// non-finite `theta_rad` or invalid geometry marks every point unreachable. Allocates (not
+/// for the tick).
+pub fn translational_workspace(
+    geometry: &Rrp3Geometry,
+    theta_rad: f64,
+    grid_n: usize,
+) -> Vec<WorkspacePoint> {
+    let n = grid_n.min(MAX_WORKSPACE_GRID_N);
+    let l_max = geometry
+        .arm_lengths_m
+        .iter()
+        .fold(0.0_f64, |m, l| if l.is_finite() { m.max(*l) } else { m });
+    let coordinate = |i: usize| {
+        if n <= 1 {
+            0.0
+        } else {
+            -l_max + 2.0 * l_max * i as f64 / (n - 1) as f64
+        }
+    };
+    let mut points = Vec::with_capacity(n * n);
+    for iz in 0..n {
+        for ix in 0..n {
+            let (x_m, z_m) = (coordinate(ix), coordinate(iz));
+            let pose = TaskPose {
+                x_m,
+                z_m,
+                theta_rad,
+            };
+            let ratio = singularity_distance(geometry, &pose).ok();
+            points.push(WorkspacePoint {
+                x_m,
+                z_m,
+                reachable: ratio.is_some(),
+                manipulability_ratio: ratio.unwrap_or(0.0),
+            });
+        }
+    }
+    points
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -491,6 +603,141 @@ mod tests {
         let text = inverse(&g, &far).unwrap_err().to_string();
         assert!(text.contains("outside the workspace"), "{text}");
         assert!(text.contains("0.12"), "{text}");
+    }
+
+    #[test]
+    fn singularity_distance_is_the_normalised_determinant() {
+        let g = Rrp3Geometry::default();
+        let at_home = manipulability(&jacobian(&g, &TaskPose::HOME).unwrap());
+        for ix in -9..=9 {
+            for iz in -9..=9 {
+                for theta in [-2.5, 0.0, 0.7, 2.0] {
+                    let pose = TaskPose {
+                        x_m: 0.02 * ix as f64,
+                        z_m: 0.02 * iz as f64,
+                        theta_rad: theta,
+                    };
+                    let (Ok(w), Ok(j)) = (singularity_distance(&g, &pose), jacobian(&g, &pose))
+                    else {
+                        continue;
+                    };
+                    assert_abs_diff_eq!(w, manipulability(&j) / at_home, epsilon = 1e-12);
+                    assert!(w > 0.0 && w <= 1.0 + 1e-12, "{w} at {pose:?}");
+                }
+            }
+        }
+        // Unequal arms: still |det J| / |det J(centre)|.
+        let uneven = Rrp3Geometry {
+            arm_lengths_m: [0.18, 0.2, 0.23],
+            ..g
+        };
+        let centre = manipulability(&jacobian(&uneven, &TaskPose::HOME).unwrap());
+        let pose = TaskPose {
+            x_m: 0.05,
+            z_m: -0.08,
+            theta_rad: 0.4,
+        };
+        assert_abs_diff_eq!(
+            singularity_distance(&uneven, &pose).unwrap(),
+            manipulability(&jacobian(&uneven, &pose).unwrap()) / centre,
+            epsilon = 1e-12
+        );
+    }
+
+    #[test]
+    fn singularity_distance_decreases_towards_the_edge_of_reach() {
+        let g = Rrp3Geometry::default();
+        let l = g.arm_lengths_m[0];
+        for theta in [0.0, 0.5, 2.0, -1.3] {
+            let at_centre = singularity_distance(
+                &g,
+                &TaskPose {
+                    x_m: 0.0,
+                    z_m: 0.0,
+                    theta_rad: theta,
+                },
+            )
+            .unwrap();
+            assert_abs_diff_eq!(at_centre, 1.0, epsilon = 1e-15);
+            for k in 0..24 {
+                let phi = k as f64 * PI / 12.0 + 0.1;
+                let mut previous = at_centre;
+                for step in 1..=99 {
+                    let r = l * step as f64 / 100.0;
+                    let pose = TaskPose {
+                        x_m: r * phi.cos(),
+                        z_m: r * phi.sin(),
+                        theta_rad: theta,
+                    };
+                    let w = singularity_distance(&g, &pose).unwrap();
+                    assert!(w < previous, "not decreasing at r = {r}, phi = {phi}");
+                    previous = w;
+                }
+            }
+            // Towards the serial singularity of arm 0 (S perpendicular to prong 0): w → 0.
+            let phi = theta + PRONG_ANGLES_RAD[0] + PI / 2.0;
+            let near = |r: f64| TaskPose {
+                x_m: r * phi.cos(),
+                z_m: r * phi.sin(),
+                theta_rad: theta,
+            };
+            assert!(singularity_distance(&g, &near(0.999 * l)).unwrap() < 0.1);
+            assert!(singularity_distance(&g, &near(1.001 * l)).is_err());
+        }
+        let nan = TaskPose {
+            x_m: f64::NAN,
+            z_m: 0.0,
+            theta_rad: 0.0,
+        };
+        assert_eq!(
+            singularity_distance(&g, &nan),
+            Err(KinematicsError::NonFinite { field: "x_m" })
+        );
+    }
+
+    #[test]
+    fn translational_workspace_grid() {
+        let g = Rrp3Geometry::default();
+        let n = 41;
+        let l = g.arm_lengths_m[0];
+        for theta in [0.0, 1.0] {
+            let points = translational_workspace(&g, theta, n);
+            assert_eq!(points.len(), n * n);
+            let centre = points[n * n / 2];
+            assert_abs_diff_eq!(centre.x_m, 0.0, epsilon = 1e-15);
+            assert_abs_diff_eq!(centre.manipulability_ratio, 1.0, epsilon = 1e-12);
+            assert_abs_diff_eq!(points[0].x_m, -l, epsilon = 1e-15);
+            assert_abs_diff_eq!(points[n - 1].x_m, l, epsilon = 1e-15);
+            assert_abs_diff_eq!(
+                points[n].z_m,
+                points[0].z_m + 2.0 * l / (n - 1) as f64,
+                epsilon = 1e-15
+            );
+            for p in &points {
+                let r = p.x_m.hypot(p.z_m);
+                // Reachable exactly inside |S| < l (module docs of singularity_distance).
+                if r < l - 1e-9 {
+                    assert!(p.reachable, "{p:?}");
+                } else if r > l + 1e-9 {
+                    assert!(!p.reachable && p.manipulability_ratio == 0.0, "{p:?}");
+                }
+                if r <= g.workspace_radius_m {
+                    assert!(p.manipulability_ratio >= 0.75, "{p:?}");
+                }
+            }
+        }
+        assert_eq!(translational_workspace(&g, 0.0, 1).len(), 1);
+        assert!(translational_workspace(&g, 0.0, 0).is_empty());
+        assert!(
+            translational_workspace(&g, f64::NAN, 5)
+                .iter()
+                .all(|p| !p.reachable && p.manipulability_ratio == 0.0)
+        );
+        let json = serde_json::to_value(translational_workspace(&g, 0.0, 3)[4]).unwrap();
+        assert_eq!(
+            json,
+            serde_json::json!({"x_m": 0.0, "z_m": 0.0, "reachable": true, "manipulability_ratio": 1.0})
+        );
     }
 
     #[test]

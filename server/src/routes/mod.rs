@@ -7,6 +7,7 @@ mod auth;
 mod devices;
 mod exercises;
 mod health;
+mod kinematics;
 pub mod openapi;
 mod patients;
 mod sessions;
@@ -37,6 +38,7 @@ pub fn router(state: AppState) -> Router {
         .merge(sessions::router())
         .merge(exercises::router())
         .merge(telemetry::router())
+        .merge(kinematics::router())
         .merge(openapi::router());
     let header = |name: HeaderName, value: &'static str| {
         SetResponseHeaderLayer::if_not_present(name, HeaderValue::from_static(value))

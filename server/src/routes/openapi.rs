@@ -61,8 +61,138 @@ fn with_params(mut o: Value, names: &[&str]) -> Value {
     o
 }
 
+fn obj() -> Value {
+    json!({"type": "object"})
+}
+
+fn num() -> Value {
+    json!({"type": "number"})
+}
+
+fn vecn(n: usize) -> Value {
+    json!({"type": "array", "items": num(), "minItems": n, "maxItems": n})
+}
+
+fn vec3() -> Value {
+    vecn(3)
+}
+
+fn mat(rows: usize, cols: usize) -> Value {
+    json!({"type": "array", "items": vecn(cols), "minItems": rows, "maxItems": rows})
+}
+
+/// A kinematics endpoint: POST JSON, 400 malformed, 401, 422 unreachable/singular/invalid.
+fn kin(summary: &str, request: Value, response: Value) -> Value {
+    json!({"post": op(summary, Some(request), 200, response, &[400, 401, 422])})
+}
+
 fn r(name: &str) -> Value {
     json!({"$ref": format!("#/components/schemas/{name}")})
+}
+
+/// The `/kinematics/*` operations (kept apart: one `json!` for the whole document
+/// would exceed the macro recursion limit).
+fn kinematics_paths() -> Vec<(&'static str, Value)> {
+    vec![
+        (
+            "/kinematics/rrp3/inverse",
+            kin(
+                "3RRP inverse kinematics (closed form)",
+                r("Rrp3Pose"),
+                json!({"type": "object", "required": ["q_rad", "s_m"], "properties": {"q_rad": vec3(), "s_m": vec3()}}),
+            ),
+        ),
+        (
+            "/kinematics/rrp3/forward",
+            kin(
+                "3RRP forward kinematics (closed form)",
+                json!({"type": "object", "required": ["q_rad"], "properties": {"q_rad": vec3(), "geometry": obj()}}),
+                json!({"type": "object", "required": ["x_m", "z_m", "theta_rad", "s_m"], "properties": {"x_m": num(), "z_m": num(), "theta_rad": num(), "s_m": vec3()}}),
+            ),
+        ),
+        (
+            "/kinematics/rrp3/jacobian",
+            kin(
+                "3RRP Jacobian d(x,z,theta)/d(q1..q3), |det J| and singularity distance",
+                r("Rrp3Pose"),
+                json!({"type": "object", "required": ["jacobian", "manipulability"], "properties": {"jacobian": mat(3, 3), "manipulability": num(), "singularity_distance": num()}}),
+            ),
+        ),
+        (
+            "/kinematics/rrp3/workspace",
+            kin(
+                "3RRP translational workspace and manipulability ratio on a grid (Fig. 4.1a, 4.2)",
+                json!({"type": "object", "properties": {"theta_rad": num(), "grid_n": {"type": "integer", "minimum": 3, "maximum": 201}, "geometry": obj()}}),
+                obj(),
+            ),
+        ),
+        (
+            "/kinematics/schmidt/forward",
+            kin(
+                "Schmidt coupling: elbow translation and its Jacobian",
+                json!({"type": "object", "required": ["sigma_rad", "alpha3_rad"], "properties": {"sigma_rad": vecn(2), "alpha3_rad": num(), "geometry": obj()}}),
+                json!({"type": "object", "required": ["y_m", "z_m", "alpha3_rad", "jacobian"], "properties": {"y_m": num(), "z_m": num(), "alpha3_rad": num(), "jacobian": mat(3, 3)}}),
+            ),
+        ),
+        (
+            "/kinematics/wrist/forward",
+            kin(
+                "Forearm–wrist module orientation and Z-Y-X Euler angles",
+                json!({"type": "object", "required": ["gamma_rad"], "properties": {"gamma_rad": vec3()}}),
+                json!({"type": "object", "required": ["rotation", "euler_zyx_rad"], "properties": {"rotation": mat(3, 3), "euler_zyx_rad": {"type": "object", "properties": {"omega": num(), "epsilon": num(), "phi": num()}}, "angular_velocity_jacobian": mat(3, 3)}}),
+            ),
+        ),
+        (
+            "/kinematics/arm/forward",
+            kin(
+                "Whole AssistOn-Arm chain: hand position and orientation",
+                json!({"type": "object", "required": ["joints"], "properties": {"joints": {"type": "object", "additionalProperties": num()}, "geometry": obj()}}),
+                r("ArmPose"),
+            ),
+        ),
+        (
+            "/kinematics/arm/inverse",
+            kin(
+                "Whole-arm numeric inverse (damped least squares, joint limits respected)",
+                json!({"type": "object", "required": ["position_m", "rotation"], "properties": {"position_m": vec3(), "rotation": mat(3, 3), "seed": {"type": "object", "additionalProperties": num()}, "geometry": obj()}}),
+                json!({"type": "object", "required": ["joints", "iterations", "residual"], "properties": {"joints": {"type": "object", "additionalProperties": num()}, "iterations": {"type": "integer"}, "residual": num()}}),
+            ),
+        ),
+        (
+            "/kinematics/arm/jacobian",
+            kin(
+                "Whole-arm 6×11 Jacobian (rows vx vy vz wx wy wz)",
+                json!({"type": "object", "required": ["joints"], "properties": {"joints": {"type": "object", "additionalProperties": num()}, "geometry": obj()}}),
+                json!({"type": "object", "required": ["jacobian"], "properties": {"jacobian": mat(6, 11), "rows": {"type": "array", "items": {"type": "string"}}, "columns": {"type": "array", "items": {"type": "string"}}}}),
+            ),
+        ),
+        (
+            "/kinematics/arm/workspace",
+            kin(
+                "Hand workspace by sampling joint space",
+                json!({"type": "object", "properties": {"samples": {"type": "integer", "minimum": 1, "maximum": 20000}, "seed": {"type": "integer", "minimum": 0}, "geometry": obj()}}),
+                obj(),
+            ),
+        ),
+        (
+            "/kinematics/oc5/inverse",
+            kin(
+                "Overconstrained 5-DoF manipulator: inverse kinematics of both spherical manipulators",
+                json!({"type": "object", "required": ["upper", "lower"], "properties": {
+                "upper": {"type": "object", "required": ["zeta_rad", "psi_rad", "xi_rad"], "properties": {"zeta_rad": num(), "psi_rad": num(), "xi_rad": num()}},
+                "lower": {"type": "object", "required": ["varphi_rad", "sigma_rad"], "properties": {"varphi_rad": num(), "sigma_rad": num()}}, "geometry": obj()}}),
+                json!({"type": "object", "required": ["upper", "lower", "singular"], "properties": {"upper": obj(), "lower": obj(), "singular": {"type": "boolean"}}}),
+            ),
+        ),
+        (
+            "/kinematics/oc5/workspace",
+            kin(
+                "Overconstrained 5-DoF manipulator: reachable range of each exercise movement",
+                json!({"type": "object", "properties": {"step_deg": {"type": "number", "minimum": 0.1, "maximum": 10}, "geometry": obj()}}),
+                obj(),
+            ),
+        ),
+    ]
 }
 
 pub fn document() -> Value {
@@ -74,7 +204,7 @@ pub fn document() -> Value {
             &["id", "eid"],
         )
     };
-    json!({
+    let mut doc = json!({
         "openapi": "3.1.0",
         "info": {"title": "exoarm", "version": env!("CARGO_PKG_VERSION"),
                  "description": "Therapy-session server for upper-limb rehabilitation exoskeletons. SI units; the unit is in each field name."},
@@ -120,7 +250,15 @@ pub fn document() -> Value {
             "securitySchemes": {"session": {"type": "apiKey", "in": "cookie", "name": "exoarm_session"}},
             "schemas": schemas(),
         }
-    })
+    });
+    if let Some(paths) = doc["paths"].as_object_mut() {
+        paths.extend(
+            kinematics_paths()
+                .into_iter()
+                .map(|(k, v)| (k.to_owned(), v)),
+        );
+    }
+    doc
 }
 
 fn schemas() -> Value {
@@ -132,6 +270,8 @@ fn schemas() -> Value {
         "Problem": {"type": "object", "required": ["type", "title", "status", "detail"], "properties": {
             "type": s, "title": s, "status": {"type": "integer"}, "detail": s,
             "errors": {"type": "array", "items": {"type": "object", "required": ["field", "message"], "properties": {"field": s, "message": s}}}}},
+        "Rrp3Pose": {"type": "object", "required": ["x_m", "z_m", "theta_rad"], "properties": {"x_m": num, "z_m": num, "theta_rad": num, "geometry": {"type": "object"}}},
+        "ArmPose": {"type": "object", "required": ["position_m", "rotation"], "properties": {"position_m": {"type": "array", "items": num, "minItems": 3, "maxItems": 3}, "rotation": {"type": "array", "items": {"type": "array", "items": num}}}},
         "Login": {"type": "object", "required": ["username", "password"], "properties": {"username": s, "password": s}},
         "User": {"type": "object", "required": ["id", "username", "role"], "properties": {"id": s, "username": s, "role": {"enum": ["therapist", "clinician", "admin"]}}},
         "Dof": {"type": "object", "required": ["name", "kind", "unit", "min", "max"], "properties": {"name": s, "kind": {"enum": ["actuated", "measured"]}, "unit": s, "min": num, "max": num}},
