@@ -481,14 +481,17 @@ static OC5_DOFS: [DofSpec; 5] = [
         min: 0.0,
         max: deg(90.0),
     },
-    // Horizontal abduction (+) 30° / adduction 140°, human range (000 Table 4.1); 001 gives no
-    // device range for it.
+    // Horizontal abduction (+) / adduction (−) measured from the sagittal plane, the
+    // mechanism's convention (kinematics::oc5::movements). The human range (000 Table 4.1:
+    // 30° abduction / 140° adduction from the frontal plane) is −50°..+120° here; the
+    // mechanism's usable range with the other DoFs neutral is −100°..+76° (workspace sweep,
+    // default geometry). Intersection: −50°..+76°.
     DofSpec {
         name: "shoulder_abduction_rad",
         kind: DofKind::Actuated,
         unit: "rad",
-        min: deg(-140.0),
-        max: deg(30.0),
+        min: deg(-50.0),
+        max: deg(76.0),
     },
     // 90° of internal/external rotation in total (kinematics.md §5) ⇒ ±45°.
     DofSpec {
@@ -498,21 +501,23 @@ static OC5_DOFS: [DofSpec; 5] = [
         min: deg(-45.0),
         max: deg(45.0),
     },
-    // Device up to 150° (kinematics.md §5) ∩ human 146° (000 Table 4.2).
+    // Human 0°..146° (000 Table 4.2) ∩ the mechanism's usable 76°..153° (workspace sweep: the
+    // upper platform meets a singularity below 76° of flexion; 001 §4 claims only the 150°).
     DofSpec {
         name: "elbow_rad",
         kind: DofKind::Actuated,
         unit: "rad",
-        min: 0.0,
+        min: deg(76.0),
         max: deg(146.0),
     },
-    // Human pronation (+) 80° / supination 90° (000 Table 4.2).
+    // Human pronation (+) 80° / supination 90° (000 Table 4.2) ∩ the mechanism's usable
+    // −154°..+29° (workspace sweep).
     DofSpec {
         name: "pronation_rad",
         kind: DofKind::Actuated,
         unit: "rad",
         min: deg(-90.0),
-        max: deg(80.0),
+        max: deg(29.0),
     },
 ];
 

@@ -11,6 +11,7 @@
 pub mod clock;
 pub mod control_law;
 pub mod device;
+pub mod device_kinematics;
 pub mod exercise;
 pub mod hardware;
 pub mod kinematics;

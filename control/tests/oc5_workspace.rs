@@ -67,3 +67,29 @@ fn sweep_serialises() {
     assert_eq!(v["movements"].as_array().unwrap().len(), 5);
     assert!(v["movements"][3]["max_rad"].is_number());
 }
+
+/// The 5-DoF device's DoF limits must lie inside what its mechanism can reach (with the
+/// other DoFs neutral) for the default geometry: a geometry or limit change that breaks
+/// this fails here.
+#[test]
+fn device_dof_limits_lie_inside_the_mechanism_workspace() {
+    use exoarm_control::device::{DeviceDescription, DeviceModel};
+    let d = DeviceDescription::for_model(DeviceModel::Overconstrained5Dof);
+    let sweep = workspace_sweep(&Oc5Geometry::default(), 1f64.to_radians());
+    for spec in d.dofs {
+        let range = sweep
+            .movements
+            .iter()
+            .find(|m| m.name == spec.name)
+            .expect(spec.name);
+        assert!(
+            range.min_rad <= spec.min + 1e-9 && spec.max <= range.max_rad + 1e-9,
+            "{}: device {:.1}°..{:.1}° but reachable {:.1}°..{:.1}°",
+            spec.name,
+            spec.min.to_degrees(),
+            spec.max.to_degrees(),
+            range.min_rad.to_degrees(),
+            range.max_rad.to_degrees()
+        );
+    }
+}

@@ -454,3 +454,66 @@ async fn oc5_workspace_reproduces_the_thesis_claims() {
         "shoulder flexion 0..90°: {fl_min}..{fl_max}"
     );
 }
+
+#[tokio::test]
+async fn both_devices_map_dofs_to_actuators_and_back_through_one_endpoint() {
+    let app = spawn_app().await;
+    let c = app.therapist().await;
+    for (model, dofs) in [
+        (
+            "assiston_arm",
+            json!({"gh_x_m": 0.02, "gh_z_m": -0.01, "flexion_rad": 0.3}),
+        ),
+        (
+            "overconstrained_5dof",
+            json!({"shoulder_flexion_rad": 0.55, "elbow_rad": 1.6, "ie_rotation_rad": -0.1}),
+        ),
+    ] {
+        let id = c.device_of(model).await;
+        let r = c
+            .post(
+                &format!("/api/v1/devices/{id}/kinematics/inverse"),
+                &json!({"dofs": dofs}),
+            )
+            .await;
+        assert_eq!(r.status(), StatusCode::OK, "{model}");
+        let actuators = body(r).await["actuators"].clone();
+        assert!(
+            actuators.as_object().unwrap().len() >= 5,
+            "{model}: {actuators}"
+        );
+        let r = c
+            .post(
+                &format!("/api/v1/devices/{id}/kinematics/forward"),
+                &json!({"actuators": actuators, "seed": dofs}),
+            )
+            .await;
+        assert_eq!(r.status(), StatusCode::OK, "{model}");
+        let back = body(r).await["dofs"].clone();
+        for (name, value) in dofs.as_object().unwrap() {
+            assert_relative_eq!(f(&back[name]), f(value), epsilon = 1e-8);
+        }
+    }
+    let id = c.device_of("assiston_arm").await;
+    let p = problem(
+        c.post(
+            &format!("/api/v1/devices/{id}/kinematics/inverse"),
+            &json!({"dofs": {"gh_x_m": 0.5}}),
+        )
+        .await,
+        StatusCode::UNPROCESSABLE_ENTITY,
+    )
+    .await;
+    assert_eq!(problem_fields(&p), ["dofs.gh_x_m"]);
+    let id = c.device_of("overconstrained_5dof").await;
+    let p = problem(
+        c.post(
+            &format!("/api/v1/devices/{id}/kinematics/inverse"),
+            &json!({"dofs": {"knee_rad": 0.1}}),
+        )
+        .await,
+        StatusCode::UNPROCESSABLE_ENTITY,
+    )
+    .await;
+    assert_eq!(problem_fields(&p), ["dofs.knee_rad"]);
+}

@@ -6,6 +6,7 @@ use serde_json::{Value, json};
 
 use crate::auth::CurrentUser;
 use crate::error::{ApiError, ApiResult};
+use crate::json::{Fields, JsonObject};
 use crate::realtime::DeviceHandle;
 use crate::realtime::device::SendError;
 use crate::state::AppState;
@@ -17,6 +18,8 @@ pub fn router() -> Router<AppState> {
         .route("/devices/{id}/estop", post(estop))
         .route("/devices/{id}/reset", post(reset))
         .route("/devices/{id}/loop", get(loop_stats))
+        .route("/devices/{id}/kinematics/inverse", post(kinematics_inverse))
+        .route("/devices/{id}/kinematics/forward", post(kinematics_forward))
 }
 
 pub fn summary(d: &DeviceHandle) -> Value {
@@ -125,5 +128,114 @@ async fn loop_stats(
     let d = device(&state, &id)?;
     Ok(Json(
         serde_json::to_value(d.stats.report()).map_err(|e| ApiError::Internal(e.into()))?,
+    ))
+}
+
+/// `{"name": value}` over `names` → a vector starting from `defaults`; unknown names and
+/// non-numbers are problems on `key.name`.
+fn named_values(
+    f: &mut Fields<'_>,
+    key: &str,
+    names: &[&str],
+    defaults: &[f64],
+    required: bool,
+) -> Option<Vec<f64>> {
+    let mut out = defaults.to_vec();
+    let Some(map) = f.optional_object(key) else {
+        if required {
+            f.problem(key, "is required");
+            return None;
+        }
+        return Some(out);
+    };
+    let mut ok = true;
+    for (name, value) in map {
+        let field = format!("{key}.{name}");
+        match (
+            names.iter().position(|n| n == name),
+            value.as_f64().filter(|v| v.is_finite()),
+        ) {
+            (Some(i), Some(v)) => out[i] = v,
+            (None, _) => {
+                f.problem(&field, format!("unknown name; one of {}", names.join(", ")));
+                ok = false;
+            }
+            (Some(_), None) => {
+                f.problem(&field, "must be a finite number");
+                ok = false;
+            }
+        }
+    }
+    ok.then_some(out)
+}
+
+fn kin_problem(e: exoarm_control::kinematics::KinematicsError) -> ApiError {
+    ApiError::Unprocessable(e.to_string())
+}
+
+fn names_to_json(names: &[&str], values: &[f64]) -> Value {
+    Value::Object(
+        names
+            .iter()
+            .zip(values)
+            .map(|(n, v)| ((*n).to_owned(), json!(v)))
+            .collect(),
+    )
+}
+
+/// Actuator positions for a DoF pose of this device (DoFs not given keep their home value);
+/// 422 outside the workspace, unreachable or near a singularity.
+async fn kinematics_inverse(
+    _user: CurrentUser,
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    JsonObject(body): JsonObject,
+) -> ApiResult<Json<Value>> {
+    let d = &device(&state, &id)?.description;
+    let names: Vec<&str> = d.dofs.iter().map(|s| s.name).collect();
+    let mut f = Fields::new(&body);
+    let dofs = named_values(&mut f, "dofs", &names, d.home, true);
+    let dofs = f.finish(dofs)?;
+    for (spec, v) in d.dofs.iter().zip(&dofs) {
+        if !(spec.min..=spec.max).contains(v) {
+            return Err(ApiError::field(
+                format!("dofs.{}", spec.name),
+                format!("must be within {} .. {} {}", spec.min, spec.max, spec.unit),
+            ));
+        }
+    }
+    let actuators = d.dofs_to_actuators(&dofs).map_err(kin_problem)?;
+    let n = d.actuator_names().len();
+    Ok(Json(
+        json!({"actuators": names_to_json(d.actuator_names(), &actuators[..n])}),
+    ))
+}
+
+/// The DoF pose for actuator positions (`seed`: a DoF pose near the answer, default home).
+async fn kinematics_forward(
+    _user: CurrentUser,
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    JsonObject(body): JsonObject,
+) -> ApiResult<Json<Value>> {
+    let d = &device(&state, &id)?.description;
+    let names: Vec<&str> = d.dofs.iter().map(|s| s.name).collect();
+    let mut f = Fields::new(&body);
+    let home_actuators = d.dofs_to_actuators(d.home).map_err(kin_problem)?;
+    let n = d.actuator_names().len();
+    let actuators = named_values(
+        &mut f,
+        "actuators",
+        d.actuator_names(),
+        &home_actuators[..n],
+        true,
+    );
+    let seed = named_values(&mut f, "seed", &names, d.home, false);
+    let (actuators, seed) = f.finish(actuators.zip(seed))?;
+    let dofs = d
+        .actuators_to_dofs(&actuators, &seed)
+        .map_err(kin_problem)?;
+    Ok(Json(
+        json!({"dofs": names_to_json(&names, &dofs[..names.len()])}),
     ))
 }

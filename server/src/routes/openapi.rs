@@ -224,6 +224,12 @@ pub fn document() -> Value {
             "/devices/{id}/estop": with_params(json!({"post": op("Emergency stop: actuators limp at once, latched", None, 200, r("Device"), &[401, 403, 404, 503])}), &["id"]),
             "/devices/{id}/reset": with_params(json!({"post": op("Leave e-stop or fault back to idle", None, 200, r("Device"), &[401, 403, 404, 409, 503])}), &["id"]),
             "/devices/{id}/loop": with_params(json!({"get": op("Control-loop timing", None, 200, r("LoopReport"), &[401, 404])}), &["id"]),
+            "/devices/{id}/kinematics/inverse": with_params(json!({"post": op("Actuator positions for a DoF pose of this device (DoFs not given keep their home value)",
+                Some(json!({"type": "object", "required": ["dofs"], "properties": {"dofs": {"type": "object", "additionalProperties": {"type": "number"}}}})),
+                200, json!({"type": "object", "required": ["actuators"], "properties": {"actuators": {"type": "object", "additionalProperties": {"type": "number"}}}}), &[400, 401, 404, 422])}), &["id"]),
+            "/devices/{id}/kinematics/forward": with_params(json!({"post": op("The DoF pose for actuator positions (seed: a pose near the answer)",
+                Some(json!({"type": "object", "required": ["actuators"], "properties": {"actuators": {"type": "object", "additionalProperties": {"type": "number"}}, "seed": {"type": "object", "additionalProperties": {"type": "number"}}}})),
+                200, json!({"type": "object", "required": ["dofs"], "properties": {"dofs": {"type": "object", "additionalProperties": {"type": "number"}}}}), &[400, 401, 404, 422])}), &["id"]),
             "/devices/{id}/telemetry": with_params(json!({"get": {
                 "summary": "Live telemetry WebSocket (upgrade); query rate_hz 1..1000, default 50",
                 "parameters": [{"name": "rate_hz", "in": "query", "required": false, "schema": {"type": "integer", "minimum": 1, "maximum": 1000}}],
