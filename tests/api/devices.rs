@@ -70,6 +70,22 @@ async fn a_device_reports_its_geometry_and_limits() {
         assert_relative_eq!(l.as_f64().unwrap(), 0.20, epsilon = 1e-12);
     }
     assert!(d["limits"].is_object());
+    // Every mechanism in use reports its parameters.
+    assert!(
+        d["geometry"]["schmidt"]["c3_m"].is_number(),
+        "{}",
+        d["geometry"]
+    );
+    assert!(d["geometry"]["arm"].is_object(), "{}", d["geometry"]);
+    let oc5 = client
+        .device(&client.device_of("overconstrained_5dof").await)
+        .await;
+    assert!(
+        oc5["geometry"]["oc5"]["bottom_kappa_rad"].is_array(),
+        "{}",
+        oc5["geometry"]
+    );
+    assert!(oc5["geometry"].get("rrp3").is_none());
     problem(
         client.get("/api/v1/devices/no-such-device").await,
         StatusCode::NOT_FOUND,
