@@ -32,4 +32,57 @@ fn bench(c: &mut Criterion) {
 }
 
 criterion_group!(benches, bench);
-criterion_main!(benches);
+criterion_main!(benches, probes);
+
+fn probe(c: &mut Criterion) {
+    use nalgebra::SMatrix;
+    let g = Oc5Geometry::default();
+    let (pu, pl) = movements_to_poses(&NEUTRAL_MOVEMENTS);
+    let u = upper_inverse(&g, &pu).unwrap();
+    let l = lower_inverse(&g, &pl, &u.theta1_rad).unwrap();
+    c.bench_function("probe upper_jacobian_at", |b| {
+        b.iter(|| upper_jacobian_at(black_box(&u)).unwrap())
+    });
+    c.bench_function("probe lower_jacobian_at", |b| {
+        b.iter(|| lower_jacobian_at(black_box(&pl), black_box(&l)).unwrap())
+    });
+    c.bench_function("probe validate", |b| {
+        b.iter(|| black_box(&g).validate().unwrap())
+    });
+    c.bench_function("probe 10 sin_cos", |b| {
+        b.iter(|| {
+            let mut s = 0.0;
+            for k in 0..10 {
+                let (a, bb) = (black_box(0.3) + k as f64).sin_cos();
+                s += a + bb;
+            }
+            s
+        })
+    });
+    c.bench_function("probe 10 atan2", |b| {
+        b.iter(|| {
+            let mut s = 0.0;
+            for k in 0..10 {
+                s += (black_box(0.3) + k as f64).atan2(black_box(0.7));
+            }
+            s
+        })
+    });
+    c.bench_function("probe 10 hypot", |b| {
+        b.iter(|| {
+            let mut s = 0.0;
+            for k in 0..10 {
+                s += (black_box(0.3) + k as f64).hypot(black_box(0.7));
+            }
+            s
+        })
+    });
+    let m = SMatrix::<f64, 5, 5>::from_fn(|i, j| {
+        ((i * 7 + j * 3) % 11) as f64 + if i == j { 5.0 } else { 0.0 }
+    });
+    c.bench_function("probe det5", |b| b.iter(|| black_box(m).determinant()));
+    c.bench_function("probe inv5", |b| {
+        b.iter(|| black_box(m).try_inverse().unwrap())
+    });
+}
+criterion_group!(probes, probe);

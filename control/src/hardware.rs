@@ -63,6 +63,9 @@ pub trait Hardware {
     fn read(&mut self, now_s: f64, frame: &mut SensorFrame);
     /// Applies `command` from `now_s` on.
     fn write(&mut self, now_s: f64, command: &ActuatorCommand);
+    /// The reference of this tick (index = DoF, NaN where none). Simulation hook: a simulated
+    /// patient's voluntary effort follows the exercise's visual target. Real hardware ignores it.
+    fn observe_reference(&mut self, _now_s: f64, _reference: &[f64; crate::MAX_DOFS]) {}
 }
 
 impl<H: Hardware + ?Sized> Hardware for Box<H> {
@@ -72,5 +75,9 @@ impl<H: Hardware + ?Sized> Hardware for Box<H> {
 
     fn write(&mut self, now_s: f64, command: &ActuatorCommand) {
         (**self).write(now_s, command);
+    }
+
+    fn observe_reference(&mut self, now_s: f64, reference: &[f64; crate::MAX_DOFS]) {
+        (**self).observe_reference(now_s, reference);
     }
 }

@@ -488,7 +488,10 @@ impl<H: Hardware> DeviceRuntime<H> {
         self.update_protective(now_s, events);
         self.control(now_s, events);
         self.hardware.write(now_s, &self.out);
-        self.sample(now_s)
+        let sample = self.sample(now_s);
+        // A simulated patient follows what the therapist's screen shows (a no-op on hardware).
+        self.hardware.observe_reference(now_s, &sample.reference);
+        sample
     }
 
     /// Copies the frame, runs the 3RRP forward kinematics, estimates velocities.

@@ -1,6 +1,7 @@
 //! Simulated devices behind the [`Hardware`] trait: deterministic for a seed, time driven by the
 //! `now_s` passed to [`Hardware::read`] (fixed ≤ 1 ms substeps).
 
+pub mod body;
 pub mod joint_plant;
 pub mod rng;
 pub mod rrp3_plant;
