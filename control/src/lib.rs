@@ -18,6 +18,7 @@ pub mod kinematics;
 pub mod metrics;
 pub mod runtime;
 pub mod sim;
+pub mod simulation;
 
 pub use runtime::{
     Command, CommandError, DeviceRuntime, DeviceState, Event, ExerciseOutcome, MAX_DOFS,

@@ -5,6 +5,9 @@
 //! control-loop thread per device; [`telemetry`] moves samples from the loops to
 //! WebSocket clients and SQLite; [`db`] owns the pool and the queries.
 
+// The OpenAPI document is one large `serde_json::json!` literal.
+#![recursion_limit = "256"]
+
 pub mod auth;
 pub mod configuration;
 pub mod db;

@@ -8,4 +8,5 @@ mod helpers;
 mod kinematics;
 mod patients;
 mod persistence;
+mod simulations;
 mod telemetry;

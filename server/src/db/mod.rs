@@ -6,6 +6,7 @@ pub mod auth_sessions;
 pub mod patients;
 pub mod safety_events;
 pub mod sessions;
+pub mod simulations;
 pub mod telemetry;
 pub mod users;
 

@@ -34,7 +34,7 @@ fn device_of(state: &AppState, device_id: &str) -> ApiResult<Arc<DeviceHandle>> 
     })
 }
 
-fn parse_kind(f: &mut Fields<'_>) -> (Option<ExerciseType>, Option<Mode>) {
+pub(super) fn parse_kind(f: &mut Fields<'_>) -> (Option<ExerciseType>, Option<Mode>) {
     let kind = f.required_str("type").and_then(|s| {
         let t = ExerciseType::parse(s);
         if t.is_none() {

@@ -11,6 +11,7 @@ mod kinematics;
 pub mod openapi;
 mod patients;
 mod sessions;
+mod simulations;
 mod telemetry;
 
 use axum::Router;
@@ -39,6 +40,7 @@ pub fn router(state: AppState) -> Router {
         .merge(exercises::router())
         .merge(telemetry::router())
         .merge(kinematics::router())
+        .merge(simulations::router())
         .merge(openapi::router());
     let header = |name: HeaderName, value: &'static str| {
         SetResponseHeaderLayer::if_not_present(name, HeaderValue::from_static(value))

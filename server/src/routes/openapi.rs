@@ -250,6 +250,21 @@ pub fn document() -> Value {
                 "summary": "Every recorded control-loop sample of the exercise",
                 "responses": {"200": {"description": "CSV: t_s, ref.<dof>, pos.<dof>, force.<name>, phase, rep", "content": {"text/csv": {"schema": {"type": "string"}}}},
                                "401": {"description": "Not authenticated"}, "404": {"description": "Unknown id"}}}}), &["id", "eid"]),
+            "/simulations": {"post": op("Run an exercise headless against a simulated device, faster than real time (same control code as a session)",
+                Some(json!({"type": "object", "required": ["device_model", "exercise"], "properties": {
+                    "device_model": {"enum": ["assiston_arm", "overconstrained_5dof"]},
+                    "patient": {"type": "object", "properties": {"preset": {"enum": ["healthy", "mild_hemiparesis", "severe_hemiparesis", "spastic"]}}},
+                    "exercise": {"$ref": "#/components/schemas/NewExercise"},
+                    "seed": {"type": "integer", "minimum": 0}}})),
+                200, json!({"type": "object", "required": ["id", "metrics", "samples", "sim_time_s", "wall_time_s"], "properties": {
+                    "id": {"type": "string"}, "metrics": {"type": "object"}, "samples": {"type": "integer"}, "sim_time_s": {"type": "number"},
+                    "wall_time_s": {"type": "number"}, "speedup": {"type": "number"}, "outcome": {"type": ["string", "null"]}, "events": {"type": "array"}}}),
+                &[400, 401, 422])},
+            "/simulations/{id}": with_params(json!({"get": op("A stored simulation's request and outcome", None, 200, json!({"type": "object"}), &[401, 404])}), &["id"]),
+            "/simulations/{id}/telemetry.csv": with_params(json!({"get": {
+                "summary": "Every simulated control-loop sample (same columns as a session's telemetry)",
+                "responses": {"200": {"description": "CSV", "content": {"text/csv": {"schema": {"type": "string"}}}},
+                               "401": {"description": "Not authenticated"}, "404": {"description": "Unknown id"}}}}), &["id"]),
             "/openapi.json": {"get": {"security": [], "summary": "This document", "responses": {"200": {"description": "OK", "content": {"application/json": {"schema": obj}}}}}},
         },
         "components": {

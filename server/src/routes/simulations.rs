@@ -1,0 +1,250 @@
+//! `/simulations`: headless runs of an exercise against a simulated device (and, once the
+//! patient model is wired in, a simulated patient), faster than real time, through the
+//! same control code as a live session (`exoarm_control::simulation`).
+
+use std::time::Instant;
+
+use axum::extract::{Path, State};
+use axum::http::header;
+use axum::response::{IntoResponse, Response};
+use axum::routing::{get, post};
+use axum::{Json, Router};
+use exoarm_control::device::{DeviceDescription, DeviceModel};
+use exoarm_control::exercise::plan_exercise;
+use exoarm_control::runtime::Sample;
+use exoarm_control::sim::simulated_hardware;
+use exoarm_control::simulation::run_exercise;
+use serde_json::{Map, Value, json};
+
+use super::exercises::parse_kind;
+use crate::auth::CurrentUser;
+use crate::db::{self, simulations::NewSimulation};
+use crate::domain::new_id;
+use crate::error::{ApiError, ApiResult, FieldProblem};
+use crate::json::{Fields, JsonObject, JsonParams};
+use crate::state::AppState;
+use crate::telemetry::codec;
+use crate::telemetry::csv::{self, ChannelLayout};
+use crate::telemetry::pump::CHUNK_SAMPLES;
+
+/// Longest exercise a request may simulate, s: a dry run or a study run, not a day of
+/// therapy (every sample is stored: 300 s is about 25 MB).
+pub const MAX_SIMULATED_S: f64 = 300.0;
+
+pub fn router() -> Router<AppState> {
+    Router::new()
+        .route("/simulations", post(create))
+        .route("/simulations/{id}", get(get_one))
+        .route("/simulations/{id}/telemetry.csv", get(telemetry_csv))
+}
+
+const PATIENT_PRESETS: [&str; 4] = [
+    "healthy",
+    "mild_hemiparesis",
+    "severe_hemiparesis",
+    "spastic",
+];
+
+fn prefixed(problems: Vec<FieldProblem>, prefix: &str) -> impl Iterator<Item = FieldProblem> + '_ {
+    problems
+        .into_iter()
+        .map(move |p| FieldProblem::new(format!("{prefix}.{}", p.field), p.message))
+}
+
+async fn create(
+    user: CurrentUser,
+    State(state): State<AppState>,
+    JsonObject(body): JsonObject,
+) -> ApiResult<Json<Value>> {
+    let empty = Map::new();
+    let mut f = Fields::new(&body);
+    let model = f.required_str("device_model").and_then(|m| {
+        let parsed = DeviceModel::parse(m);
+        if parsed.is_none() {
+            f.problem(
+                "device_model",
+                "must be \"assiston_arm\" or \"overconstrained_5dof\"",
+            );
+        }
+        parsed
+    });
+    let patient = f.optional_object("patient").unwrap_or(&empty);
+    let exercise = f.optional_object("exercise");
+    if exercise.is_none() {
+        f.problem("exercise", "is required");
+    }
+    let seed = f.optional_f64("seed").unwrap_or(1.0);
+    if !(0.0..=9.0e15).contains(&seed) || seed.fract() != 0.0 {
+        f.problem("seed", "must be a whole number from 0 to 9e15");
+    }
+    let mut problems = f.into_problems();
+
+    let mut pf = Fields::new(patient);
+    let preset = pf.optional_str("preset").unwrap_or("healthy");
+    if !PATIENT_PRESETS.contains(&preset) {
+        pf.problem(
+            "preset",
+            format!("must be one of {}", PATIENT_PRESETS.join(", ")),
+        );
+    }
+    problems.extend(prefixed(pf.into_problems(), "patient"));
+
+    let exercise = exercise.unwrap_or(&empty);
+    let mut ef = Fields::new(exercise);
+    let (kind, mode) = parse_kind(&mut ef);
+    let params = ef.optional_object("params").unwrap_or(&empty);
+    problems.extend(prefixed(ef.into_problems(), "exercise"));
+    let (Some(model), Some(kind), Some(mode)) = (model, kind, mode) else {
+        return Err(ApiError::Validation(problems));
+    };
+    let description = DeviceDescription::for_model(model);
+    let plan = match plan_exercise(&description, kind, mode, &JsonParams(params)) {
+        Ok(plan) => Some(plan),
+        Err(errors) => {
+            problems.extend(prefixed(
+                errors.into_iter().map(FieldProblem::from).collect(),
+                "exercise",
+            ));
+            None
+        }
+    };
+    if let Some(p) = plan.filter(|p| p.expected_duration_s() > MAX_SIMULATED_S) {
+        problems.push(FieldProblem::new(
+            "exercise.params",
+            format!(
+                "the exercise would last {:.0} s; a simulation may last at most {MAX_SIMULATED_S:.0} s",
+                p.expected_duration_s()
+            ),
+        ));
+    }
+    let plan = match plan {
+        Some(plan) if problems.is_empty() => plan,
+        _ => return Err(ApiError::Validation(problems)),
+    };
+
+    let dofs: Vec<usize> = plan.recorded_dofs().to_vec();
+    let layout = ChannelLayout {
+        dofs: dofs
+            .iter()
+            .map(|&i| description.dofs[i].name.to_owned())
+            .collect(),
+        forces: description
+            .force_channels
+            .iter()
+            .map(|c| c.name.to_owned())
+            .collect(),
+    };
+    let n_forces = layout.forces.len();
+    let started = Instant::now();
+    let run = tokio::task::spawn_blocking(move || {
+        let mut chunks: Vec<(i64, Vec<u8>)> = Vec::new();
+        let mut buffer: Vec<Sample> = Vec::with_capacity(CHUNK_SAMPLES);
+        let hardware = simulated_hardware(model, seed as u64);
+        let result = run_exercise(description, hardware, plan, &mut |s| {
+            buffer.push(*s);
+            if buffer.len() == CHUNK_SAMPLES {
+                chunks.push((buffer.len() as i64, codec::encode(&buffer, &dofs, n_forces)));
+                buffer.clear();
+            }
+        });
+        if !buffer.is_empty() {
+            chunks.push((buffer.len() as i64, codec::encode(&buffer, &dofs, n_forces)));
+        }
+        result.map(|r| (r, chunks))
+    })
+    .await
+    .map_err(|e| ApiError::Internal(e.into()))?;
+    let (result, chunks) = run.map_err(|e| ApiError::Unprocessable(e.to_string()))?;
+    let wall_time_s = started.elapsed().as_secs_f64();
+
+    let id = new_id("sim");
+    let metrics =
+        serde_json::to_value(&result.metrics).map_err(|e| ApiError::Internal(e.into()))?;
+    let outcome = result.outcome.map(|o| o.as_str());
+    let events: Vec<Value> = result
+        .events
+        .iter()
+        .map(|e| json!({"t_s": e.t_s, "kind": e.kind.as_str(), "detail": e.detail}))
+        .collect();
+    let request = Value::Object(body.clone());
+    db::simulations::insert(
+        &state.pool,
+        NewSimulation {
+            id: &id,
+            created_by: &user.id,
+            device_model: model.as_str(),
+            request: &request,
+            channels: &serde_json::to_value(&layout).unwrap_or_default(),
+            outcome,
+            metrics: &metrics,
+            samples: result.samples as i64,
+            sim_time_s: result.sim_time_s,
+            wall_time_s,
+        },
+        chunks,
+    )
+    .await?;
+    tracing::info!(simulation = %id, samples = result.samples, sim_time_s = result.sim_time_s, wall_time_s, "simulation finished");
+    Ok(Json(json!({
+        "id": id,
+        "device_model": model.as_str(),
+        "patient": {"preset": preset},
+        "outcome": outcome,
+        "metrics": metrics,
+        "samples": result.samples,
+        "sim_time_s": result.sim_time_s,
+        "wall_time_s": wall_time_s,
+        "speedup": if wall_time_s > 0.0 { result.sim_time_s / wall_time_s } else { 0.0 },
+        "events": events,
+    })))
+}
+
+async fn load(state: &AppState, id: &str) -> ApiResult<db::simulations::SimulationRow> {
+    db::simulations::by_id(&state.pool, id)
+        .await?
+        .ok_or_else(|| ApiError::not_found("simulation", id))
+}
+
+async fn get_one(
+    _user: CurrentUser,
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> ApiResult<Json<Value>> {
+    let row = load(&state, &id).await?;
+    let parse = |s: &str| serde_json::from_str::<Value>(s).unwrap_or(Value::Null);
+    Ok(Json(json!({
+        "id": row.id,
+        "created_at": row.created_at,
+        "device_model": row.device_model,
+        "request": parse(&row.request),
+        "outcome": row.outcome,
+        "metrics": parse(&row.metrics),
+        "samples": row.samples,
+        "sim_time_s": row.sim_time_s,
+        "wall_time_s": row.wall_time_s,
+    })))
+}
+
+async fn telemetry_csv(
+    _user: CurrentUser,
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> ApiResult<Response> {
+    let row = load(&state, &id).await?;
+    let layout: ChannelLayout =
+        serde_json::from_str(&row.channels).map_err(|e| ApiError::Internal(e.into()))?;
+    let chunks = db::simulations::chunks(&state.pool, &id).await?;
+    let body = csv::render(&layout, chunks.iter().map(Vec::as_slice))
+        .map_err(|e| ApiError::Internal(e.into()))?;
+    Ok((
+        [
+            (header::CONTENT_TYPE, "text/csv; charset=utf-8".to_owned()),
+            (
+                header::CONTENT_DISPOSITION,
+                format!("attachment; filename=\"{id}.csv\""),
+            ),
+        ],
+        body,
+    )
+        .into_response())
+}
