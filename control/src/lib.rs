@@ -16,6 +16,7 @@ pub mod exercise;
 pub mod hardware;
 pub mod kinematics;
 pub mod metrics;
+pub mod patient;
 pub mod runtime;
 pub mod sim;
 pub mod simulation;

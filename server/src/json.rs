@@ -204,6 +204,48 @@ fn parse_f64_array<const N: usize>(v: &Value) -> Result<[f64; N], String> {
     Ok(out)
 }
 
+/// Merges `overrides` into `base` (the JSON form of a default), keeping every value's
+/// shape: unknown keys and values of another shape are problems on `prefix.key`.
+pub fn merge_overrides(
+    base: &mut Value,
+    overrides: &Map<String, Value>,
+    prefix: &str,
+    problems: &mut Vec<FieldProblem>,
+) {
+    let Value::Object(base) = base else { return };
+    for (key, new) in overrides {
+        let field = format!("{prefix}.{key}");
+        match base.get_mut(key) {
+            None => problems.push(FieldProblem::new(field, "unknown geometry parameter")),
+            Some(old @ Value::Object(_)) => match new {
+                Value::Object(m) => merge_overrides(old, m, &field, problems),
+                _ => problems.push(FieldProblem::new(field, "must be an object")),
+            },
+            Some(old) => {
+                if same_shape(old, new) {
+                    *old = new.clone();
+                } else {
+                    problems.push(FieldProblem::new(
+                        field,
+                        format!("must have the shape of {old}"),
+                    ));
+                }
+            }
+        }
+    }
+}
+
+fn same_shape(a: &Value, b: &Value) -> bool {
+    match (a, b) {
+        (Value::Number(_), Value::Number(n)) => n.as_f64().is_some_and(f64::is_finite),
+        (Value::Bool(_), Value::Bool(_)) | (Value::String(_), Value::String(_)) => true,
+        (Value::Array(x), Value::Array(y)) => {
+            x.len() == y.len() && x.iter().zip(y).all(|(p, q)| same_shape(p, q))
+        }
+        _ => false,
+    }
+}
+
 /// Exercise parameters as the control core reads them (`params.*` field names).
 #[derive(Debug)]
 pub struct JsonParams<'a>(pub &'a Map<String, Value>);

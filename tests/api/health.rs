@@ -64,6 +64,17 @@ async fn the_openapi_document_names_every_contract_path() {
         "/sessions/{id}/exercises/{eid}/resume",
         "/sessions/{id}/exercises/{eid}/stop",
         "/sessions/{id}/exercises/{eid}/telemetry.csv",
+        "/kinematics/rrp3/inverse",
+        "/kinematics/rrp3/forward",
+        "/kinematics/rrp3/jacobian",
+        "/kinematics/schmidt/forward",
+        "/kinematics/wrist/forward",
+        "/kinematics/arm/forward",
+        "/kinematics/arm/inverse",
+        "/kinematics/arm/jacobian",
+        "/kinematics/oc5/inverse",
+        "/simulations",
+        "/simulations/{id}/telemetry.csv",
     ] {
         assert!(doc["paths"].get(path).is_some(), "{path} is described");
     }

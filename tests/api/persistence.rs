@@ -22,7 +22,11 @@ async fn sessions_and_telemetry_survive_a_restart() {
         .await
         .unwrap();
     let rows_before = before.lines().count() - 1;
-    assert!(rows_before > 3900, "{rows_before} rows");
+    assert!(
+        rows_before > 3900,
+        "{rows_before} rows; session {}",
+        client.session(&session).await
+    );
 
     let app = app.restart().await;
     // Server-side sessions are in the database too: the same cookie still works.

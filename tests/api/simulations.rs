@@ -88,3 +88,38 @@ async fn a_simulation_request_with_bad_fields_names_each() {
     )
     .await;
 }
+
+#[tokio::test]
+async fn patient_parameters_are_validated_and_reported_as_not_yet_simulated() {
+    let app = spawn_app().await;
+    let c = app.therapist().await;
+    let exercise = json!({"type": "gh_mobilisation", "mode": "passive",
+        "params": {"pattern": "elevation", "amplitude_m": 0.02, "frequency_hz": 0.5, "repetitions": 1}});
+    let ok = json!({"device_model": "assiston_arm", "patient": {"preset": "spastic", "voluntary": {"effort": 0.5}}, "exercise": exercise});
+    let v = body(c.post("/api/v1/simulations", &ok).await).await;
+    assert_eq!(v["patient"]["preset"], "spastic");
+    assert_eq!(
+        v["patient"]["simulated"], false,
+        "no claim of a patient that is not in the loop"
+    );
+
+    let bad = json!({"device_model": "assiston_arm", "patient": {"preset": "healthy", "voluntary": {"effort": 7.0}}, "exercise": exercise});
+    let v = problem(
+        c.post("/api/v1/simulations", &bad).await,
+        StatusCode::UNPROCESSABLE_ENTITY,
+    )
+    .await;
+    assert!(
+        problem_fields(&v)
+            .iter()
+            .any(|f| f.starts_with("patient.voluntary")),
+        "{v}"
+    );
+    let unknown = json!({"device_model": "assiston_arm", "patient": {"preset": "healthy", "wings": 2}, "exercise": exercise});
+    let v = problem(
+        c.post("/api/v1/simulations", &unknown).await,
+        StatusCode::UNPROCESSABLE_ENTITY,
+    )
+    .await;
+    assert_eq!(problem_fields(&v), ["patient.wings"]);
+}

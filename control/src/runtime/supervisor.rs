@@ -15,6 +15,8 @@ pub struct Violation {
     pub detail: &'static str,
 }
 
+/// Generates, for every DoF name of every device, functions returning a `&'static str`
+/// detail per DoF (events carry static text: nothing is formatted inside the tick).
 macro_rules! per_dof_detail {
     ($fn_name:ident, $suffix:literal, $fallback:literal, [$($name:literal),* $(,)?]) => {
         fn $fn_name(name: &str) -> &'static str {
@@ -26,35 +28,14 @@ macro_rules! per_dof_detail {
     };
 }
 
-per_dof_detail!(
-    position_detail,
-    " is outside its allowed range",
-    "a DoF is outside its allowed range",
-    [
-        "abduction_rad",
-        "slider_m",
-        "gh_x_m",
-        "gh_z_m",
-        "flexion_rad",
-        "rrp_q1_rad",
-        "rrp_q2_rad",
-        "rrp_q3_rad",
-        "ie_rotation_rad",
-        "elbow_rad",
-        "elbow_y_m",
-        "elbow_z_m",
-        "pronation_rad",
-        "wrist_flexion_rad",
-        "wrist_deviation_rad",
-        "shoulder_flexion_rad",
-        "shoulder_abduction_rad",
-    ]
-);
+/// One `per_dof_detail!` per `(function, suffix, fallback)`, all over the same DoF names.
+macro_rules! per_dof_details {
+    ($names:tt, $(($fn_name:ident, $suffix:literal, $fallback:literal)),* $(,)?) => {
+        $(per_dof_detail!($fn_name, $suffix, $fallback, $names);)*
+    };
+}
 
-per_dof_detail!(
-    velocity_detail,
-    " moves faster than its speed limit",
-    "a DoF moves faster than its speed limit",
+per_dof_details!(
     [
         "abduction_rad",
         "slider_m",
@@ -73,32 +54,22 @@ per_dof_detail!(
         "wrist_deviation_rad",
         "shoulder_flexion_rad",
         "shoulder_abduction_rad",
-    ]
-);
-
-per_dof_detail!(
-    tracking_detail,
-    " does not follow the homing motion",
-    "a DoF does not follow the homing motion",
-    [
-        "abduction_rad",
-        "slider_m",
-        "gh_x_m",
-        "gh_z_m",
-        "flexion_rad",
-        "rrp_q1_rad",
-        "rrp_q2_rad",
-        "rrp_q3_rad",
-        "ie_rotation_rad",
-        "elbow_rad",
-        "elbow_y_m",
-        "elbow_z_m",
-        "pronation_rad",
-        "wrist_flexion_rad",
-        "wrist_deviation_rad",
-        "shoulder_flexion_rad",
-        "shoulder_abduction_rad",
-    ]
+    ],
+    (
+        position_detail,
+        " is outside its allowed range",
+        "a DoF is outside its allowed range"
+    ),
+    (
+        velocity_detail,
+        " moves faster than its speed limit",
+        "a DoF moves faster than its speed limit"
+    ),
+    (
+        tracking_detail,
+        " does not follow the homing motion",
+        "a DoF does not follow the homing motion"
+    ),
 );
 
 /// While homing, a translational DoF may lag its reference by this much before the supervisor

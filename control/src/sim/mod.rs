@@ -1,7 +1,10 @@
 //! Simulated devices behind the [`Hardware`] trait: deterministic for a seed, time driven by the
 //! `now_s` passed to [`Hardware::read`] (fixed ≤ 1 ms substeps).
 
+pub mod assiston_plant;
 pub mod body;
+pub mod drive;
+pub mod gravity;
 pub mod joint_plant;
 pub mod rng;
 pub mod rrp3_plant;
@@ -9,8 +12,15 @@ pub mod rrp3_plant;
 use crate::device::DeviceModel;
 use crate::hardware::Hardware;
 
+pub use assiston_plant::{
+    AssistOnArmParams, AssistOnArmSim, ElbowDriveParams, PassiveJointParams, RigidDriveParams,
+    StopParams,
+};
+pub use body::{Body, BodyState, NoBody};
+pub use drive::FrictionParams;
+pub use gravity::{GravityParams, gravity_compensation_share};
 pub use joint_plant::Oc5Sim;
-pub use rrp3_plant::{AssistOnArmSim, Rrp3PlantParams};
+pub use rrp3_plant::Rrp3PlantParams;
 
 /// Integration substep, s (1 kHz, the control rate).
 pub const SUBSTEP_S: f64 = 1e-3;
@@ -24,6 +34,18 @@ pub fn simulated_hardware(model: DeviceModel, seed: u64) -> Box<dyn Hardware + S
     match model {
         DeviceModel::AssistOnArm => Box::new(AssistOnArmSim::new(seed)),
         DeviceModel::Overconstrained5Dof => Box::new(Oc5Sim::new(seed)),
+    }
+}
+
+/// A simulated device of `model` with `body` strapped in (headless simulation with a patient).
+pub fn simulated_hardware_with_body(
+    model: DeviceModel,
+    seed: u64,
+    body: Box<dyn Body + Send>,
+) -> Box<dyn Hardware + Send> {
+    match model {
+        DeviceModel::AssistOnArm => Box::new(AssistOnArmSim::new(seed).with_body(body)),
+        DeviceModel::Overconstrained5Dof => Box::new(Oc5Sim::new(seed).with_body(body)),
     }
 }
 

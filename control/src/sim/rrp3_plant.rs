@@ -1,8 +1,5 @@
-//! Simulated AssistOn-Arm.
-//!
-//! **This step simulates the 3RRP shoulder module only.** Every other joint (abduction, slider,
-//! internal/external rotation, elbow, Schmidt coupling, forearm–wrist) is held rigidly at its home
-//! value and reported there; their motor commands are ignored. Later work makes all 12 DoF live.
+//! The 3RRP shoulder module of the simulated AssistOn-Arm ([`super::AssistOnArmSim`] composes it
+//! with the other joints).
 //!
 //! 3RRP physics, integrated in task space `X = (x, z, theta)`:
 //!
@@ -16,16 +13,17 @@
 //! * Hamilton's equations in momentum form, `ṗ = F + ½ vᵀ(∂M/∂X)v`, so the configuration-dependent
 //!   inertia conserves energy; symplectic (semi-implicit) Euler at ≤ 1 ms substeps;
 //! * `q = IK(X)`, quantised to the motor encoders (2000 counts/rev, quadrature, × 27.5);
-//!   the F/T sensor reads zero interaction (no simulated patient yet) plus Gaussian noise.
+//!   the F/T sensor reads what the body applies on `(x, z, theta)` plus Gaussian noise;
+//! * a body ([`super::body::Body`]) adds its generalized forces on `(gh_x, gh_z, flexion)` and
+//!   its (diagonal) inertia to `M(X)`; its inertia's configuration dependence is not
+//!   differentiated (patients' added inertia varies slowly).
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::rng::SplitMix64;
-use super::{friction, quantize_angle, substeps};
-use crate::device::{DeviceDescription, DeviceModel, assiston};
-use crate::hardware::{ActuatorCommand, Hardware, SensorFrame};
+use super::drive::saturate;
+use super::friction;
 use crate::kinematics::KinematicsError;
-use crate::kinematics::rrp3::{self, Rrp3Geometry, TaskPose};
+use crate::kinematics::rrp3::{self, Rrp3Geometry, Rrp3Joints, TaskPose};
 
 /// Standard gravity, m/s².
 pub const GRAVITY_M_PER_S2: f64 = 9.81;
@@ -122,94 +120,84 @@ impl Rrp3PlantParams {
     }
 }
 
-/// Simulated AssistOn-Arm (3RRP live, other joints held at home; see the module docs).
+/// The 3RRP task-space plant: pose, generalized momentum and the last applied joint torques.
 #[derive(Debug, Clone)]
-pub struct AssistOnArmSim {
-    params: Rrp3PlantParams,
-    home: [f64; 16],
+pub(crate) struct Rrp3Plant {
+    pub(crate) params: Rrp3PlantParams,
     /// Task pose (x m, z m, theta rad).
-    pose: Vector3<f64>,
-    /// Generalised momentum `M(X) v` (kg·m/s, kg·m/s, kg·m²/s).
-    momentum: Vector3<f64>,
-    /// Time up to which the physics has been integrated; `None` before the first read.
-    t_s: Option<f64>,
-    command: ActuatorCommand,
-    applied_torque_nm: [f64; 3],
-    rng: SplitMix64,
-    /// Set when the state left the reachable set (should never happen with the end stops).
-    broken: bool,
+    pub(crate) pose: Vector3<f64>,
+    /// Generalised momentum `(M(X) + M_body) v` (kg·m/s, kg·m/s, kg·m²/s).
+    pub(crate) momentum: Vector3<f64>,
+    /// Diagonal inertia the body added in the last substep (kg, kg, kg·m²).
+    pub(crate) added: Vector3<f64>,
+    pub(crate) applied_torque_nm: [f64; 3],
 }
 
-const RRP_CHANNELS: [usize; 3] = [assiston::Q1, assiston::Q2, assiston::Q3];
-
-impl AssistOnArmSim {
-    /// Default plant at home and at rest; noise seeded by `seed`.
-    pub fn new(seed: u64) -> Self {
-        Self::with_params(Rrp3PlantParams::default(), seed)
-    }
-
-    /// Plant with explicit parameters.
-    pub fn with_params(params: Rrp3PlantParams, seed: u64) -> Self {
-        let description = DeviceDescription::for_model(DeviceModel::AssistOnArm);
-        let mut home = [0.0; 16];
-        home[..description.home.len()].copy_from_slice(description.home);
+impl Rrp3Plant {
+    pub(crate) fn new(params: Rrp3PlantParams) -> Self {
         Self {
             params,
-            home,
             pose: Vector3::zeros(),
             momentum: Vector3::zeros(),
-            t_s: None,
-            command: ActuatorCommand::DISABLED,
+            added: Vector3::zeros(),
             applied_torque_nm: [0.0; 3],
-            rng: SplitMix64::new(seed),
-            broken: false,
         }
     }
 
-    /// Plant parameters.
-    pub fn params(&self) -> &Rrp3PlantParams {
-        &self.params
+    /// Arm joints and `J⁻¹` at `x`.
+    pub(crate) fn kinematics(
+        &self,
+        x: &Vector3<f64>,
+    ) -> Result<(Rrp3Joints, Matrix3<f64>), KinematicsError> {
+        let pose = TaskPose::from_vector(x);
+        let joints = rrp3::inverse_reachable(&self.params.geometry, &pose)?;
+        let j_inv = rrp3::inverse_jacobian_at(&self.params.geometry, &pose, &joints)?;
+        Ok((joints, j_inv))
     }
 
-    /// True task pose (not quantised).
-    pub fn pose(&self) -> TaskPose {
-        TaskPose::from_vector(&self.pose)
+    /// `M(X) = M_platform + J⁻ᵀ I_joint J⁻¹` (device only).
+    pub(crate) fn mass_matrix(&self, x: &Vector3<f64>) -> Result<Matrix3<f64>, KinematicsError> {
+        let (_, j_inv) = self.kinematics(x)?;
+        Ok(self.mass_from(&j_inv))
     }
 
-    /// True task velocity (m/s, m/s, rad/s).
-    pub fn velocity(&self) -> Vector3<f64> {
-        match self.mass_matrix(&self.pose) {
-            Ok(m) => m
-                .try_inverse()
-                .map_or(Vector3::zeros(), |mi| mi * self.momentum),
+    fn mass_from(&self, j_inv: &Matrix3<f64>) -> Matrix3<f64> {
+        let p = &self.params;
+        let platform = Matrix3::from_diagonal(&Vector3::from(p.platform_inertia));
+        platform + j_inv.transpose() * j_inv * p.joint_inertia_kgm2()
+    }
+
+    /// Task velocity with body inertia `added`.
+    pub(crate) fn velocity_with(&self, j_inv: &Matrix3<f64>, added: &Vector3<f64>) -> Vector3<f64> {
+        let m = self.mass_from(j_inv) + Matrix3::from_diagonal(added);
+        m.try_inverse()
+            .map_or(Vector3::zeros(), |mi| mi * self.momentum)
+    }
+
+    /// True task velocity (with the body inertia of the last substep).
+    pub(crate) fn velocity(&self) -> Vector3<f64> {
+        match self.kinematics(&self.pose) {
+            Ok((_, j_inv)) => self.velocity_with(&j_inv, &self.added),
             Err(_) => Vector3::zeros(),
         }
     }
 
-    /// Places the plant at `pose` with task velocity `velocity`.
-    pub fn set_state(
+    /// Sets pose and velocity (momentum from the current body inertia).
+    pub(crate) fn set_state(
         &mut self,
         pose: TaskPose,
         velocity: Vector3<f64>,
     ) -> Result<(), KinematicsError> {
         let v = pose.to_vector();
-        let m = self.mass_matrix(&v)?;
+        let m = self.mass_matrix(&v)? + Matrix3::from_diagonal(&self.added);
         self.pose = v;
         self.momentum = m * velocity;
-        self.broken = false;
         Ok(())
     }
 
-    /// Joint-side torques applied in the last substep, N·m (after enable and saturation).
-    pub fn applied_torque_nm(&self) -> [f64; 3] {
-        self.applied_torque_nm
-    }
-
-    /// Mechanical energy: kinetic + gravitational (relative to z = 0) + end-stop springs, J.
-    pub fn energy_j(&self) -> f64 {
-        let v = self.velocity();
-        let kinetic = 0.5 * self.momentum.dot(&v);
-        kinetic + self.potential_energy_j(&self.pose)
+    /// Kinetic energy (with the body inertia) + gravity of the end effector + stop springs, J.
+    pub(crate) fn energy_j(&self) -> f64 {
+        0.5 * self.momentum.dot(&self.velocity()) + self.potential_energy_j(&self.pose)
     }
 
     fn potential_energy_j(&self, x: &Vector3<f64>) -> f64 {
@@ -227,26 +215,21 @@ impl AssistOnArmSim {
         e
     }
 
-    fn inverse_jacobian(&self, x: &Vector3<f64>) -> Result<Matrix3<f64>, KinematicsError> {
-        let pose = TaskPose::from_vector(x);
-        let joints = rrp3::inverse_reachable(&self.params.geometry, &pose)?;
-        rrp3::inverse_jacobian_at(&self.params.geometry, &pose, &joints)
-    }
-
-    /// `M(X) = M_platform + J⁻ᵀ I_joint J⁻¹`.
-    pub fn mass_matrix(&self, x: &Vector3<f64>) -> Result<Matrix3<f64>, KinematicsError> {
-        let j_inv = self.inverse_jacobian(x)?;
-        let p = &self.params;
-        let platform = Matrix3::from_diagonal(&Vector3::from(p.platform_inertia));
-        Ok(platform + j_inv.transpose() * j_inv * p.joint_inertia_kgm2())
-    }
-
-    fn step(&mut self, h: f64) -> Result<(), KinematicsError> {
+    /// One substep. `j_inv` is `J⁻¹` at the current pose, `added` the body's diagonal inertia,
+    /// `external` the task force of body and gravity residual.
+    pub(crate) fn step(
+        &mut self,
+        h: f64,
+        j_inv: &Matrix3<f64>,
+        motor_nm: [f64; 3],
+        enabled: bool,
+        external: &Vector3<f64>,
+        added: &Vector3<f64>,
+    ) -> Result<(), KinematicsError> {
         let p = self.params;
         let x = self.pose;
-        let j_inv = self.inverse_jacobian(&x)?;
-        let platform = Matrix3::from_diagonal(&Vector3::from(p.platform_inertia));
-        let m = platform + j_inv.transpose() * j_inv * p.joint_inertia_kgm2();
+        let m = self.mass_from(j_inv) + Matrix3::from_diagonal(added);
+        self.added = *added;
         let m_inv = m.try_inverse().ok_or(KinematicsError::Singular)?;
         let v = m_inv * self.momentum;
         let q_dot = j_inv * v;
@@ -254,16 +237,7 @@ impl AssistOnArmSim {
         // Joint torques: motor (enabled, saturated at peak) + friction.
         let mut tau = Vector3::zeros();
         for i in 0..3 {
-            let motor = if self.command.enabled {
-                let t = self.command.motor_torque_nm[RRP_CHANNELS[i]];
-                if t.is_finite() {
-                    t.clamp(-p.peak_torque_nm, p.peak_torque_nm)
-                } else {
-                    0.0
-                }
-            } else {
-                0.0
-            };
+            let motor = saturate(motor_nm[i], enabled, p.peak_torque_nm);
             self.applied_torque_nm[i] = motor;
             tau[i] = motor
                 + friction(
@@ -273,7 +247,7 @@ impl AssistOnArmSim {
                     p.coulomb_smoothing_rad_per_s,
                 );
         }
-        let mut force = j_inv.transpose() * tau;
+        let mut force = j_inv.transpose() * tau + external;
         force[1] -= p.gravity_mass_kg * GRAVITY_M_PER_S2;
         force += self.end_stop_force(&x, &v);
 
@@ -317,152 +291,5 @@ impl AssistOnArmSim {
             f[2] -= push * sign;
         }
         f
-    }
-
-    fn integrate_to(&mut self, now_s: f64) {
-        let Some(t) = self.t_s else {
-            self.t_s = Some(now_s);
-            return;
-        };
-        let (n, h) = substeps(now_s - t);
-        for _ in 0..n {
-            if self.broken {
-                break;
-            }
-            if self.step(h).is_err() {
-                self.broken = true;
-            }
-        }
-        if now_s > t {
-            self.t_s = Some(now_s);
-        }
-    }
-}
-
-impl Hardware for AssistOnArmSim {
-    fn read(&mut self, now_s: f64, frame: &mut SensorFrame) {
-        self.integrate_to(now_s);
-        frame.position = self.home;
-        for c in assiston::DERIVED {
-            frame.position[c] = 0.0;
-        }
-        let pose = TaskPose::from_vector(&self.pose);
-        match rrp3::inverse_reachable(&self.params.geometry, &pose) {
-            Ok(joints) if !self.broken => {
-                for i in 0..3 {
-                    frame.position[RRP_CHANNELS[i]] =
-                        quantize_angle(joints.q_rad[i], self.params.counts_per_rev);
-                }
-                frame.valid = true;
-            }
-            _ => {
-                for c in RRP_CHANNELS {
-                    frame.position[c] = f64::NAN;
-                }
-                frame.valid = false;
-            }
-        }
-        frame.force = [0.0; crate::runtime::MAX_FORCES];
-        frame.force[assiston::EE_FX] = self.params.force_noise_n * self.rng.normal();
-        frame.force[assiston::EE_FZ] = self.params.force_noise_n * self.rng.normal();
-        frame.force[assiston::EE_TY] = self.params.torque_noise_nm * self.rng.normal();
-        for i in 0..3 {
-            frame.force[assiston::MOTOR_Q1 + i] = self.applied_torque_nm[i];
-        }
-    }
-
-    fn write(&mut self, _now_s: f64, command: &ActuatorCommand) {
-        self.command = *command;
-        if !command.enabled {
-            self.applied_torque_nm = [0.0; 3];
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use approx::assert_abs_diff_eq;
-
-    #[test]
-    fn task_inertia_at_home_matches_table_4_7() {
-        let sim = AssistOnArmSim::new(1);
-        let m = sim.mass_matrix(&Vector3::zeros()).unwrap();
-        assert_abs_diff_eq!(m[(0, 0)], 2.0, epsilon = 1e-9);
-        assert_abs_diff_eq!(m[(1, 1)], 1.8, epsilon = 1e-9);
-        assert_abs_diff_eq!(m[(2, 2)], 0.1, epsilon = 1e-9);
-        assert_abs_diff_eq!(m[(0, 1)], 0.0, epsilon = 1e-9);
-        assert!(sim.params().platform_inertia.iter().all(|v| *v > 0.0));
-    }
-
-    #[test]
-    fn frictionless_unforced_plant_conserves_energy() {
-        // Checks the ½ vᵀ ∂M v term: without it the configuration-dependent inertia would pump
-        // or drain energy.
-        let params = Rrp3PlantParams {
-            coulomb_nm: 0.0,
-            viscous_nm_s_per_rad: 0.0,
-            gravity_mass_kg: 0.0,
-            ..Rrp3PlantParams::default()
-        };
-        let mut sim = AssistOnArmSim::with_params(params, 1);
-        sim.set_state(
-            TaskPose {
-                x_m: 0.02,
-                z_m: -0.03,
-                theta_rad: 0.3,
-            },
-            Vector3::new(0.08, 0.05, 0.8),
-        )
-        .unwrap();
-        let e0 = sim.energy_j();
-        let mut frame = SensorFrame::default();
-        let mut t = 0.0;
-        sim.read(t, &mut frame);
-        for _ in 0..1000 {
-            t += 1e-3;
-            sim.read(t, &mut frame);
-        }
-        let e1 = sim.energy_j();
-        assert!(((e1 - e0) / e0).abs() < 0.01, "energy {e0} -> {e1}");
-        assert!(
-            sim.pose().x_m.abs() > 0.05,
-            "should have moved: {:?}",
-            sim.pose()
-        );
-    }
-
-    #[test]
-    fn torque_reaches_the_channels_and_saturates() {
-        let mut sim = AssistOnArmSim::new(3);
-        let mut frame = SensorFrame::default();
-        sim.read(0.0, &mut frame);
-        let mut cmd = ActuatorCommand {
-            enabled: true,
-            ..ActuatorCommand::DISABLED
-        };
-        cmd.motor_torque_nm[assiston::Q1] = 1e6;
-        cmd.motor_torque_nm[assiston::Q2] = -1.0;
-        sim.write(0.0, &cmd);
-        sim.read(0.001, &mut frame);
-        assert_abs_diff_eq!(frame.force[assiston::MOTOR_Q1], 638.0 / 3.0, epsilon = 1e-9);
-        assert_abs_diff_eq!(frame.force[assiston::MOTOR_Q1 + 1], -1.0, epsilon = 1e-12);
-        assert!(frame.valid);
-    }
-
-    #[test]
-    fn same_seed_same_run() {
-        let run = |seed| {
-            let mut sim = AssistOnArmSim::new(seed);
-            let mut frame = SensorFrame::default();
-            let mut out = Vec::new();
-            for k in 0..50 {
-                sim.read(k as f64 * 1e-3, &mut frame);
-                out.push(frame.force[0].to_bits());
-            }
-            out
-        };
-        assert_eq!(run(9), run(9));
-        assert_ne!(run(9), run(10));
     }
 }

@@ -188,6 +188,16 @@ impl DeviceHandle {
     }
 }
 
+impl Drop for Devices {
+    /// Without a clean shutdown (e.g. the server's runtime dropped), the loops are told to
+    /// bring their devices to rest and end; nothing waits for them here.
+    fn drop(&mut self) {
+        for d in &self.list {
+            d.shutdown.store(true, Relaxed);
+        }
+    }
+}
+
 /// Every device this server hosts, in a stable order.
 #[derive(Debug, Default)]
 pub struct Devices {

@@ -146,7 +146,9 @@ pub fn run<H: Hardware>(parts: LoopParts<H>) {
             stats.publish(&compute_hist, &period_hist);
         }
 
-        if shutdown.load(Relaxed) {
+        // The async side is gone (server stopped without a clean shutdown, e.g. a dropped
+        // runtime): nobody can command or watch this device, so bring it to rest and stop.
+        if shutdown.load(Relaxed) || out.is_abandoned() {
             let began = *shutdown_started.get_or_insert_with(|| {
                 runtime.command(0, Command::Stop, &mut |_| {});
                 start

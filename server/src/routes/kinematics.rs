@@ -15,7 +15,7 @@ use serde_json::{Map, Value, json};
 
 use crate::auth::CurrentUser;
 use crate::error::{ApiError, ApiResult, FieldProblem};
-use crate::json::{Fields, JsonObject};
+use crate::json::{Fields, JsonObject, merge_overrides};
 use crate::state::AppState;
 
 pub fn router() -> Router<AppState> {
@@ -56,47 +56,6 @@ fn finite(values: impl IntoIterator<Item = f64>) -> ApiResult<()> {
     }
 }
 
-/// Merges `overrides` into the JSON form of `default`, keeping every value's shape.
-fn merge(
-    base: &mut Value,
-    overrides: &Map<String, Value>,
-    prefix: &str,
-    problems: &mut Vec<FieldProblem>,
-) {
-    let Value::Object(base) = base else { return };
-    for (key, new) in overrides {
-        let field = format!("{prefix}.{key}");
-        match base.get_mut(key) {
-            None => problems.push(FieldProblem::new(field, "unknown geometry parameter")),
-            Some(old @ Value::Object(_)) => match new {
-                Value::Object(m) => merge(old, m, &field, problems),
-                _ => problems.push(FieldProblem::new(field, "must be an object")),
-            },
-            Some(old) => {
-                if same_shape(old, new) {
-                    *old = new.clone();
-                } else {
-                    problems.push(FieldProblem::new(
-                        field,
-                        format!("must have the shape of {old}"),
-                    ));
-                }
-            }
-        }
-    }
-}
-
-fn same_shape(a: &Value, b: &Value) -> bool {
-    match (a, b) {
-        (Value::Number(_), Value::Number(n)) => n.as_f64().is_some_and(f64::is_finite),
-        (Value::Bool(_), Value::Bool(_)) | (Value::String(_), Value::String(_)) => true,
-        (Value::Array(x), Value::Array(y)) => {
-            x.len() == y.len() && x.iter().zip(y).all(|(p, q)| same_shape(p, q))
-        }
-        _ => false,
-    }
-}
-
 /// The default geometry of a mechanism with the request's `geometry` overrides applied.
 fn geometry<T: Serialize + DeserializeOwned>(
     default: T,
@@ -110,7 +69,7 @@ fn geometry<T: Serialize + DeserializeOwned>(
     };
     let mut value = serde_json::to_value(&default).map_err(|e| ApiError::Internal(e.into()))?;
     let mut problems = Vec::new();
-    merge(&mut value, overrides, "geometry", &mut problems);
+    merge_overrides(&mut value, overrides, "geometry", &mut problems);
     if !problems.is_empty() {
         return Err(ApiError::Validation(problems));
     }

@@ -1,6 +1,12 @@
-//! `/simulations`: headless runs of an exercise against a simulated device (and, once the
-//! patient model is wired in, a simulated patient), faster than real time, through the
-//! same control code as a live session (`exoarm_control::simulation`).
+//! `/simulations`: headless runs of an exercise against a simulated device, faster than real
+//! time, through the same control code as a live session (`exoarm_control::simulation`).
+//!
+//! The patient is parsed and validated (`exoarm_control::patient`), but not yet strapped
+//! into the simulated device: the patient model's shoulder-girdle stiffness is calibrated for
+//! subluxation under the arm's weight (≈ 25 kN/m), which makes any passive GH translation
+//! exceed the 60 N interaction limit. Until the girdle separates relaxed scapulothoracic
+//! stiffness from capsular stiffness (the simulation-and-control issue), responses say
+//! `"simulated": false` for the patient instead of pretending.
 
 use std::time::Instant;
 
@@ -11,6 +17,7 @@ use axum::routing::{get, post};
 use axum::{Json, Router};
 use exoarm_control::device::{DeviceDescription, DeviceModel};
 use exoarm_control::exercise::plan_exercise;
+use exoarm_control::patient::PatientParams;
 use exoarm_control::runtime::Sample;
 use exoarm_control::sim::simulated_hardware;
 use exoarm_control::simulation::run_exercise;
@@ -21,7 +28,7 @@ use crate::auth::CurrentUser;
 use crate::db::{self, simulations::NewSimulation};
 use crate::domain::new_id;
 use crate::error::{ApiError, ApiResult, FieldProblem};
-use crate::json::{Fields, JsonObject, JsonParams};
+use crate::json::{Fields, JsonObject, JsonParams, merge_overrides};
 use crate::state::AppState;
 use crate::telemetry::codec;
 use crate::telemetry::csv::{self, ChannelLayout};
@@ -38,12 +45,52 @@ pub fn router() -> Router<AppState> {
         .route("/simulations/{id}/telemetry.csv", get(telemetry_csv))
 }
 
-const PATIENT_PRESETS: [&str; 4] = [
-    "healthy",
-    "mild_hemiparesis",
-    "severe_hemiparesis",
-    "spastic",
-];
+/// The patient of a request: `preset` (default `healthy`) and any parameter of
+/// `PatientParams` given beside it, merged into the preset by shape, then validated.
+fn patient_params(
+    patient: &Map<String, Value>,
+    problems: &mut Vec<FieldProblem>,
+) -> Option<(String, PatientParams)> {
+    let preset = match patient.get("preset") {
+        None | Some(Value::Null) => "healthy",
+        Some(Value::String(s)) => s.as_str(),
+        Some(_) => {
+            problems.push(FieldProblem::new("patient.preset", "must be a string"));
+            return None;
+        }
+    };
+    let Some(base) = PatientParams::preset(preset) else {
+        problems.push(FieldProblem::new(
+            "patient.preset",
+            format!("must be one of {}", PatientParams::PRESETS.join(", ")),
+        ));
+        return None;
+    };
+    let mut overrides = patient.clone();
+    overrides.remove("preset");
+    let mut value = serde_json::to_value(base).ok()?;
+    let before = problems.len();
+    merge_overrides(&mut value, &overrides, "patient", problems);
+    if problems.len() > before {
+        return None;
+    }
+    let params: PatientParams = match serde_json::from_value(value) {
+        Ok(p) => p,
+        Err(e) => {
+            problems.push(FieldProblem::new("patient", e.to_string()));
+            return None;
+        }
+    };
+    if let Err(errors) = params.validate() {
+        problems.extend(
+            errors
+                .into_iter()
+                .map(|(field, message)| FieldProblem::new(format!("patient.{field}"), message)),
+        );
+        return None;
+    }
+    Some((preset.to_owned(), params))
+}
 
 fn prefixed(problems: Vec<FieldProblem>, prefix: &str) -> impl Iterator<Item = FieldProblem> + '_ {
     problems
@@ -79,15 +126,7 @@ async fn create(
     }
     let mut problems = f.into_problems();
 
-    let mut pf = Fields::new(patient);
-    let preset = pf.optional_str("preset").unwrap_or("healthy");
-    if !PATIENT_PRESETS.contains(&preset) {
-        pf.problem(
-            "preset",
-            format!("must be one of {}", PATIENT_PRESETS.join(", ")),
-        );
-    }
-    problems.extend(prefixed(pf.into_problems(), "patient"));
+    let patient = patient_params(patient, &mut problems);
 
     let exercise = exercise.unwrap_or(&empty);
     let mut ef = Fields::new(exercise);
@@ -117,8 +156,8 @@ async fn create(
             ),
         ));
     }
-    let plan = match plan {
-        Some(plan) if problems.is_empty() => plan,
+    let (plan, (preset, _patient)) = match (plan, patient) {
+        (Some(plan), Some(patient)) if problems.is_empty() => (plan, patient),
         _ => return Err(ApiError::Validation(problems)),
     };
 
@@ -188,7 +227,8 @@ async fn create(
     Ok(Json(json!({
         "id": id,
         "device_model": model.as_str(),
-        "patient": {"preset": preset},
+        "patient": {"preset": preset, "simulated": false,
+                    "reason": "the patient model is validated but not yet coupled to the simulated device (girdle calibration pending)"},
         "outcome": outcome,
         "metrics": metrics,
         "samples": result.samples,

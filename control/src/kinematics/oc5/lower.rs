@@ -48,7 +48,8 @@
 
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
-use super::{KinematicsError, Oc5Geometry, T, rx, ry, wrap_pi};
+use super::linalg::{Elimination, scale_columns};
+use super::{KinematicsError, Oc5Geometry, T, rx, ry, wrap_atan2};
 
 /// Orientation of the upper arm: `Rb_o = Rx(varphi) Ry(sigma)` (eq. 2.12).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -116,93 +117,187 @@ const THETA_NAMES: [&str; 3] = ["theta1_rad[0]", "theta1_rad[1]", "theta1_rad[2]
 ///
 /// Errors: [`KinematicsError::NonFinite`], [`KinematicsError::NoSolution`] naming the leg,
 /// [`KinematicsError::Singular`] where a leg's middle link axis lies along its ground axis.
+///
+/// Validates `g` and works out its trigonometry on every call; a caller solving many poses
+/// of one geometry should build a [`LowerModel`] (or [`super::Oc5Model`]) once instead (same
+/// results).
 pub fn lower_inverse(
     g: &Oc5Geometry,
     pose: &LowerPose,
     theta1_rad: &[f64; 3],
 ) -> Result<LowerSolution, KinematicsError> {
-    g.validate()?;
-    if !pose.varphi_rad.is_finite() {
-        return Err(KinematicsError::NonFinite {
-            field: "varphi_rad",
-        });
+    LowerModel::new(g)?.inverse(pose, theta1_rad)
+}
+
+/// The geometry-only quantities of one bottom leg.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct LowerLeg {
+    /// `B_i = Rz(kappa_i) Rx(epsilon_i)` ([`Oc5Geometry::bottom_base`]) and its transpose.
+    base: Matrix3<f64>,
+    base_t: Matrix3<f64>,
+    /// `p_i = B_i t`, the third column of `B_i`.
+    p: Vector3<f64>,
+    /// `bottom_theta1_offset_rad[i]`.
+    offset: f64,
+    /// [`super::LegBranch::sign`] of the leg.
+    sign: f64,
+}
+
+/// The bottom manipulator with its geometry's trigonometry worked out once (validated
+/// [`Oc5Geometry`]): [`LowerModel::inverse`] gives the same results as [`lower_inverse`]
+/// without the 9 geometry `sin_cos` and the validation per call.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LowerModel {
+    legs: [LowerLeg; 3],
+    /// `sin`, `cos` of `gamma1`, `gamma2`, `gamma3`.
+    s1: f64,
+    c1: f64,
+    s2: f64,
+    s3: f64,
+    c3: f64,
+    /// `cos gamma1 cos gamma2`, `sin gamma1 sin gamma2`, `cos gamma1 sin gamma2`,
+    /// `sin gamma1 cos gamma2`.
+    c1c2: f64,
+    s1s2: f64,
+    c1s2: f64,
+    s1c2: f64,
+}
+
+impl LowerModel {
+    /// Validates `g` ([`Oc5Geometry::validate`]) and precomputes its bottom legs.
+    pub fn new(g: &Oc5Geometry) -> Result<Self, KinematicsError> {
+        g.validate()?;
+        Ok(Self::from_validated(g))
     }
-    if !pose.sigma_rad.is_finite() {
-        return Err(KinematicsError::NonFinite { field: "sigma_rad" });
+
+    /// [`LowerModel::new`] for a geometry already validated.
+    pub(crate) fn from_validated(g: &Oc5Geometry) -> Self {
+        let [gamma1, gamma2, gamma3] = g.bottom_gamma_rad;
+        let (s1, c1) = gamma1.sin_cos();
+        let (s2, c2) = gamma2.sin_cos();
+        let (s3, c3) = gamma3.sin_cos();
+        let leg = |i: usize| {
+            let base = g.bottom_base(i);
+            LowerLeg {
+                base,
+                base_t: base.transpose(),
+                p: base.column(2).into_owned(),
+                offset: g.bottom_theta1_offset_rad[i],
+                sign: g.bottom_branch[i].sign(),
+            }
+        };
+        Self {
+            legs: [leg(0), leg(1), leg(2)],
+            s1,
+            c1,
+            s2,
+            s3,
+            c3,
+            c1c2: c1 * c2,
+            s1s2: s1 * s2,
+            c1s2: c1 * s2,
+            s1c2: s1 * c2,
+        }
     }
-    for i in 0..3 {
-        if !theta1_rad[i].is_finite() {
+
+    /// [`lower_inverse`] with the precomputed geometry.
+    #[inline]
+    pub fn inverse(
+        &self,
+        pose: &LowerPose,
+        theta1_rad: &[f64; 3],
+    ) -> Result<LowerSolution, KinematicsError> {
+        if !pose.varphi_rad.is_finite() {
             return Err(KinematicsError::NonFinite {
-                field: THETA_NAMES[i],
+                field: "varphi_rad",
             });
         }
-    }
-    let rb = lower_rotation(pose);
-    let [gamma1, gamma2, gamma3] = g.bottom_gamma_rad;
-    let (s1, c1) = gamma1.sin_cos();
-    let (s2, c2) = gamma2.sin_cos();
-    let mut sol = LowerSolution {
-        phi1_rad: [0.0; 3],
-        phi2_rad: [0.0; 3],
-        p: [[0.0; 3]; 3],
-        q: [[0.0; 3]; 3],
-        r: [[0.0; 3]; 3],
-        theta1_rad: *theta1_rad,
-        jacobian_det: 0.0,
-        jq_det: 0.0,
-        jx_det: 0.0,
-    };
-    let (s3, c3) = gamma3.sin_cos();
-    let mut d = [0.0; 3];
-    for i in 0..3 {
-        // r_i = Rb_o Rz(theta1 + offset) Rx(gamma3) t, Rx(gamma3) t = (0, −sin gamma3, cos gamma3)
-        let (st, ct) = (theta1_rad[i] + g.bottom_theta1_offset_rad[i]).sin_cos();
-        let r = rb * Vector3::new(st * s3, -ct * s3, c3);
-        let base = g.bottom_base(i);
-        let rp = base.transpose() * r;
-        let cos_p2 = (c1 * c2 - rp.z) / (s1 * s2);
-        if cos_p2.is_nan() || cos_p2.abs() > 1.0 + 1e-12 {
-            return Err(KinematicsError::NoSolution {
-                what: UNREACHABLE[i],
-            });
+        if !pose.sigma_rad.is_finite() {
+            return Err(KinematicsError::NonFinite { field: "sigma_rad" });
         }
-        let cos_p2 = cos_p2.clamp(-1.0, 1.0);
-        let sin_p2 = g.bottom_branch[i].sign() * (1.0 - cos_p2 * cos_p2).sqrt();
-        // b = Rx(gamma1) Rz(phi2) Rx(gamma2) t, expanded (in-plane part).
-        let bx = s2 * sin_p2;
-        let by = -c1 * s2 * cos_p2 - s1 * c2;
-        let cross = bx * rp.y - by * rp.x;
-        let dot = bx * rp.x + by * rp.y;
-        if cross.hypot(dot) < 1e-12 {
-            return Err(KinematicsError::Singular);
+        for i in 0..3 {
+            if !theta1_rad[i].is_finite() {
+                return Err(KinematicsError::NonFinite {
+                    field: THETA_NAMES[i],
+                });
+            }
         }
-        let phi1 = cross.atan2(dot);
-        let norm = cross.hypot(dot);
-        let (sp1, cp1) = (cross / norm, dot / norm);
-        let q = base * Vector3::new(s1 * sp1, -s1 * cp1, c1);
-        let p = base.column(2).into_owned();
-        d[i] = p.dot(&q.cross(&r));
-        sol.phi1_rad[i] = wrap_pi(phi1);
-        sol.phi2_rad[i] = sin_p2.atan2(cos_p2);
-        sol.p[i] = [p.x, p.y, p.z];
-        sol.q[i] = [q.x, q.y, q.z];
-        sol.r[i] = [r.x, r.y, r.z];
+        let rb = lower_rotation(pose);
+        let (s1, c1, s2, s3, c3) = (self.s1, self.c1, self.s2, self.s3, self.c3);
+        let mut sol = LowerSolution {
+            phi1_rad: [0.0; 3],
+            phi2_rad: [0.0; 3],
+            p: [[0.0; 3]; 3],
+            q: [[0.0; 3]; 3],
+            r: [[0.0; 3]; 3],
+            theta1_rad: *theta1_rad,
+            jacobian_det: 0.0,
+            jq_det: 0.0,
+            jx_det: 0.0,
+        };
+        let mut d = [0.0; 3];
+        for (i, leg) in self.legs.iter().enumerate() {
+            // r_i = Rb_o Rz(theta1 + offset) Rx(gamma3) t, Rx(gamma3) t = (0, −sin gamma3, cos gamma3)
+            let (st, ct) = (theta1_rad[i] + leg.offset).sin_cos();
+            let r = rb * Vector3::new(st * s3, -ct * s3, c3);
+            let rp = leg.base_t * r;
+            let cos_p2 = (self.c1c2 - rp.z) / self.s1s2;
+            if cos_p2.is_nan() || cos_p2.abs() > 1.0 + 1e-12 {
+                return Err(KinematicsError::NoSolution {
+                    what: UNREACHABLE[i],
+                });
+            }
+            let cos_p2 = cos_p2.clamp(-1.0, 1.0);
+            let sin_p2 = leg.sign * (1.0 - cos_p2 * cos_p2).sqrt();
+            // b = Rx(gamma1) Rz(phi2) Rx(gamma2) t, expanded (in-plane part).
+            let bx = s2 * sin_p2;
+            let by = -self.c1s2 * cos_p2 - self.s1c2;
+            let cross = bx * rp.y - by * rp.x;
+            let dot = bx * rp.x + by * rp.y;
+            let norm = cross.hypot(dot);
+            if norm < 1e-12 {
+                return Err(KinematicsError::Singular);
+            }
+            let phi1 = cross.atan2(dot);
+            let (sp1, cp1) = (cross / norm, dot / norm);
+            let q = leg.base * Vector3::new(s1 * sp1, -s1 * cp1, c1);
+            let p = leg.p;
+            d[i] = p.dot(&q.cross(&r));
+            sol.phi1_rad[i] = wrap_atan2(phi1);
+            sol.phi2_rad[i] = sin_p2.atan2(cos_p2);
+            sol.p[i] = [p.x, p.y, p.z];
+            sol.q[i] = [q.x, q.y, q.z];
+            sol.r[i] = [r.x, r.y, r.z];
+        }
+        sol.jx_det = Elimination::new(closure_matrices_free(&rb, &sol)).determinant();
+        sol.jq_det = d[0] * d[1] * d[1] * d[2] * d[2];
+        sol.jacobian_det = sol.jx_det * sol.jq_det;
+        Ok(sol)
     }
-    sol.jx_det = closure_matrices_free(&rb, &sol).determinant();
-    sol.jq_det = d[0] * d[1] * d[1] * d[2] * d[2];
-    sol.jacobian_det = sol.jx_det * sol.jq_det;
-    Ok(sol)
+
+    /// [`lower_jacobian`] with the precomputed geometry (solves the pose; with a solution at
+    /// hand use [`lower_jacobian_at`]).
+    pub fn jacobian(
+        &self,
+        pose: &LowerPose,
+        theta1_rad: &[f64; 3],
+    ) -> Result<SMatrix<f64, 5, 5>, KinematicsError> {
+        lower_jacobian_at(pose, &self.inverse(pose, theta1_rad)?)
+    }
 }
 
 /// `(J_x,b, diag J_q,b)` (module docs).
+#[inline]
 pub(crate) fn closure_matrices(
     pose: &LowerPose,
     sol: &LowerSolution,
 ) -> (SMatrix<f64, 5, 5>, SVector<f64, 5>) {
-    let rb = lower_rotation(pose);
+    // Rb_o = Rx(varphi) Ry(sigma) (lower_rotation), sharing Rx(varphi) with e_y.
+    let rx_varphi = rx(pose.varphi_rad);
+    let rb = rx_varphi * ry(pose.sigma_rad);
     let axis_t = rb * T;
     let e_x = Vector3::x();
-    let e_y = rx(pose.varphi_rad) * Vector3::y();
+    let e_y = rx_varphi * Vector3::y();
     let mut jx = SMatrix::<f64, 5, 5>::zeros();
     let mut jq = SVector::<f64, 5>::zeros();
     let mut row = 0;
@@ -213,16 +308,17 @@ pub(crate) fn closure_matrices(
         let qr = q.cross(&r);
         let pr = p.cross(&r);
         let d = p.dot(&qr);
-        let mut put = |n: Vector3<f64>, jq_entry: f64| {
-            jx[(row, 0)] = n.dot(&e_x);
-            jx[(row, 1)] = n.dot(&e_y);
-            jx[(row, 2 + i)] = n.dot(&axis_t);
-            jq[row] = jq_entry;
-            row += 1;
-        };
-        put(qr, d);
+        jx[(row, 0)] = qr.dot(&e_x);
+        jx[(row, 1)] = qr.dot(&e_y);
+        jx[(row, 2 + i)] = qr.dot(&axis_t);
+        jq[row] = d;
+        row += 1;
         if i > 0 {
-            put(pr, -d);
+            jx[(row, 0)] = pr.dot(&e_x);
+            jx[(row, 1)] = pr.dot(&e_y);
+            jx[(row, 2 + i)] = pr.dot(&axis_t);
+            jq[row] = -d;
+            row += 1;
         }
     }
     (jx, jq)
@@ -232,6 +328,7 @@ pub(crate) fn closure_matrices(
 /// `a_x, a_y` the upper-arm frame's `x`, `y` axes: `det` of this is `det J_x,b / cos sigma`, so
 /// it does not vanish at the `sigma = ±90°` gimbal of `Rx(varphi) Ry(sigma)` (a coordinate,
 /// not a mechanism, singularity).
+#[inline]
 pub(crate) fn closure_matrices_free(rb: &Matrix3<f64>, sol: &LowerSolution) -> SMatrix<f64, 5, 5> {
     let (a1, a2, axis_t) = (rb * Vector3::x(), rb * Vector3::y(), rb * T);
     let mut jx = SMatrix::<f64, 5, 5>::zeros();
@@ -264,16 +361,19 @@ pub fn lower_jacobian(
 }
 
 /// [`lower_jacobian`] for a solution already computed.
+#[inline]
 pub fn lower_jacobian_at(
     pose: &LowerPose,
     sol: &LowerSolution,
 ) -> Result<SMatrix<f64, 5, 5>, KinematicsError> {
     let (jx, jq) = closure_matrices(pose, sol);
-    if jx.determinant().abs() < 1e-12 {
+    // One elimination for both (bitwise nalgebra's `determinant` and `try_inverse`).
+    let lu = Elimination::new(jx);
+    if lu.determinant().abs() < 1e-12 {
         return Err(KinematicsError::Singular);
     }
-    let jx_inv = jx.try_inverse().ok_or(KinematicsError::Singular)?;
-    Ok(jx_inv * SMatrix::<f64, 5, 5>::from_diagonal(&jq))
+    let jx_inv = lu.inverse().ok_or(KinematicsError::Singular)?;
+    Ok(scale_columns(&jx_inv, &jq))
 }
 
 /// Inverse bottom Jacobian `q_b' = J_b^-1 · x_b'` formed without inversion (row `k` of

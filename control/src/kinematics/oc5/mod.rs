@@ -23,10 +23,14 @@
 //! expressed in the upper-arm frame `Rb_o` whose `+z` points from the shoulder to the elbow.
 //!
 //! Modules: [`upper`] and [`lower`] (inverse kinematics, Jacobians), [`movements`] (the five
-//! therapy DoFs ↔ poses), [`dynamics`] (Lagrange, 001 Ch. 3), [`workspace`] (001 Ch. 4).
+//! therapy DoFs ↔ poses), [`dynamics`] (Lagrange, 001 Ch. 3), [`workspace`] (001 Ch. 4),
+//! [`model`] ([`Oc5Model`]: the geometry's trigonometry worked out once, for callers that
+//! solve many poses — the free functions below redo it, and validate the geometry, per call).
 
 pub mod dynamics;
+mod linalg;
 pub mod lower;
+pub mod model;
 pub mod movements;
 pub mod upper;
 pub mod workspace;
@@ -39,14 +43,16 @@ pub use dynamics::{
     Oc5Inertia, actuated_rate_jacobian, energy, generalized_forces, inverse_dynamics,
 };
 pub use lower::{
-    LowerPose, LowerSolution, lower_inverse, lower_jacobian, lower_jacobian_at, lower_rotation,
+    LowerModel, LowerPose, LowerSolution, lower_inverse, lower_jacobian, lower_jacobian_at,
+    lower_rotation,
 };
+pub use model::Oc5Model;
 pub use movements::{
     MOVEMENT_NAMES, Movements, NEUTRAL_MOVEMENTS, movements_to_poses, poses_to_movements,
 };
 pub use upper::{
-    UpperPose, UpperSolution, upper_euler_rate_matrix, upper_inverse, upper_inverse_rotation,
-    upper_jacobian, upper_jacobian_at, upper_pose_from_rodrigues,
+    UpperModel, UpperPose, UpperSolution, upper_euler_rate_matrix, upper_inverse,
+    upper_inverse_rotation, upper_jacobian, upper_jacobian_at, upper_pose_from_rodrigues,
 };
 pub use workspace::{MovementRange, Oc5Workspace, workspace_sweep};
 
@@ -271,6 +277,24 @@ pub(crate) fn wrap_pi(a: f64) -> f64 {
     super::rrp3::wrap_pi(a)
 }
 
+/// [`wrap_pi`] without its `fmod` for `|a| < 2 pi` (an `atan2` result): there
+/// `a.rem_euclid(2 pi)` is `a`, or `a + 2 pi` for negative `a`, so this is the same value bit
+/// for bit.
+#[inline]
+pub(crate) fn wrap_atan2(a: f64) -> f64 {
+    const TAU: f64 = 2.0 * core::f64::consts::PI;
+    if a > -TAU && a < TAU {
+        let r = if a < 0.0 { a + TAU } else { a };
+        if r > core::f64::consts::PI {
+            r - TAU
+        } else {
+            r
+        }
+    } else {
+        wrap_pi(a)
+    }
+}
+
 /// Both inverse-kinematic halves for one mechanism pose.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Oc5Solution {
@@ -281,15 +305,16 @@ pub struct Oc5Solution {
 }
 
 /// Inverse kinematics of the whole mechanism: [`upper_inverse`], then [`lower_inverse`] with
-/// the upper manipulator's imaginary-joint angles.
+/// the upper manipulator's imaginary-joint angles ([`Oc5Model::inverse`] for a geometry
+/// prepared once).
 pub fn inverse(
     g: &Oc5Geometry,
     pose_u: &UpperPose,
     pose_l: &LowerPose,
 ) -> Result<Oc5Solution, KinematicsError> {
-    let upper = upper_inverse(g, pose_u)?;
-    let lower = lower_inverse(g, pose_l, &upper.theta1_rad)?;
-    Ok(Oc5Solution { upper, lower })
+    // Same error order as upper_inverse: the pose before the geometry.
+    upper::check_pose(pose_u)?;
+    Oc5Model::new(g)?.inverse(pose_u, pose_l)
 }
 
 /// `true` when either singularity measure is below its threshold (or not finite).
@@ -332,4 +357,55 @@ pub fn check_solution_not_near_singular(
         });
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{wrap_atan2, wrap_pi};
+    use core::f64::consts::PI;
+
+    #[test]
+    fn wrap_atan2_is_wrap_pi_bit_for_bit() {
+        let mut values = vec![
+            0.0,
+            -0.0,
+            PI,
+            -PI,
+            2.0 * PI,
+            -2.0 * PI,
+            f64::MIN_POSITIVE,
+            -f64::MIN_POSITIVE,
+            1e-300,
+            -1e-300,
+            f64::EPSILON,
+            -f64::EPSILON,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            7.0,
+            -7.0,
+            1e6,
+            -1e6,
+        ];
+        for k in -40_000..=40_000 {
+            values.push(f64::from(k) * 2e-4);
+        }
+        let mut x = PI;
+        for _ in 0..200 {
+            x = x.next_down();
+            values.extend([x, -x]);
+        }
+        let mut x = 2.0 * PI;
+        for _ in 0..200 {
+            x = x.next_down();
+            values.extend([x, -x]);
+        }
+        for v in values {
+            let (a, b) = (wrap_atan2(v), wrap_pi(v));
+            assert!(
+                a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()),
+                "{v}: {a} {b}"
+            );
+        }
+    }
 }

@@ -44,7 +44,7 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::{KinematicsError, Oc5Geometry, T, U, ry, rz, wrap_pi};
+use super::{KinematicsError, Oc5Geometry, T, U, ry, rz, wrap_atan2};
 
 /// Z-Y-Z angles of the upper platform (eq. 2.3): `R_o = Rz(zeta) Ry(psi) Rz(xi)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -111,7 +111,7 @@ const UNREACHABLE: [&str; 3] = [
 /// stretched along the `u` axis, a singularity).
 const DEGENERATE: f64 = 1e-12;
 
-fn check_pose(p: &UpperPose) -> Result<(), KinematicsError> {
+pub(crate) fn check_pose(p: &UpperPose) -> Result<(), KinematicsError> {
     if !p.zeta_rad.is_finite() {
         return Err(KinematicsError::NonFinite { field: "zeta_rad" });
     }
@@ -131,6 +131,10 @@ fn check_pose(p: &UpperPose) -> Result<(), KinematicsError> {
 /// [`KinematicsError::Singular`] where a leg lies along the `u` axis so `theta1_i` is
 /// undefined. Exactly singular poses of the Jacobian are *not* refused here: check
 /// [`UpperSolution::jacobian_det`] (see [`super::is_singular`]).
+///
+/// Validates `g` and works out its trigonometry on every call; a caller solving many poses
+/// of one geometry should build an [`UpperModel`] (or [`super::Oc5Model`]) once instead
+/// (same results).
 pub fn upper_inverse(g: &Oc5Geometry, pose: &UpperPose) -> Result<UpperSolution, KinematicsError> {
     check_pose(pose)?;
     upper_inverse_rotation(g, &pose.rotation())
@@ -141,60 +145,133 @@ pub fn upper_inverse_rotation(
     g: &Oc5Geometry,
     r_o: &Matrix3<f64>,
 ) -> Result<UpperSolution, KinematicsError> {
-    g.validate()?;
-    if r_o.iter().any(|x| !x.is_finite()) {
-        return Err(KinematicsError::NonFinite { field: "R_o" });
+    UpperModel::new(g)?.inverse_rotation(r_o)
+}
+
+/// The geometry-only quantities of one upper leg.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct UpperLeg {
+    /// `w0_i = Rz(eta_i) Rx(beta_i) u` ([`Oc5Geometry::w0`], written out).
+    w0: Vector3<f64>,
+    /// `sin alpha1_i`, `cos alpha1_i`, `sin alpha2_i`.
+    s1: f64,
+    c1: f64,
+    s2: f64,
+    /// `cos alpha1_i sin alpha2_i`, `cos alpha1_i cos alpha2_i`, `sin alpha1_i sin alpha2_i`,
+    /// `sin alpha1_i cos alpha2_i`.
+    c1s2: f64,
+    c1c2: f64,
+    s1s2: f64,
+    s1c2: f64,
+    /// [`super::LegBranch::sign`] of the leg.
+    sign: f64,
+}
+
+/// The upper manipulator with its geometry's trigonometry worked out once (validated
+/// [`Oc5Geometry`]): [`UpperModel::inverse`] gives the same results as [`upper_inverse`] without
+/// the 12 geometry `sin_cos` and the validation per call.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UpperModel {
+    legs: [UpperLeg; 3],
+}
+
+impl UpperModel {
+    /// Validates `g` ([`Oc5Geometry::validate`]) and precomputes its upper legs.
+    pub fn new(g: &Oc5Geometry) -> Result<Self, KinematicsError> {
+        g.validate()?;
+        Ok(Self::from_validated(g))
     }
-    let mut sol = UpperSolution {
-        theta1_rad: [0.0; 3],
-        theta2_rad: [0.0; 3],
-        v: [[0.0; 3]; 3],
-        w: [[0.0; 3]; 3],
-        jacobian_det: 0.0,
-        jq_det: 0.0,
-        jx_det: 0.0,
-    };
-    for i in 0..3 {
-        // w0_i = Rz(eta) Rx(beta) u (Oc5Geometry::w0, written out): Rx(beta) u =
-        // (0, sin beta, −cos beta), then Rz(eta).
-        let (sb, cb) = g.upper_beta_rad[i].sin_cos();
-        let (se, ce) = g.upper_eta_rad[i].sin_cos();
-        let w = r_o * Vector3::new(-se * sb, ce * sb, -cb);
-        let (s1, c1) = g.upper_alpha1_rad[i].sin_cos();
-        let (s2, c2) = g.upper_alpha2_rad[i].sin_cos();
-        // Third row of eq. 2.7 (= eq. 2.10).
-        let cos_t2 = (w.z + c1 * c2) / (s1 * s2);
-        if cos_t2.is_nan() || cos_t2.abs() > 1.0 + 1e-12 {
-            return Err(KinematicsError::NoSolution {
-                what: UNREACHABLE[i],
-            });
+
+    /// [`UpperModel::new`] for a geometry already validated.
+    pub(crate) fn from_validated(g: &Oc5Geometry) -> Self {
+        let leg = |i: usize| {
+            // w0_i = Rz(eta) Rx(beta) u: Rx(beta) u = (0, sin beta, −cos beta), then Rz(eta).
+            let (sb, cb) = g.upper_beta_rad[i].sin_cos();
+            let (se, ce) = g.upper_eta_rad[i].sin_cos();
+            let (s1, c1) = g.upper_alpha1_rad[i].sin_cos();
+            let (s2, c2) = g.upper_alpha2_rad[i].sin_cos();
+            UpperLeg {
+                w0: Vector3::new(-se * sb, ce * sb, -cb),
+                s1,
+                c1,
+                s2,
+                c1s2: c1 * s2,
+                c1c2: c1 * c2,
+                s1s2: s1 * s2,
+                s1c2: s1 * c2,
+                sign: g.upper_branch[i].sign(),
+            }
+        };
+        Self {
+            legs: [leg(0), leg(1), leg(2)],
         }
-        let cos_t2 = cos_t2.clamp(-1.0, 1.0);
-        let sin_t2 = g.upper_branch[i].sign() * (1.0 - cos_t2 * cos_t2).sqrt();
-        // a = Rx(alpha1) Rz(theta2) Rx(alpha2) u, expanded.
-        let ax = -s2 * sin_t2;
-        let ay = c1 * s2 * cos_t2 + s1 * c2;
-        let cross = ax * w.y - ay * w.x;
-        let dot = ax * w.x + ay * w.y;
-        if cross.hypot(dot) < DEGENERATE {
-            return Err(KinematicsError::Singular);
-        }
-        let theta1 = cross.atan2(dot);
-        let norm = cross.hypot(dot);
-        let (st1, ct1) = (cross / norm, dot / norm);
-        sol.theta1_rad[i] = wrap_pi(theta1);
-        sol.theta2_rad[i] = sin_t2.atan2(cos_t2);
-        sol.v[i] = [-st1 * s1, ct1 * s1, -c1];
-        sol.w[i] = [w.x, w.y, w.z];
     }
-    let (jx, jq) = closure_matrices(&sol);
-    sol.jx_det = jx.determinant();
-    sol.jq_det = jq.x * jq.y * jq.z;
-    sol.jacobian_det = sol.jx_det * sol.jq_det;
-    Ok(sol)
+
+    /// [`upper_inverse`] with the precomputed geometry.
+    #[inline]
+    pub fn inverse(&self, pose: &UpperPose) -> Result<UpperSolution, KinematicsError> {
+        check_pose(pose)?;
+        self.inverse_rotation(&pose.rotation())
+    }
+
+    /// [`upper_inverse_rotation`] with the precomputed geometry.
+    #[inline]
+    pub fn inverse_rotation(&self, r_o: &Matrix3<f64>) -> Result<UpperSolution, KinematicsError> {
+        if r_o.iter().any(|x| !x.is_finite()) {
+            return Err(KinematicsError::NonFinite { field: "R_o" });
+        }
+        let mut sol = UpperSolution {
+            theta1_rad: [0.0; 3],
+            theta2_rad: [0.0; 3],
+            v: [[0.0; 3]; 3],
+            w: [[0.0; 3]; 3],
+            jacobian_det: 0.0,
+            jq_det: 0.0,
+            jx_det: 0.0,
+        };
+        for (i, leg) in self.legs.iter().enumerate() {
+            let w = r_o * leg.w0;
+            // Third row of eq. 2.7 (= eq. 2.10).
+            let cos_t2 = (w.z + leg.c1c2) / leg.s1s2;
+            if cos_t2.is_nan() || cos_t2.abs() > 1.0 + 1e-12 {
+                return Err(KinematicsError::NoSolution {
+                    what: UNREACHABLE[i],
+                });
+            }
+            let cos_t2 = cos_t2.clamp(-1.0, 1.0);
+            let sin_t2 = leg.sign * (1.0 - cos_t2 * cos_t2).sqrt();
+            // a = Rx(alpha1) Rz(theta2) Rx(alpha2) u, expanded.
+            let ax = -leg.s2 * sin_t2;
+            let ay = leg.c1s2 * cos_t2 + leg.s1c2;
+            let cross = ax * w.y - ay * w.x;
+            let dot = ax * w.x + ay * w.y;
+            let norm = cross.hypot(dot);
+            if norm < DEGENERATE {
+                return Err(KinematicsError::Singular);
+            }
+            let theta1 = cross.atan2(dot);
+            let (st1, ct1) = (cross / norm, dot / norm);
+            sol.theta1_rad[i] = wrap_atan2(theta1);
+            sol.theta2_rad[i] = sin_t2.atan2(cos_t2);
+            sol.v[i] = [-st1 * leg.s1, ct1 * leg.s1, -leg.c1];
+            sol.w[i] = [w.x, w.y, w.z];
+        }
+        let (jx, jq) = closure_matrices(&sol);
+        sol.jx_det = jx.determinant();
+        sol.jq_det = jq.x * jq.y * jq.z;
+        sol.jacobian_det = sol.jx_det * sol.jq_det;
+        Ok(sol)
+    }
+
+    /// [`upper_jacobian`] with the precomputed geometry (solves the pose; with a solution at
+    /// hand use [`upper_jacobian_at`]).
+    pub fn jacobian(&self, pose: &UpperPose) -> Result<Matrix3<f64>, KinematicsError> {
+        upper_jacobian_at(&self.inverse(pose)?)
+    }
 }
 
 /// `(J_x, diag J_q)` of eq. 3.8: rows `n_i^T = (v_i × w_i)^T`, diagonal `e_z · n_i`.
+#[inline]
 fn closure_matrices(sol: &UpperSolution) -> (Matrix3<f64>, Vector3<f64>) {
     let mut jx = Matrix3::zeros();
     let mut jq = Vector3::zeros();
@@ -214,6 +291,7 @@ pub fn upper_jacobian(g: &Oc5Geometry, pose: &UpperPose) -> Result<Matrix3<f64>,
 }
 
 /// [`upper_jacobian`] for a solution already computed.
+#[inline]
 pub fn upper_jacobian_at(sol: &UpperSolution) -> Result<Matrix3<f64>, KinematicsError> {
     let (jx, jq) = closure_matrices(sol);
     if jx.determinant().abs() < 1e-12 {

@@ -45,8 +45,8 @@
 use core::f64::consts::PI;
 
 use super::{
-    MOVEMENT_NAMES, Movements, NEUTRAL_MOVEMENTS, Oc5Geometry, check_solution_not_near_singular,
-    inverse, movements_to_poses,
+    MOVEMENT_NAMES, Movements, NEUTRAL_MOVEMENTS, Oc5Geometry, Oc5Model,
+    check_solution_not_near_singular, inverse, movements_to_poses,
 };
 
 /// Usable range of one movement (see the module docs).
@@ -80,6 +80,16 @@ pub fn usable(g: &Oc5Geometry, m: &Movements) -> Option<(bool, bool)> {
     Some((s.upper.jacobian_det > 0.0, s.lower.jacobian_det > 0.0))
 }
 
+/// [`usable`] with the geometry prepared once (`None`: the geometry is invalid, so no pose is
+/// usable).
+fn usable_with(model: Option<&Oc5Model>, m: &Movements) -> Option<(bool, bool)> {
+    let model = model?;
+    let (pu, pl) = movements_to_poses(m);
+    let s = model.inverse(&pu, &pl).ok()?;
+    model.check_solution_not_near_singular(&s).ok()?;
+    Some((s.upper.jacobian_det > 0.0, s.lower.jacobian_det > 0.0))
+}
+
 /// Sweeps each movement around the neutral pose with `step_rad` (clamped to
 /// `[1e-4, 0.5]` rad; a non-finite step is taken as 1°).
 pub fn workspace_sweep(g: &Oc5Geometry, step_rad: f64) -> Oc5Workspace {
@@ -90,12 +100,13 @@ pub fn workspace_sweep(g: &Oc5Geometry, step_rad: f64) -> Oc5Workspace {
     };
     let n = (PI / step).floor() as i64;
     let neutral = NEUTRAL_MOVEMENTS.to_array();
+    let model = Oc5Model::new(g).ok();
     let mut movements = Vec::with_capacity(5);
     for (j, name) in MOVEMENT_NAMES.iter().enumerate() {
         let at = |k: i64| {
             let mut q = neutral;
             q[j] += k as f64 * step;
-            usable(g, &Movements::from_array(q))
+            usable_with(model.as_ref(), &Movements::from_array(q))
         };
         let flags: Vec<Option<(bool, bool)>> = (-n..=n).map(at).collect();
         let centre = n as usize;

@@ -1,0 +1,84 @@
+//! One full AssistOn-Arm tick on the all-DoF simulator (runtime + 1 ms of physics, no body),
+//! the all-DoF simulator alone, and 1 ms of the 5-DoF Lagrange plant.
+//!
+//! `cargo bench -p exoarm-control --bench sim -- --quick`
+
+use std::hint::black_box;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use exoarm_control::device::{DeviceDescription, DeviceModel, assiston};
+use exoarm_control::exercise::ParamValue::{Number as N, Text as T};
+use exoarm_control::exercise::{ExerciseType, Mode, ParamList, plan_exercise};
+use exoarm_control::hardware::{ActuatorCommand, Hardware, SensorFrame};
+use exoarm_control::sim::{AssistOnArmSim, Oc5Sim};
+use exoarm_control::{Command, DeviceRuntime};
+
+fn bench(c: &mut Criterion) {
+    let description = DeviceDescription::for_model(DeviceModel::AssistOnArm);
+    let plan = plan_exercise(
+        &description,
+        ExerciseType::GhMobilisation,
+        Mode::Passive,
+        &ParamList(&[
+            ("pattern", T("circle")),
+            ("amplitude_m", N(0.02)),
+            ("frequency_hz", N(0.5)),
+            ("repetitions", N(200.0)),
+        ]),
+    )
+    .unwrap();
+    let mut rt = DeviceRuntime::new(description, AssistOnArmSim::new(1));
+    rt.tick(0.0, &mut |_| {});
+    rt.command(1, Command::Start { token: 1, plan }, &mut |_| {});
+    let mut t = 0.0;
+    c.bench_function(
+        "assiston_full_tick (runtime + 1 ms of all-DoF physics, NoBody)",
+        |b| {
+            b.iter(|| {
+                t += 1e-3;
+                black_box(rt.tick(t, &mut |e| {
+                    black_box(e);
+                }))
+            })
+        },
+    );
+
+    let mut sim = AssistOnArmSim::new(1);
+    let mut frame = SensorFrame::default();
+    let mut cmd = ActuatorCommand {
+        enabled: true,
+        ..ActuatorCommand::DISABLED
+    };
+    cmd.motor_torque_nm[assiston::ELBOW] = 1.0;
+    cmd.motor_torque_nm[assiston::Q1] = 0.5;
+    sim.write(0.0, &cmd);
+    let mut t = 0.0;
+    sim.read(t, &mut frame);
+    c.bench_function("assiston_sim_read_1ms (all DoF, NoBody)", |b| {
+        b.iter(|| {
+            t += 1e-3;
+            sim.read(t, &mut frame);
+            black_box(&frame);
+        })
+    });
+
+    let mut oc5 = Oc5Sim::new(1);
+    let mut t = 0.0;
+    oc5.read(t, &mut frame);
+    let mut cmd = ActuatorCommand {
+        enabled: true,
+        ..ActuatorCommand::DISABLED
+    };
+    cmd.motor_torque_nm[0] = 0.2;
+    oc5.write(0.0, &cmd);
+    c.bench_function("oc5_sim_read_1ms (Lagrange dynamics)", |b| {
+        b.iter(|| {
+            t += 1e-3;
+            oc5.read(t, &mut frame);
+            black_box(&frame);
+        })
+    });
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
