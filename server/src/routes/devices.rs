@@ -1,7 +1,7 @@
 use axum::extract::{Path, State};
 use axum::routing::{get, post};
 use axum::{Json, Router};
-use exoarm_control::runtime::{Command, CommandError};
+use exoarm_control::runtime::{Command, CommandError, DeviceState};
 use serde_json::{Value, json};
 
 use crate::auth::CurrentUser;
@@ -72,6 +72,23 @@ pub fn command_error(e: SendError) -> ApiError {
     }
 }
 
+/// Sends `command`, then waits (briefly) until the published state is `state`, so the
+/// response shows the state the command led to.
+async fn command_and_await(
+    d: &DeviceHandle,
+    command: Command,
+    state: DeviceState,
+) -> ApiResult<Json<Value>> {
+    d.send(command).await.map_err(command_error)?;
+    let mut state_rx = d.watch_state();
+    let _ = tokio::time::timeout(
+        std::time::Duration::from_millis(500),
+        state_rx.wait_for(|s| *s == state),
+    )
+    .await;
+    Ok(Json(summary(d)))
+}
+
 async fn list(_user: CurrentUser, State(state): State<AppState>) -> Json<Vec<Value>> {
     Json(state.devices.all().iter().map(|d| summary(d)).collect())
 }
@@ -93,14 +110,7 @@ async fn estop(
     user.require_operator("trigger an e-stop")?;
     let d = device(&state, &id)?;
     tracing::warn!(device = %d.id, user = %user.username, "e-stop requested");
-    d.send(Command::Estop).await.map_err(command_error)?;
-    let mut state_rx = d.watch_state();
-    let _ = tokio::time::timeout(
-        std::time::Duration::from_millis(500),
-        state_rx.wait_for(|s| s.as_str() == "estop"),
-    )
-    .await;
-    Ok(Json(summary(d)))
+    command_and_await(d, Command::Estop, DeviceState::Estop).await
 }
 
 async fn reset(
@@ -110,14 +120,7 @@ async fn reset(
 ) -> ApiResult<Json<Value>> {
     user.require_operator("reset a device")?;
     let d = device(&state, &id)?;
-    d.send(Command::Reset).await.map_err(command_error)?;
-    let mut state_rx = d.watch_state();
-    let _ = tokio::time::timeout(
-        std::time::Duration::from_millis(500),
-        state_rx.wait_for(|s| s.as_str() == "idle"),
-    )
-    .await;
-    Ok(Json(summary(d)))
+    command_and_await(d, Command::Reset, DeviceState::Idle).await
 }
 
 async fn loop_stats(
