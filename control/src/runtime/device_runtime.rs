@@ -44,6 +44,12 @@ pub const PROTECTIVE_TIMEOUT_S: f64 = 1.0;
 pub const START_TOLERANCE_M: f64 = 0.01;
 /// Start needs the controlled rotations within this angle of home, rad.
 pub const START_TOLERANCE_RAD: f64 = 0.1;
+/// A tick counts as late when it comes more than this many nominal periods after the
+/// previous one (dimensionless; 5 = the loop ran below 200 Hz for that tick).
+pub const LATE_TICK_PERIODS: f64 = 5.0;
+/// This many late ticks in a row during an exercise trigger a protective stop: the
+/// controller can no longer guarantee its impedance (typical 5–20).
+pub const OVERRUN_STREAK_TICKS: u32 = 10;
 
 static ASSISTON_CONTROLLED: [usize; 6] = [
     assiston::ABDUCTION,
@@ -155,6 +161,8 @@ pub struct DeviceRuntime<H: Hardware> {
     sensors_ok: bool,
     ticked: bool,
     last_now_s: f64,
+    /// Consecutive late ticks (see [`LATE_TICK_PERIODS`]).
+    late_streak: u32,
     position: [f64; MAX_DOFS],
     velocity: [f64; MAX_DOFS],
     force: [f64; MAX_FORCES],
@@ -224,6 +232,7 @@ impl<H: Hardware> DeviceRuntime<H> {
             sensors_ok: false,
             ticked: false,
             last_now_s: 0.0,
+            late_streak: 0,
             position: [f64::NAN; MAX_DOFS],
             velocity: [0.0; MAX_DOFS],
             force: [f64::NAN; MAX_FORCES],
@@ -453,6 +462,7 @@ impl<H: Hardware> DeviceRuntime<H> {
         self.ticked = true;
         self.ended_this_tick = None;
 
+        let previous = self.position;
         self.hardware.read(now_s, &mut self.frame);
         self.sensors_ok = self.measure(dt_s);
         let enabled = !matches!(self.state, DeviceState::Estop | DeviceState::Fault);
@@ -461,6 +471,37 @@ impl<H: Hardware> DeviceRuntime<H> {
                 Violation {
                     kind: SafetyKind::SensorFault,
                     detail: "sensor data missing or not finite",
+                },
+                events,
+            );
+        } else if enabled
+            && !first_tick
+            && let Some(v) = self
+                .supervisor
+                .encoder_jump(&previous, &self.position, dt_s)
+        {
+            // Position data can no longer be trusted for a controlled ramp: go limp.
+            self.sensors_ok = false;
+            self.fault(v, events);
+        }
+        let period_s = 1.0 / self.description.limits.control_rate_hz;
+        self.late_streak = if dt_s > LATE_TICK_PERIODS * period_s {
+            self.late_streak.saturating_add(1)
+        } else {
+            0
+        };
+        if self.late_streak >= OVERRUN_STREAK_TICKS
+            && self.protective.is_none()
+            && matches!(
+                self.state,
+                DeviceState::Running | DeviceState::Paused | DeviceState::Stopping
+            )
+        {
+            self.begin_protective_stop(
+                now_s,
+                Violation {
+                    kind: SafetyKind::LoopOverrun,
+                    detail: "the control loop ran late for 10 ticks in a row",
                 },
                 events,
             );

@@ -18,9 +18,9 @@ pub mod motion;
 pub mod supervisor;
 
 pub use device_runtime::{
-    DeviceRuntime, GAIN_BLEND_S, HOMING_SPEED_M_PER_S, HOMING_SPEED_RAD_PER_S, PAUSE_RAMP_S,
-    PROTECTIVE_REST_S, PROTECTIVE_TIMEOUT_S, START_TOLERANCE_M, START_TOLERANCE_RAD, STOP_DECEL_S,
-    STOP_MAX_S, STOP_RETURN_MAX_S,
+    DeviceRuntime, GAIN_BLEND_S, HOMING_SPEED_M_PER_S, HOMING_SPEED_RAD_PER_S, LATE_TICK_PERIODS,
+    OVERRUN_STREAK_TICKS, PAUSE_RAMP_S, PROTECTIVE_REST_S, PROTECTIVE_TIMEOUT_S, START_TOLERANCE_M,
+    START_TOLERANCE_RAD, STOP_DECEL_S, STOP_MAX_S, STOP_RETURN_MAX_S,
 };
 
 use crate::exercise::ExercisePlan;
@@ -181,6 +181,8 @@ pub enum SafetyKind {
     Estop,
     /// A protective stop ended (device limp, Fault latched).
     ProtectiveStop,
+    /// The control loop ran late for a streak of ticks.
+    LoopOverrun,
 }
 
 impl SafetyKind {
@@ -194,6 +196,7 @@ impl SafetyKind {
             SafetyKind::SensorFault => "sensor_fault",
             SafetyKind::Estop => "estop",
             SafetyKind::ProtectiveStop => "protective_stop",
+            SafetyKind::LoopOverrun => "loop_overrun",
         }
     }
 }

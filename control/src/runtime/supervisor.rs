@@ -70,7 +70,21 @@ per_dof_details!(
         " does not follow the homing motion",
         "a DoF does not follow the homing motion"
     ),
+    (
+        jump_detail,
+        " encoder jumped (farther in one tick than the device can move)",
+        "an encoder jumped"
+    ),
 );
+
+/// An encoder reading may change by at most this many times the DoF's speed limit × the
+/// period in one tick; more is a glitch, not motion (the velocity limit stops real motion
+/// long before). Dimensionless, typical 5–20.
+pub const ENCODER_JUMP_FACTOR: f64 = 10.0;
+/// Smallest jump threshold whatever the period, m and rad (well above one encoder count).
+pub const ENCODER_JUMP_FLOOR_M: f64 = 0.002;
+/// Same for rotational DoFs, rad.
+pub const ENCODER_JUMP_FLOOR_RAD: f64 = 0.01;
 
 /// While homing, a translational DoF may lag its reference by this much before the supervisor
 /// gives up, m.
@@ -200,6 +214,34 @@ impl Supervisor {
     }
 
     /// First DoF over its speed limit (the GH translation counts as one 2-D speed).
+    /// A measured (non-derived) position that moved farther since the previous tick than
+    /// [`ENCODER_JUMP_FACTOR`] × its speed limit × `dt_s` allows: an encoder glitch.
+    pub fn encoder_jump(
+        &self,
+        previous: &[f64; MAX_DOFS],
+        position: &[f64; MAX_DOFS],
+        dt_s: f64,
+    ) -> Option<Violation> {
+        if dt_s.is_nan() || dt_s <= 0.0 {
+            return None;
+        }
+        (0..self.count)
+            .filter(|&i| !self.derived[i] && previous[i].is_finite() && position[i].is_finite())
+            .find(|&i| {
+                let (speed, floor) = if self.is_angle[i] {
+                    (self.max_rotation_speed_rad_per_s, ENCODER_JUMP_FLOOR_RAD)
+                } else {
+                    (self.max_translation_speed_m_per_s, ENCODER_JUMP_FLOOR_M)
+                };
+                let limit = (ENCODER_JUMP_FACTOR * speed * dt_s).max(floor);
+                (position[i] - previous[i]).abs() > limit
+            })
+            .map(|i| Violation {
+                kind: SafetyKind::SensorFault,
+                detail: jump_detail(self.names[i]),
+            })
+    }
+
     pub fn velocity(&self, velocity: &[f64; MAX_DOFS]) -> Option<Violation> {
         if let Some((x, z)) = self.gh_xz
             && velocity[x].hypot(velocity[z]) > self.max_translation_speed_m_per_s

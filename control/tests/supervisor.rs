@@ -1,0 +1,202 @@
+//! Safety supervisor checks added on top of the runtime's limits: encoder jumps and
+//! control-loop overrun streaks. Each test drives the abnormal condition and asserts the
+//! device ends safe (limp or protective stop) with the right event.
+
+use exoarm_control::device::{DeviceDescription, DeviceModel, assiston};
+use exoarm_control::exercise::ParamValue::{Number as N, Text as T};
+use exoarm_control::exercise::{ExerciseType, Mode, ParamList, plan_exercise};
+use exoarm_control::hardware::{ActuatorCommand, Hardware, SensorFrame};
+use exoarm_control::runtime::{LATE_TICK_PERIODS, OVERRUN_STREAK_TICKS};
+use exoarm_control::sim::AssistOnArmSim;
+use exoarm_control::{Command, DeviceRuntime, DeviceState, Event, SafetyKind};
+
+/// The simulated arm with an injectable encoder offset and a record of the last write.
+struct Faulty {
+    inner: AssistOnArmSim,
+    q1_offset_rad: f64,
+    last: ActuatorCommand,
+}
+
+impl Hardware for Faulty {
+    fn read(&mut self, now_s: f64, frame: &mut SensorFrame) {
+        self.inner.read(now_s, frame);
+        frame.position[assiston::Q1] += self.q1_offset_rad;
+    }
+
+    fn write(&mut self, now_s: f64, command: &ActuatorCommand) {
+        self.last = *command;
+        self.inner.write(now_s, command);
+    }
+}
+
+fn runtime() -> DeviceRuntime<Faulty> {
+    let d = DeviceDescription::for_model(DeviceModel::AssistOnArm);
+    let hw = Faulty {
+        inner: AssistOnArmSim::new(5),
+        q1_offset_rad: 0.0,
+        last: ActuatorCommand::DISABLED,
+    };
+    DeviceRuntime::new(d, hw)
+}
+
+fn start_circle(rt: &mut DeviceRuntime<Faulty>, t_s: f64) {
+    let d = DeviceDescription::for_model(DeviceModel::AssistOnArm);
+    let params = [
+        ("pattern", T("circle")),
+        ("amplitude_m", N(0.02)),
+        ("frequency_hz", N(0.5)),
+        ("repetitions", N(5.0)),
+    ];
+    let plan = plan_exercise(
+        &d,
+        ExerciseType::GhMobilisation,
+        Mode::Passive,
+        &ParamList(&params),
+    )
+    .unwrap();
+    let mut ok = false;
+    rt.command(1, Command::Start { token: 9, plan }, &mut |e| {
+        if let Event::CommandDone { result, .. } = e {
+            ok = result.is_ok();
+        }
+    });
+    assert!(ok, "start accepted at t = {t_s}");
+}
+
+fn run(
+    rt: &mut DeviceRuntime<Faulty>,
+    t_s: &mut f64,
+    ticks: usize,
+    dt_s: f64,
+    events: &mut Vec<Event>,
+) {
+    for _ in 0..ticks {
+        *t_s += dt_s;
+        rt.tick(*t_s, &mut |e| events.push(e));
+    }
+}
+
+fn safety(events: &[Event]) -> Vec<SafetyKind> {
+    events
+        .iter()
+        .filter_map(|e| match e {
+            Event::Safety { kind, .. } => Some(*kind),
+            _ => None,
+        })
+        .collect()
+}
+
+#[test]
+fn an_encoder_jump_makes_the_device_limp_in_the_same_tick() {
+    let mut rt = runtime();
+    let (mut t, mut events) = (0.0, Vec::new());
+    run(&mut rt, &mut t, 300, 1e-3, &mut events);
+    start_circle(&mut rt, t);
+    run(&mut rt, &mut t, 500, 1e-3, &mut events);
+    assert_eq!(rt.state(), DeviceState::Running);
+    assert!(safety(&events).is_empty(), "{events:?}");
+
+    // 0.2 rad in 1 ms on an arm limited to a few rad/s: a glitch, not motion.
+    rt.hardware_mut().q1_offset_rad = 0.2;
+    run(&mut rt, &mut t, 1, 1e-3, &mut events);
+
+    assert_eq!(rt.state(), DeviceState::Fault);
+    assert!(
+        !rt.hardware().last.enabled,
+        "limp in the tick that saw the jump"
+    );
+    assert!(rt.hardware().last.motor_torque_nm.iter().all(|t| *t == 0.0));
+    let detail = events.iter().find_map(|e| match e {
+        Event::Safety {
+            kind: SafetyKind::SensorFault,
+            detail,
+        } => Some(*detail),
+        _ => None,
+    });
+    assert_eq!(
+        detail,
+        Some("rrp_q1_rad encoder jumped (farther in one tick than the device can move)")
+    );
+    assert!(
+        events
+            .iter()
+            .any(|e| matches!(e, Event::ExerciseEnded { token: 9, .. }))
+    );
+}
+
+#[test]
+fn a_slow_drift_within_the_speed_limit_is_not_a_jump() {
+    let mut rt = runtime();
+    let (mut t, mut events) = (0.0, Vec::new());
+    run(&mut rt, &mut t, 300, 1e-3, &mut events);
+    // 1 mrad per tick is 1 rad/s of apparent motion: within the limits of a jump check
+    // (the velocity and position checks own real motion).
+    for _ in 0..5 {
+        rt.hardware_mut().q1_offset_rad += 0.001;
+        run(&mut rt, &mut t, 1, 1e-3, &mut events);
+    }
+    assert!(
+        !safety(&events).contains(&SafetyKind::SensorFault),
+        "{events:?}"
+    );
+}
+
+#[test]
+fn a_streak_of_late_ticks_stops_a_running_exercise() {
+    let mut rt = runtime();
+    let (mut t, mut events) = (0.0, Vec::new());
+    run(&mut rt, &mut t, 300, 1e-3, &mut events);
+    start_circle(&mut rt, t);
+    run(&mut rt, &mut t, 300, 1e-3, &mut events);
+    let late_s = (LATE_TICK_PERIODS + 1.0) * 1e-3;
+
+    // One tick short of the streak: nothing happens, and an on-time tick resets it.
+    run(
+        &mut rt,
+        &mut t,
+        OVERRUN_STREAK_TICKS as usize - 1,
+        late_s,
+        &mut events,
+    );
+    run(&mut rt, &mut t, 1, 1e-3, &mut events);
+    assert_eq!(rt.state(), DeviceState::Running);
+    assert!(!safety(&events).contains(&SafetyKind::LoopOverrun));
+
+    run(
+        &mut rt,
+        &mut t,
+        OVERRUN_STREAK_TICKS as usize,
+        late_s,
+        &mut events,
+    );
+    assert_eq!(
+        rt.state(),
+        DeviceState::Stopping,
+        "protective stop: controlled ramp to rest"
+    );
+    assert!(
+        safety(&events).contains(&SafetyKind::LoopOverrun),
+        "{events:?}"
+    );
+    assert!(
+        events
+            .iter()
+            .any(|e| matches!(e, Event::ExerciseEnded { token: 9, .. }))
+    );
+}
+
+#[test]
+fn late_ticks_while_idle_do_not_stop_the_device() {
+    let mut rt = runtime();
+    let (mut t, mut events) = (0.0, Vec::new());
+    run(&mut rt, &mut t, 300, 1e-3, &mut events);
+    run(
+        &mut rt,
+        &mut t,
+        3 * OVERRUN_STREAK_TICKS as usize,
+        0.008,
+        &mut events,
+    );
+    assert_eq!(rt.state(), DeviceState::Idle);
+    assert!(safety(&events).is_empty(), "{events:?}");
+}
