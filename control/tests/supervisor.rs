@@ -14,6 +14,8 @@ use exoarm_control::{Command, DeviceRuntime, DeviceState, Event, SafetyKind};
 struct Faulty {
     inner: AssistOnArmSim,
     q1_offset_rad: f64,
+    /// Added to the 3RRP F/T sensor's x force, N (a push on the cuff).
+    push_n: f64,
     last: ActuatorCommand,
 }
 
@@ -21,6 +23,7 @@ impl Hardware for Faulty {
     fn read(&mut self, now_s: f64, frame: &mut SensorFrame) {
         self.inner.read(now_s, frame);
         frame.position[assiston::Q1] += self.q1_offset_rad;
+        frame.force[0] += self.push_n;
     }
 
     fn write(&mut self, now_s: f64, command: &ActuatorCommand) {
@@ -34,19 +37,27 @@ fn runtime() -> DeviceRuntime<Faulty> {
     let hw = Faulty {
         inner: AssistOnArmSim::new(5),
         q1_offset_rad: 0.0,
+        push_n: 0.0,
         last: ActuatorCommand::DISABLED,
     };
     DeviceRuntime::new(d, hw)
 }
 
 fn start_circle(rt: &mut DeviceRuntime<Faulty>, t_s: f64) {
+    start_circle_limited(rt, t_s, None);
+}
+
+fn start_circle_limited(rt: &mut DeviceRuntime<Faulty>, t_s: f64, max_force_n: Option<f64>) {
     let d = DeviceDescription::for_model(DeviceModel::AssistOnArm);
-    let params = [
+    let mut params = vec![
         ("pattern", T("circle")),
         ("amplitude_m", N(0.02)),
         ("frequency_hz", N(0.5)),
         ("repetitions", N(5.0)),
     ];
+    if let Some(f) = max_force_n {
+        params.push(("max_interaction_force_n", N(f)));
+    }
     let plan = plan_exercise(
         &d,
         ExerciseType::GhMobilisation,
@@ -199,4 +210,44 @@ fn late_ticks_while_idle_do_not_stop_the_device() {
     );
     assert_eq!(rt.state(), DeviceState::Idle);
     assert!(safety(&events).is_empty(), "{events:?}");
+}
+
+#[test]
+fn a_therapist_can_lower_the_interaction_force_limit_but_not_raise_it() {
+    // 25 N on the cuff: under the device's 60 N, over a prescribed 20 N.
+    for (prescribed, stops) in [(None, false), (Some(20.0), true)] {
+        let mut rt = runtime();
+        let (mut t, mut events) = (0.0, Vec::new());
+        run(&mut rt, &mut t, 300, 1e-3, &mut events);
+        start_circle_limited(&mut rt, t, prescribed);
+        run(&mut rt, &mut t, 200, 1e-3, &mut events);
+        rt.hardware_mut().push_n = 25.0;
+        run(&mut rt, &mut t, 2, 1e-3, &mut events);
+        assert_eq!(
+            safety(&events).contains(&SafetyKind::ForceLimit),
+            stops,
+            "{prescribed:?}: {events:?}"
+        );
+        assert_eq!(rt.state() == DeviceState::Stopping, stops, "{prescribed:?}");
+    }
+
+    let d = DeviceDescription::for_model(DeviceModel::AssistOnArm);
+    for bad in [80.0, 5.0] {
+        let params = [
+            ("pattern", T("circle")),
+            ("amplitude_m", N(0.02)),
+            ("frequency_hz", N(0.5)),
+            ("repetitions", N(2.0)),
+            ("max_interaction_force_n", N(bad)),
+        ];
+        let errors = plan_exercise(
+            &d,
+            ExerciseType::GhMobilisation,
+            Mode::Passive,
+            &ParamList(&params),
+        )
+        .unwrap_err();
+        assert_eq!(errors.len(), 1, "{errors:?}");
+        assert_eq!(errors[0].field, "params.max_interaction_force_n");
+    }
 }

@@ -230,6 +230,50 @@ pub struct ExercisePlan {
     exercise_type: ExerciseType,
     mode: Mode,
     detail: PlanDetail,
+    /// The therapist's interaction-force limit for this exercise, N (only ever below the
+    /// device's limit).
+    max_interaction_force_n: Option<f64>,
+}
+
+/// Lowest interaction-force limit a therapist may prescribe, N: below it sensor noise and
+/// the limb's own weight would stop every exercise.
+pub const MIN_INTERACTION_FORCE_LIMIT_N: f64 = 10.0;
+
+/// Optional `max_interaction_force_n`, accepted for every exercise type: it may lower the
+/// device's interaction-force limit (default 60 N at a cuff), never raise it.
+fn interaction_force_limit(
+    device: &DeviceDescription,
+    params: &dyn ParamSource,
+    errors: &mut Vec<FieldError>,
+) -> Option<f64> {
+    let value = match params.number("max_interaction_force_n") {
+        Ok(v) => v?,
+        Err(mut e) => {
+            e.field = "params.max_interaction_force_n".into();
+            errors.push(e);
+            return None;
+        }
+    };
+    let Some(device_limit) = device.limits.interaction_force_limit_n else {
+        errors.push(field(
+            "params.max_interaction_force_n",
+            format!(
+                "{} has no interaction force sensor to limit",
+                device.model.as_str()
+            ),
+        ));
+        return None;
+    };
+    if !(MIN_INTERACTION_FORCE_LIMIT_N..=device_limit).contains(&value) {
+        errors.push(field(
+            "params.max_interaction_force_n",
+            format!(
+                "must be between {MIN_INTERACTION_FORCE_LIMIT_N} N and the device limit of {device_limit} N (a prescription may only lower it; got {value} N)"
+            ),
+        ));
+        return None;
+    }
+    Some(value)
 }
 
 /// DoFs GH mobilisation controls (references) or measures (telemetry columns).
@@ -245,6 +289,11 @@ static GH_RECORDED: [usize; 6] = [
 static GH_CONTROLLED: [usize; 3] = [assiston::GH_X, assiston::GH_Z, assiston::FLEXION];
 
 impl ExercisePlan {
+    /// The therapist's interaction-force limit for this exercise, if lower than the device's.
+    pub fn max_interaction_force_n(&self) -> Option<f64> {
+        self.max_interaction_force_n
+    }
+
     /// Exercise type.
     pub fn exercise_type(&self) -> ExerciseType {
         self.exercise_type
@@ -310,12 +359,22 @@ pub fn plan_exercise(
 ) -> Result<ExercisePlan, Vec<FieldError>> {
     match (ty, device.model) {
         (ExerciseType::GhMobilisation, DeviceModel::AssistOnArm) => {
-            let p = gh_mobilisation::plan(device, mode, params)?;
+            let mut errors = Vec::new();
+            let limit = interaction_force_limit(device, params, &mut errors);
+            let p = match gh_mobilisation::plan(device, mode, params) {
+                Ok(p) if errors.is_empty() => p,
+                Ok(_) => return Err(errors),
+                Err(mut more) => {
+                    more.extend(errors);
+                    return Err(more);
+                }
+            };
             Ok(ExercisePlan {
                 model: device.model,
                 exercise_type: ty,
                 mode,
                 detail: PlanDetail::GhMobilisation(p),
+                max_interaction_force_n: limit,
             })
         }
         (ExerciseType::GhMobilisation, DeviceModel::Overconstrained5Dof) => Err(vec![field(

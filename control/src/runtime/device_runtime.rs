@@ -714,7 +714,10 @@ impl<H: Hardware> DeviceRuntime<H> {
             self.supervisor.position(&self.position)
         }
         .or_else(|| self.supervisor.velocity(&self.velocity))
-        .or_else(|| self.supervisor.force(&self.force));
+        .or_else(|| {
+            let prescribed = self.exercise.and_then(|e| e.plan.max_interaction_force_n());
+            self.supervisor.force(&self.force, prescribed)
+        });
         if let Some(v) = violation {
             self.begin_protective_stop(now_s, v, events);
         }

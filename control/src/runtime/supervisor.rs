@@ -267,9 +267,15 @@ impl Supervisor {
     }
 
     /// Interaction force or torque over its limit.
-    pub fn force(&self, force: &[f64; super::MAX_FORCES]) -> Option<Violation> {
+    /// Interaction force and torque against the device limits; `lowered_force_limit_n`
+    /// (a therapist's prescription for this exercise) can only lower the force limit.
+    pub fn force(
+        &self,
+        force: &[f64; super::MAX_FORCES],
+        lowered_force_limit_n: Option<f64>,
+    ) -> Option<Violation> {
         if let Some((fx, fz, limit)) = self.interaction_force
-            && force[fx].hypot(force[fz]) > limit
+            && force[fx].hypot(force[fz]) > lowered_force_limit_n.map_or(limit, |l| l.min(limit))
         {
             return Some(Violation {
                 kind: SafetyKind::ForceLimit,
@@ -329,6 +335,6 @@ mod tests {
         assert_eq!(s.velocity(&v).unwrap().kind, SafetyKind::VelocityLimit);
         let mut f = [0.0; super::super::MAX_FORCES];
         f[assiston::EE_FX] = 61.0;
-        assert_eq!(s.force(&f).unwrap().kind, SafetyKind::ForceLimit);
+        assert_eq!(s.force(&f, None).unwrap().kind, SafetyKind::ForceLimit);
     }
 }

@@ -326,7 +326,8 @@ fn schemas() -> Value {
             "mode": {"enum": ["passive", "active_assisted", "active", "resistive"]},
             "params": {"type": "object", "description": "gh_mobilisation: pattern (elevation|protraction|circle|figure_eight), amplitude_m, frequency_hz, repetitions | duration_s, optional stiffness_n_per_m",
                        "properties": {"pattern": {"enum": ["elevation", "protraction", "circle", "figure_eight"]}, "amplitude_m": num, "frequency_hz": num,
-                                      "repetitions": {"type": "integer", "minimum": 1}, "duration_s": num, "stiffness_n_per_m": num}}}},
+                                      "repetitions": {"type": "integer", "minimum": 1}, "duration_s": num, "stiffness_n_per_m": num,
+                                      "max_interaction_force_n": {"type": "number", "minimum": 10, "maximum": 60, "description": "lowers the device interaction-force limit for this exercise"}}}}},
         "Exercise": {"type": "object", "required": ["id", "type", "mode", "params", "state", "started_at"], "properties": {
             "id": s, "session_id": s, "seq": {"type": "integer"}, "type": s, "mode": s, "params": {"type": "object"},
             "state": {"enum": ["running", "paused", "stopping", "completed", "stopped", "aborted", "interrupted"]},
