@@ -4,7 +4,9 @@
 use approx::assert_abs_diff_eq;
 use exoarm_control::MAX_DOFS;
 use exoarm_control::device::{DeviceDescription, DeviceModel, assiston, oc5};
-use exoarm_control::patient::{ForceComponents, Patient, PatientParams};
+use exoarm_control::patient::{
+    ForceComponents, Patient, PatientParams, girdle_stiffness, subluxation_m,
+};
 use exoarm_control::sim::body::{Body, BodyState};
 use proptest::prelude::*;
 
@@ -493,9 +495,10 @@ fn voluntary_force_saturates_at_the_strength_fraction_of_table_4_4() {
                 );
             }
         }
-        // GH elevation: 115 N, protraction 134 N.
+        // GH elevation: 115 N, protraction 134 N. The girdle's series stiffness is soft
+        // (≈ 1.4 kN/m): a target far enough away that the intent exceeds the strength.
         for (dof, healthy_max) in [(assiston::GH_Z, 115.0), (assiston::GH_X, 134.0)] {
-            let response = step_response(params, dof, 0.02, 0.5);
+            let response = step_response(params, dof, 0.2, 0.5);
             assert_abs_diff_eq!(
                 response.last().unwrap().1,
                 strength * healthy_max,
@@ -619,20 +622,34 @@ fn unsupported_arm_subluxes_more_when_hemiparetic() {
         let gh = gh_equilibrium(p, p.tissue.rest_rad.shoulder_flexion, 0.0);
         set_point[1] - gh[1]
     };
-    let healthy = sag("healthy");
-    assert!(healthy > 0.0 && healthy < 0.002, "healthy sag {healthy}");
-    let p = preset("healthy");
-    assert_abs_diff_eq!(
-        healthy,
-        p.segments.arm_mass_kg() * G / p.girdle.vertical_stiffness_n_per_m,
-        epsilon = 1e-9
+    // The GH centre drops by the weight over the series stiffness (girdle + capsule)...
+    for name in PatientParams::PRESETS {
+        let p = preset(name);
+        let (_, kz) = girdle_stiffness(&p.girdle);
+        assert_abs_diff_eq!(sag(name), p.segments.arm_mass_kg() * G / kz, epsilon = 1e-9);
+    }
+    // ...of which the capsule's stretch is the subluxation.
+    let sublux = |name: &str| {
+        let p = preset(name);
+        subluxation_m(&p.girdle, p.segments.arm_mass_kg() * G)
+    };
+    let healthy = sublux("healthy");
+    assert!(
+        healthy > 0.0 && healthy < 0.002,
+        "healthy subluxation {healthy}"
     );
-    let mild = sag("mild_hemiparesis");
-    assert!((0.003..=0.008).contains(&mild), "mild sag {mild}");
-    let severe = sag("severe_hemiparesis");
-    assert!((0.008..=0.015).contains(&severe), "severe sag {severe}");
-    let spastic = sag("spastic");
-    assert!((0.005..=0.010).contains(&spastic), "spastic sag {spastic}");
+    let mild = sublux("mild_hemiparesis");
+    assert!((0.003..=0.008).contains(&mild), "mild subluxation {mild}");
+    let severe = sublux("severe_hemiparesis");
+    assert!(
+        (0.008..=0.015).contains(&severe),
+        "severe subluxation {severe}"
+    );
+    let spastic = sublux("spastic");
+    assert!(
+        (0.005..=0.010).contains(&spastic),
+        "spastic subluxation {spastic}"
+    );
 }
 
 // ---- determinism ----

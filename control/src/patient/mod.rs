@@ -386,7 +386,7 @@ impl Patient {
             let (pt, dpt) = girdle::target(g, elevation);
             let dx = q[assiston::GH_X] - pt[0];
             let dz = q[assiston::GH_Z] - pt[1];
-            let (kx, kz) = (g.horizontal_stiffness_n_per_m, g.vertical_stiffness_n_per_m);
+            let (kx, kz) = girdle_stiffness(g);
             out.passive[assiston::GH_X] += -kx * dx
                 + end_range(
                     q[assiston::GH_X],
@@ -431,11 +431,11 @@ impl Patient {
                         drive * max[j],
                     ),
                     Role::GhX => (
-                        p.girdle.horizontal_stiffness_n_per_m * (r - self.home[dof]),
+                        girdle_stiffness(&p.girdle).0 * (r - self.home[dof]),
                         drive * vo.max_protraction_force_n,
                     ),
                     Role::GhZ => (
-                        p.girdle.vertical_stiffness_n_per_m * (r - self.home[dof]),
+                        girdle_stiffness(&p.girdle).1 * (r - self.home[dof]),
                         drive * vo.max_elevation_force_n,
                     ),
                 };
@@ -480,5 +480,33 @@ impl Body for Patient {
 
     fn observe_target(&mut self, t_s: f64, target: &[f64; MAX_DOFS]) {
         self.targets.push(t_s, target);
+    }
+}
+
+/// Horizontal and vertical stiffness with which the girdle holds the GH centre at its
+/// SH-rhythm set-point, N/m: relaxed scapulothoracic tissue in series with the capsule
+/// (`k = k_s k_c / (k_s + k_c)`), so a device that moves the GH centre moves the whole
+/// girdle against the softer element, while the capsule's stretch is the subluxation.
+pub fn girdle_stiffness(g: &params::GirdleParams) -> (f64, f64) {
+    let series = |a: f64, b: f64| if a + b > 0.0 { a * b / (a + b) } else { 0.0 };
+    (
+        series(
+            g.scapular_horizontal_stiffness_n_per_m,
+            g.horizontal_stiffness_n_per_m,
+        ),
+        series(
+            g.scapular_vertical_stiffness_n_per_m,
+            g.vertical_stiffness_n_per_m,
+        ),
+    )
+}
+
+/// Inferior subluxation, m: the stretch of the capsule (humeral head below the glenoid)
+/// when the girdle carries `vertical_load_n` downwards (e.g. the arm's unsupported weight).
+pub fn subluxation_m(g: &params::GirdleParams, vertical_load_n: f64) -> f64 {
+    if g.vertical_stiffness_n_per_m > 0.0 {
+        vertical_load_n.max(0.0) / g.vertical_stiffness_n_per_m
+    } else {
+        0.0
     }
 }

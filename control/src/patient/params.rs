@@ -463,12 +463,20 @@ pub struct GirdleParams {
     /// Clavicle protraction per unit scapular upward rotation during sagittal flexion,
     /// dimensionless. Default 0.15 (assumed; ≈ 15 mm protraction at 150°, inside the 25 mm range).
     pub clavicle_protraction_per_rotation: f64,
-    /// Vertical coupling stiffness (capsule + rotator-cuff tone), N/m. Healthy 25 000 (sag
-    /// 1.4 mm under the 3.5 kg arm); hemiparetic 2 500–7 000 (sag 5–14 mm; assumed so that the
-    /// sag matches clinically reported subluxation of 5–15 mm).
+    /// Vertical capsular stiffness (capsule + rotator-cuff tone) between the humeral head and
+    /// the glenoid, N/m. Healthy 25 000 (subluxation 1.4 mm under the 3.5 kg arm); hemiparetic
+    /// 2 500–7 000 (5–14 mm; assumed so that it matches clinically reported subluxation of
+    /// 5–15 mm). In series with [`Self::scapular_vertical_stiffness_n_per_m`].
     pub vertical_stiffness_n_per_m: f64,
-    /// Horizontal (protraction/retraction) coupling stiffness, N/m. Default 20 000 (assumed).
+    /// Horizontal (protraction/retraction) capsular stiffness, N/m. Default 20 000 (assumed).
     pub horizontal_stiffness_n_per_m: f64,
+    /// Vertical stiffness of the relaxed scapulothoracic tissue that lets the whole girdle
+    /// (scapula and clavicle) follow a device that moves the GH centre, N/m. Typical
+    /// 1 000–3 000 (assumed: a relaxed shoulder is elevated or depressed 20 mm by a therapist
+    /// with some 20–60 N). The GH centre sees it in series with the capsule.
+    pub scapular_vertical_stiffness_n_per_m: f64,
+    /// Same for protraction/retraction, N/m. Typical 1 000–3 000 (assumed).
+    pub scapular_horizontal_stiffness_n_per_m: f64,
     /// Viscous damping of the GH translations, N·s/m. Typical 50–300; default 150 (assumed).
     pub damping_n_s_per_m: f64,
     /// Human protraction range from rest, m (device-facts Table 4.1: 25 mm).
@@ -496,6 +504,8 @@ impl Default for GirdleParams {
             clavicle_protraction_per_rotation: 0.15,
             vertical_stiffness_n_per_m: 25_000.0,
             horizontal_stiffness_n_per_m: 20_000.0,
+            scapular_vertical_stiffness_n_per_m: 1_500.0,
+            scapular_horizontal_stiffness_n_per_m: 1_500.0,
             damping_n_s_per_m: 150.0,
             protraction_range_m: 0.025,
             retraction_range_m: 0.025,
@@ -840,6 +850,18 @@ impl PatientParams {
         v.range(
             "girdle.horizontal_stiffness_n_per_m",
             g.horizontal_stiffness_n_per_m,
+            100.0,
+            1e6,
+        );
+        v.range(
+            "girdle.scapular_vertical_stiffness_n_per_m",
+            g.scapular_vertical_stiffness_n_per_m,
+            100.0,
+            1e6,
+        );
+        v.range(
+            "girdle.scapular_horizontal_stiffness_n_per_m",
+            g.scapular_horizontal_stiffness_n_per_m,
             100.0,
             1e6,
         );

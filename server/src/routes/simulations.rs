@@ -2,10 +2,12 @@
 //! time, through the same control code as a live session (`exoarm_control::simulation`).
 //!
 //! The patient is parsed and validated (`exoarm_control::patient`), but not yet strapped
-//! into the simulated device: the patient model's shoulder-girdle stiffness is calibrated for
-//! subluxation under the arm's weight (≈ 25 kN/m), which makes any passive GH translation
-//! exceed the 60 N interaction limit. Until the girdle separates relaxed scapulothoracic
-//! stiffness from capsular stiffness (the simulation-and-control issue), responses say
+//! into the simulated device. With the girdle modelled as relaxed scapulothoracic tissue in
+//! series with the capsule, a healthy patient's passive 20 mm GH mobilisation peaks at
+//! ≈ 58 N at the 3RRP F/T sensor, 34 N of it the arm's static weight, which the sensor
+//! carries although the springs hold it; a severe patient's heavier sag trips the 60 N
+//! limit while idle. The interaction-force supervision needs a tare (limb at rest) before
+//! the patient joins the loop (the simulation-and-control issue); until then responses say
 //! `"simulated": false` for the patient instead of pretending.
 
 use std::time::Instant;
