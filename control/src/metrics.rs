@@ -24,7 +24,8 @@ pub struct ExerciseMetrics {
     pub max_abs_error: BTreeMap<String, f64>,
     /// max − min of the measured position per recorded DoF.
     pub range_of_motion: BTreeMap<String, f64>,
-    /// Largest interaction force magnitude at the shoulder F/T sensor, N (`null` without one).
+    /// Largest change of the interaction force at the shoulder F/T sensor from its reading at
+    /// the start of the exercise (the limb at rest in the cuffs), N (`null` without a sensor).
     pub peak_interaction_force_n: Option<f64>,
 }
 
@@ -46,6 +47,7 @@ pub struct MetricsAccumulator {
     min: [f64; MAX_DOFS],
     max: [f64; MAX_DOFS],
     peak_force_n: f64,
+    force_at_start: [f64; 2],
 }
 
 impl MetricsAccumulator {
@@ -79,6 +81,7 @@ impl MetricsAccumulator {
             min: [f64::INFINITY; MAX_DOFS],
             max: [f64::NEG_INFINITY; MAX_DOFS],
             peak_force_n: 0.0,
+            force_at_start: [0.0; 2],
         }
     }
 
@@ -121,7 +124,12 @@ impl MetricsAccumulator {
             }
         }
         if let Some((x, z)) = self.interaction {
-            let f = sample.force[x].hypot(sample.force[z]);
+            if self.samples == 1 {
+                // The exercise starts at rest: its first reading is the limb's resting load.
+                self.force_at_start = [sample.force[x], sample.force[z]];
+            }
+            let f = (sample.force[x] - self.force_at_start[0])
+                .hypot(sample.force[z] - self.force_at_start[1]);
             if f.is_finite() {
                 self.peak_force_n = self.peak_force_n.max(f);
             }
@@ -210,7 +218,11 @@ mod tests {
         m.push(&sample(0, 0.0, 1.0, 0.0, 0));
         m.push(&sample(7, 1.0, 0.003, 0.0, 0));
         m.push(&sample(8, 1.5, 100.0, 0.0, 9));
-        m.push(&sample(7, 2.0, -0.004, 0.0, 1));
+        // The limb's resting load (3, 4) N is the reference: a push to (6, 8) N is a 5 N change.
+        let mut pushed = sample(7, 2.0, -0.004, 0.0, 1);
+        pushed.force[assiston::EE_FX] = 6.0;
+        pushed.force[assiston::EE_FZ] = 8.0;
+        m.push(&pushed);
         m.push(&sample(7, 3.0, 0.0, 0.01, 2));
         let r = m.finish();
         assert_eq!(r.samples, 3);

@@ -90,19 +90,35 @@ async fn a_simulation_request_with_bad_fields_names_each() {
 }
 
 #[tokio::test]
-async fn patient_parameters_are_validated_and_reported_as_not_yet_simulated() {
+async fn the_simulated_patient_is_in_the_loop() {
     let app = spawn_app().await;
     let c = app.therapist().await;
-    let exercise = json!({"type": "gh_mobilisation", "mode": "passive",
-        "params": {"pattern": "elevation", "amplitude_m": 0.02, "frequency_hz": 0.5, "repetitions": 1}});
-    let ok = json!({"device_model": "assiston_arm", "patient": {"preset": "spastic", "voluntary": {"effort": 0.5}}, "exercise": exercise});
-    let v = body(c.post("/api/v1/simulations", &ok).await).await;
-    assert_eq!(v["patient"]["preset"], "spastic");
-    assert_eq!(
-        v["patient"]["simulated"], false,
-        "no claim of a patient that is not in the loop"
+    let mut peaks = Vec::new();
+    for preset in ["healthy", "severe_hemiparesis", "spastic"] {
+        let request = json!({
+            "device_model": "assiston_arm",
+            "patient": {"preset": preset},
+            "exercise": {"type": "gh_mobilisation", "mode": "passive",
+                         "params": {"pattern": "elevation", "amplitude_m": 0.02, "frequency_hz": 0.5, "repetitions": 3}}
+        });
+        let v = body(c.post("/api/v1/simulations", &request).await).await;
+        assert_eq!(v["outcome"], "completed", "{preset}: {v}");
+        assert_eq!(v["patient"], json!({"preset": preset, "simulated": true}));
+        let peak = v["metrics"]["peak_interaction_force_n"].as_f64().unwrap();
+        let rms = v["metrics"]["rms_error"]["gh_z_m"].as_f64().unwrap();
+        eprintln!("{preset}: peak {peak:.2} N, RMS z {:.3} mm", rms * 1000.0);
+        peaks.push(peak);
+    }
+    // Moving the girdle 20 mm takes tens of newtons, far above the 0.1 N sensor noise
+    // of the device alone, and below the 60 N limit.
+    assert!(peaks.iter().all(|p| (5.0..60.0).contains(p)), "{peaks:?}");
+    assert!(
+        (peaks[0] - peaks[1]).abs() > 0.5,
+        "presets differ: {peaks:?}"
     );
 
+    let exercise = json!({"type": "gh_mobilisation", "mode": "passive",
+        "params": {"pattern": "elevation", "amplitude_m": 0.02, "frequency_hz": 0.5, "repetitions": 1}});
     let bad = json!({"device_model": "assiston_arm", "patient": {"preset": "healthy", "voluntary": {"effort": 7.0}}, "exercise": exercise});
     let v = problem(
         c.post("/api/v1/simulations", &bad).await,

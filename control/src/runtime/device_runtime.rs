@@ -50,6 +50,10 @@ pub const LATE_TICK_PERIODS: f64 = 5.0;
 /// This many late ticks in a row during an exercise trigger a protective stop: the
 /// controller can no longer guarantee its impedance (typical 5–20).
 pub const OVERRUN_STREAK_TICKS: u32 = 10;
+/// Time constant with which the force/torque tare follows the sensor while the device is
+/// idle at home, s: slow enough that a push is not tared away, fast enough to follow a limb
+/// settling into the cuffs (typical 0.5–2).
+pub const FORCE_TARE_TAU_S: f64 = 1.0;
 
 static ASSISTON_CONTROLLED: [usize; 6] = [
     assiston::ABDUCTION,
@@ -166,6 +170,9 @@ pub struct DeviceRuntime<H: Hardware> {
     position: [f64; MAX_DOFS],
     velocity: [f64; MAX_DOFS],
     force: [f64; MAX_FORCES],
+    /// The interaction channels' reading with the limb at rest (its weight in the cuffs),
+    /// followed while idle and frozen during an exercise; supervision acts on the change.
+    force_tare: [f64; MAX_FORCES],
     rrp_s_m: [f64; 3],
     reference: [f64; MAX_DOFS],
     reference_velocity: [f64; MAX_DOFS],
@@ -236,6 +243,7 @@ impl<H: Hardware> DeviceRuntime<H> {
             position: [f64::NAN; MAX_DOFS],
             velocity: [0.0; MAX_DOFS],
             force: [f64::NAN; MAX_FORCES],
+            force_tare: [f64::NAN; MAX_FORCES],
             rrp_s_m: [0.0; 3],
             reference: [f64::NAN; MAX_DOFS],
             reference_velocity: [0.0; MAX_DOFS],
@@ -484,6 +492,9 @@ impl<H: Hardware> DeviceRuntime<H> {
             self.sensors_ok = false;
             self.fault(v, events);
         }
+        if self.sensors_ok {
+            self.update_force_tare(dt_s);
+        }
         let period_s = 1.0 / self.description.limits.control_rate_hz;
         self.late_streak = if dt_s > LATE_TICK_PERIODS * period_s {
             self.late_streak.saturating_add(1)
@@ -569,6 +580,22 @@ impl<H: Hardware> DeviceRuntime<H> {
         }
         self.velocity = *self.estimator.update(&self.position, dt_s);
         true
+    }
+
+    /// Follows the force sensors with [`FORCE_TARE_TAU_S`] while idle and not homing; the
+    /// first reading seeds it. Frozen otherwise (the exercise is supervised against the
+    /// limb's resting load).
+    fn update_force_tare(&mut self, dt_s: f64) {
+        let follow = self.state == DeviceState::Idle && !self.homing;
+        let alpha = (dt_s / FORCE_TARE_TAU_S).clamp(0.0, 1.0);
+        let n = self.description.force_channels.len();
+        for (t, f) in self.force_tare[..n].iter_mut().zip(&self.force[..n]) {
+            if !t.is_finite() {
+                *t = *f;
+            } else if follow {
+                *t += alpha * (f - *t);
+            }
+        }
     }
 
     fn begin_homing(&mut self, now_s: f64) {
@@ -716,7 +743,14 @@ impl<H: Hardware> DeviceRuntime<H> {
         .or_else(|| self.supervisor.velocity(&self.velocity))
         .or_else(|| {
             let prescribed = self.exercise.and_then(|e| e.plan.max_interaction_force_n());
-            self.supervisor.force(&self.force, prescribed)
+            let mut change = [0.0; MAX_FORCES];
+            for (c, (f, t)) in change
+                .iter_mut()
+                .zip(self.force.iter().zip(&self.force_tare))
+            {
+                *c = f - if t.is_finite() { *t } else { 0.0 };
+            }
+            self.supervisor.force(&change, prescribed)
         });
         if let Some(v) = violation {
             self.begin_protective_stop(now_s, v, events);

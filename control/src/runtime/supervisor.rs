@@ -101,6 +101,8 @@ pub struct Supervisor {
     max: [f64; MAX_DOFS],
     is_angle: [bool; MAX_DOFS],
     derived: [bool; MAX_DOFS],
+    /// Measured-only DoFs (moved by the patient, not the device).
+    measured: [bool; MAX_DOFS],
     names: [&'static str; MAX_DOFS],
     gh_xz: Option<(usize, usize)>,
     interaction_force: Option<(usize, usize, f64)>,
@@ -122,6 +124,7 @@ impl Supervisor {
             max: [0.0; MAX_DOFS],
             is_angle: [false; MAX_DOFS],
             derived: [false; MAX_DOFS],
+            measured: [false; MAX_DOFS],
             names: [""; MAX_DOFS],
             gh_xz: None,
             interaction_force: None,
@@ -136,6 +139,7 @@ impl Supervisor {
         };
         for (i, spec) in d.dofs.iter().take(count).enumerate() {
             s.is_angle[i] = spec.unit == "rad";
+            s.measured[i] = matches!(spec.kind, crate::device::DofKind::Measured);
             let margin = if s.is_angle[i] {
                 d.limits.position_margin_rad
             } else {
@@ -251,7 +255,10 @@ impl Supervisor {
                 detail: "GH translation faster than its speed limit",
             });
         }
+        // The device limits the speed of what it drives; measured-only DoFs (forearm, wrist,
+        // passive sliders) move at the patient's own speed.
         (0..self.count)
+            .filter(|&i| !self.measured[i])
             .find(|&i| {
                 let limit = if self.is_angle[i] {
                     self.max_rotation_speed_rad_per_s

@@ -1,14 +1,9 @@
 //! `/simulations`: headless runs of an exercise against a simulated device, faster than real
 //! time, through the same control code as a live session (`exoarm_control::simulation`).
 //!
-//! The patient is parsed and validated (`exoarm_control::patient`), but not yet strapped
-//! into the simulated device. With the girdle modelled as relaxed scapulothoracic tissue in
-//! series with the capsule, a healthy patient's passive 20 mm GH mobilisation peaks at
-//! ≈ 58 N at the 3RRP F/T sensor, 34 N of it the arm's static weight, which the sensor
-//! carries although the springs hold it; a severe patient's heavier sag trips the 60 N
-//! limit while idle. The interaction-force supervision needs a tare (limb at rest) before
-//! the patient joins the loop (the simulation-and-control issue); until then responses say
-//! `"simulated": false` for the patient instead of pretending.
+//! The patient (`exoarm_control::patient`) is strapped into the simulated device; the
+//! device's gravity-compensation springs are preloaded for that patient's arm mass, as a
+//! therapist sets them for the patient on the real device (000 §2.5).
 
 use std::time::Instant;
 
@@ -19,9 +14,11 @@ use axum::routing::{get, post};
 use axum::{Json, Router};
 use exoarm_control::device::{DeviceDescription, DeviceModel};
 use exoarm_control::exercise::plan_exercise;
+use exoarm_control::hardware::Hardware;
+use exoarm_control::patient::Patient;
 use exoarm_control::patient::PatientParams;
 use exoarm_control::runtime::Sample;
-use exoarm_control::sim::simulated_hardware;
+use exoarm_control::sim::{AssistOnArmParams, AssistOnArmSim, Oc5Sim};
 use exoarm_control::simulation::run_exercise;
 use serde_json::{Map, Value, json};
 
@@ -100,6 +97,24 @@ fn prefixed(problems: Vec<FieldProblem>, prefix: &str) -> impl Iterator<Item = F
         .map(move |p| FieldProblem::new(format!("{prefix}.{}", p.field), p.message))
 }
 
+/// The simulated device with the simulated patient strapped in.
+fn patient_in_device(
+    description: &DeviceDescription,
+    params: PatientParams,
+    seed: u64,
+) -> Box<dyn Hardware + Send> {
+    let arm_mass_kg = params.segments.arm_mass_kg();
+    let body = Box::new(Patient::new(description, params, seed));
+    match description.model {
+        DeviceModel::AssistOnArm => {
+            let mut device = AssistOnArmParams::default();
+            device.gravity.preload_arm_mass_kg = arm_mass_kg;
+            Box::new(AssistOnArmSim::with_device_params(device, seed).with_body(body))
+        }
+        DeviceModel::Overconstrained5Dof => Box::new(Oc5Sim::new(seed).with_body(body)),
+    }
+}
+
 async fn create(
     user: CurrentUser,
     State(state): State<AppState>,
@@ -158,7 +173,7 @@ async fn create(
             ),
         ));
     }
-    let (plan, (preset, _patient)) = match (plan, patient) {
+    let (plan, (preset, patient)) = match (plan, patient) {
         (Some(plan), Some(patient)) if problems.is_empty() => (plan, patient),
         _ => return Err(ApiError::Validation(problems)),
     };
@@ -180,7 +195,7 @@ async fn create(
     let run = tokio::task::spawn_blocking(move || {
         let mut chunks: Vec<(i64, Vec<u8>)> = Vec::new();
         let mut buffer: Vec<Sample> = Vec::with_capacity(CHUNK_SAMPLES);
-        let hardware = simulated_hardware(model, seed as u64);
+        let hardware = patient_in_device(&description, patient, seed as u64);
         let result = run_exercise(description, hardware, plan, &mut |s| {
             buffer.push(*s);
             if buffer.len() == CHUNK_SAMPLES {
@@ -229,8 +244,7 @@ async fn create(
     Ok(Json(json!({
         "id": id,
         "device_model": model.as_str(),
-        "patient": {"preset": preset, "simulated": false,
-                    "reason": "the patient model is validated but not yet coupled to the simulated device (girdle calibration pending)"},
+        "patient": {"preset": preset, "simulated": true},
         "outcome": outcome,
         "metrics": metrics,
         "samples": result.samples,
