@@ -106,7 +106,11 @@ async fn the_simulated_patient_is_in_the_loop() {
         assert_eq!(v["patient"], json!({"preset": preset, "simulated": true}));
         let peak = v["metrics"]["peak_interaction_force_n"].as_f64().unwrap();
         let rms = v["metrics"]["rms_error"]["gh_z_m"].as_f64().unwrap();
-        eprintln!("{preset}: peak {peak:.2} N, RMS z {:.3} mm", rms * 1000.0);
+        eprintln!(
+            "{preset}: peak {peak:.2} N, RMS z {:.3} mm, {:.0}x real time",
+            rms * 1000.0,
+            v["speedup"].as_f64().unwrap_or(0.0)
+        );
         peaks.push(peak);
     }
     // Moving the girdle 20 mm takes tens of newtons, far above the 0.1 N sensor noise
