@@ -4,6 +4,7 @@ use axum::{Json, Router};
 use exoarm_control::runtime::{Command, CommandError, DeviceState};
 use serde_json::{Value, json};
 
+use super::kinematics::kin_error;
 use crate::auth::CurrentUser;
 use crate::error::{ApiError, ApiResult};
 use crate::json::{Fields, JsonObject};
@@ -172,10 +173,6 @@ fn named_values(
     ok.then_some(out)
 }
 
-fn kin_problem(e: exoarm_control::kinematics::KinematicsError) -> ApiError {
-    ApiError::Unprocessable(e.to_string())
-}
-
 fn names_to_json(names: &[&str], values: &[f64]) -> Value {
     Value::Object(
         names
@@ -207,7 +204,7 @@ async fn kinematics_inverse(
             ));
         }
     }
-    let actuators = d.dofs_to_actuators(&dofs).map_err(kin_problem)?;
+    let actuators = d.dofs_to_actuators(&dofs).map_err(kin_error)?;
     let n = d.actuator_names().len();
     Ok(Json(
         json!({"actuators": names_to_json(d.actuator_names(), &actuators[..n])}),
@@ -224,7 +221,7 @@ async fn kinematics_forward(
     let d = &device(&state, &id)?.description;
     let names: Vec<&str> = d.dofs.iter().map(|s| s.name).collect();
     let mut f = Fields::new(&body);
-    let home_actuators = d.dofs_to_actuators(d.home).map_err(kin_problem)?;
+    let home_actuators = d.dofs_to_actuators(d.home).map_err(kin_error)?;
     let n = d.actuator_names().len();
     let actuators = named_values(
         &mut f,
@@ -235,9 +232,7 @@ async fn kinematics_forward(
     );
     let seed = named_values(&mut f, "seed", &names, d.home, false);
     let (actuators, seed) = f.finish(actuators.zip(seed))?;
-    let dofs = d
-        .actuators_to_dofs(&actuators, &seed)
-        .map_err(kin_problem)?;
+    let dofs = d.actuators_to_dofs(&actuators, &seed).map_err(kin_error)?;
     Ok(Json(
         json!({"dofs": names_to_json(&names, &dofs[..names.len()])}),
     ))

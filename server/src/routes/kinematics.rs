@@ -35,7 +35,7 @@ pub fn router() -> Router<AppState> {
 }
 
 /// A kinematic failure as the API reports it: 422 naming the input where there is one.
-fn kin_error(e: KinematicsError) -> ApiError {
+pub(super) fn kin_error(e: KinematicsError) -> ApiError {
     match e {
         KinematicsError::NonFinite { field } => ApiError::field(field, e.to_string()),
         KinematicsError::InvalidGeometry { field } => {
