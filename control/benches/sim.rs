@@ -10,7 +10,9 @@ use exoarm_control::device::{DeviceDescription, DeviceModel, assiston};
 use exoarm_control::exercise::ParamValue::{Number as N, Text as T};
 use exoarm_control::exercise::{ExerciseType, Mode, ParamList, plan_exercise};
 use exoarm_control::hardware::{ActuatorCommand, Hardware, SensorFrame};
-use exoarm_control::sim::{AssistOnArmSim, Oc5Sim};
+use exoarm_control::patient::PatientParams;
+use exoarm_control::sim::{AssistOnArmSim, Oc5Sim, simulated_patient_hardware};
+use exoarm_control::simulation::run_exercise;
 use exoarm_control::{Command, DeviceRuntime};
 
 fn bench(c: &mut Criterion) {
@@ -80,5 +82,47 @@ fn bench(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench);
+/// A whole headless run (`simulation::run_exercise`): 10 s of exercise on the clock plus the
+/// settle and the patient in the loop. Speed-up over real time = simulated s / wall s.
+fn headless(c: &mut Criterion) {
+    let mut group = c.benchmark_group("headless_10s_exercise_with_patient");
+    group.sample_size(10);
+    for (model, ty, params) in [
+        (
+            DeviceModel::AssistOnArm,
+            ExerciseType::ShoulderFlexionExtension,
+            [
+                ("center_rad", N(0.6)),
+                ("amplitude_rad", N(0.4)),
+                ("frequency_hz", N(0.2)),
+                ("repetitions", N(2.0)),
+            ],
+        ),
+        (
+            DeviceModel::Overconstrained5Dof,
+            ExerciseType::ElbowFlexionExtension,
+            [
+                ("center_rad", N(1.9)),
+                ("amplitude_rad", N(0.3)),
+                ("frequency_hz", N(0.2)),
+                ("repetitions", N(2.0)),
+            ],
+        ),
+    ] {
+        let d = DeviceDescription::for_model(model);
+        let plan = plan_exercise(&d, ty, Mode::ActiveAssisted, &ParamList(&params)).unwrap();
+        group.bench_function(model.as_str(), |b| {
+            b.iter(|| {
+                let patient = PatientParams::preset("mild_hemiparesis").unwrap();
+                let hardware = simulated_patient_hardware(&d, patient, 1);
+                black_box(run_exercise(d.clone(), hardware, plan, &mut |s| {
+                    black_box(s);
+                }))
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench, headless);
 criterion_main!(benches);

@@ -10,15 +10,20 @@ use exoarm_control::exercise::ParamValue::{Number as N, Text as T};
 use exoarm_control::exercise::{ExerciseType, Mode, ParamList, plan_exercise};
 use exoarm_control::hardware::{ActuatorCommand, Hardware, SensorFrame};
 use exoarm_control::kinematics::rrp3::{self, Rrp3Geometry, TaskPose};
-use exoarm_control::sim::AssistOnArmSim;
+use exoarm_control::metrics::MetricsAccumulator;
+use exoarm_control::patient::PatientParams;
+use exoarm_control::sim::{AssistOnArmSim, simulated_patient_hardware};
 use exoarm_control::{Command, DeviceRuntime};
 
-/// Hardware that always reports the same frame: isolates the runtime's own cost.
-struct Frozen(SensorFrame);
+/// Hardware that reports the same frame (with a force reading that changes in the last bit,
+/// so the supervisor does not take it for a frozen sensor): isolates the runtime's own cost.
+struct Frozen(SensorFrame, u64);
 
 impl Hardware for Frozen {
     fn read(&mut self, _now_s: f64, frame: &mut SensorFrame) {
+        self.1 += 1;
         *frame = self.0;
+        frame.force[0] += (self.1 % 2) as f64 * 1e-9;
     }
 
     fn write(&mut self, _now_s: f64, command: &ActuatorCommand) {
@@ -46,6 +51,51 @@ fn running_runtime<H: Hardware>(hardware: H) -> DeviceRuntime<H> {
     rt
 }
 
+/// The full tick the issue names: plant + simulated patient + controller + supervisor +
+/// metrics, on the heaviest path (shoulder flexion on the 3RRP rotation, assist-as-needed
+/// with arm-weight compensation and the closed force loop).
+fn full_tick(c: &mut Criterion) {
+    let description = DeviceDescription::for_model(DeviceModel::AssistOnArm);
+    let plan = plan_exercise(
+        &description,
+        ExerciseType::ShoulderFlexionExtension,
+        Mode::ActiveAssisted,
+        &ParamList(&[
+            ("center_rad", N(0.6)),
+            ("amplitude_rad", N(0.4)),
+            ("frequency_hz", N(0.25)),
+            ("repetitions", N(200.0)),
+            ("gravity_compensation", N(0.5)),
+            ("force_feedback_gain", N(0.5)),
+        ]),
+    )
+    .unwrap();
+    let patient = PatientParams::preset("mild_hemiparesis").unwrap();
+    let hardware = simulated_patient_hardware(&description, patient, 1);
+    let mut metrics = MetricsAccumulator::for_token(&description, &plan, 1);
+    let mut rt = DeviceRuntime::new(description, hardware);
+    let mut t = 0.0;
+    for _ in 0..600 {
+        rt.tick(t, &mut |_| {});
+        t += 1e-3;
+    }
+    rt.command(1, Command::Start { token: 1, plan }, &mut |_| {});
+    c.bench_function(
+        "assiston_full_tick (plant + patient + controller + supervisor + metrics)",
+        |b| {
+            b.iter(|| {
+                t += 1e-3;
+                let s = rt.tick(t, &mut |e| {
+                    black_box(e);
+                });
+                metrics.push(&s);
+                black_box(s)
+            })
+        },
+    );
+    assert_eq!(rt.state(), exoarm_control::runtime::DeviceState::Running);
+}
+
 fn bench(c: &mut Criterion) {
     let mut rt = running_runtime(AssistOnArmSim::new(1));
     let mut t = 0.0;
@@ -64,7 +114,7 @@ fn bench(c: &mut Criterion) {
     let mut sim = AssistOnArmSim::new(1);
     let mut frame = SensorFrame::default();
     sim.read(0.0, &mut frame);
-    let mut rt = running_runtime(Frozen(frame));
+    let mut rt = running_runtime(Frozen(frame, 0));
     let mut t = 0.0;
     c.bench_function("assiston_tick_runtime_only", |b| {
         b.iter(|| {
@@ -90,5 +140,5 @@ fn bench(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench);
+criterion_group!(benches, full_tick, bench);
 criterion_main!(benches);

@@ -235,14 +235,16 @@ const RRP_GEAR: f64 = 27.5;
 const RRP_COUNTS: f64 = 4.0 * 2000.0 * RRP_GEAR;
 
 static ASSISTON_DOFS: [DofSpec; 15] = [
-    // Alpha_1 rotates the sagittal 3RRP plane about the vertical axis: horizontal
-    // abduction (+) / adduction (−), 30° / 140° for human and device (000 Table 4.1).
+    // Alpha_1 rotates the 3RRP plane of elevation about the vertical axis: zero in the
+    // sagittal plane (kinematics::arm, the patient model and the 5-DoF device agree),
+    // horizontal abduction (+) / adduction (−). 000 Table 4.1 gives 30° abduction / 140°
+    // adduction for human and device measured from the frontal plane: −50°..+120° here.
     DofSpec {
         name: "abduction_rad",
         kind: DofKind::Actuated,
         unit: "rad",
-        min: deg(-140.0),
-        max: deg(30.0),
+        min: deg(-50.0),
+        max: deg(120.0),
     },
     // Passive slider d_1; stroke not printed in 000 — assumed ±60 mm.
     DofSpec {
@@ -473,13 +475,17 @@ pub mod oc5 {
 }
 
 static OC5_DOFS: [DofSpec; 5] = [
-    // 0°..90° above the transverse plane (kinematics.md §5, 001 §4).
+    // 001 §4 claims 0°..90° above the transverse plane (kinematics.md §5), but the bottom
+    // manipulator's singularity measure dips near 45° (kinematics::oc5::workspace: with a 5 %
+    // margin the range is −36°..43°) and the simulated mechanism becomes ill-conditioned
+    // there (its drives lose the bottom platform at 46° in a 0.25 Hz sine). Exercises stay
+    // within 0°..40° until the geometry is revisited.
     DofSpec {
         name: "shoulder_flexion_rad",
         kind: DofKind::Actuated,
         unit: "rad",
         min: 0.0,
-        max: deg(90.0),
+        max: deg(40.0),
     },
     // Horizontal abduction (+) / adduction (−) measured from the sagittal plane, the
     // mechanism's convention (kinematics::oc5::movements). The human range (000 Table 4.1:

@@ -13,8 +13,10 @@ use crate::runtime::{
 
 /// Control period of a headless run, s (the live loop's 1 kHz).
 pub const PERIOD_S: f64 = 1e-3;
-/// Idle time before the start, s: the runtime settles its estimators and holds home.
-pub const SETTLE_S: f64 = 0.1;
+/// Idle time before the start, s: the runtime settles its estimators and holds home, and a
+/// simulated patient has seen the on-screen target for longer than its longest reaction
+/// delay (`patient::MAX_REACTION_DELAY_S`, 0.5 s) — before that it cannot hold its own arm.
+pub const SETTLE_S: f64 = 0.6;
 /// Slack after the plan's expected duration before the run is cut, s.
 const OVERTIME_S: f64 = 5.0;
 /// Token of the simulated exercise.
@@ -99,7 +101,12 @@ pub fn run_exercise<H: Hardware>(
                 outcome = Some(o);
                 ended = true;
             }
-            Event::Safety { kind, detail } => events.push((now_s, kind, detail)),
+            Event::Safety { kind, detail } => {
+                // Every safety event of the run falls between the start and the end of the
+                // exercise (the run stops at its end).
+                metrics.push_event(kind);
+                events.push((now_s, kind, detail));
+            }
             _ => {}
         });
         if sample.exercise_token == TOKEN {

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use std::str::FromStr;
 
 use exoarm_control::device::DeviceModel;
+use exoarm_control::patient::PatientParams;
 
 /// Everything the application needs to start.
 #[derive(Debug, Clone)]
@@ -15,11 +16,80 @@ pub struct Settings {
     pub database_path: PathBuf,
     /// Which simulated devices to host.
     pub sim_devices: SimDevicesSpec,
+    /// The simulated patient strapped into each simulated device (or none).
+    pub sim_patient: SimPatient,
 }
 
 impl Settings {
     pub const DEFAULT_BIND: &'static str = "127.0.0.1:8080";
     pub const DEFAULT_DATABASE: &'static str = "./exoarm.db";
+    pub const DEFAULT_SIM_PATIENT: &'static str = SimPatient::DEFAULT;
+}
+
+/// The simulated patient in every simulated device `serve` hosts: a preset of
+/// `exoarm_control::patient::PatientParams` (`healthy`, `mild_hemiparesis`,
+/// `severe_hemiparesis`, `spastic`), or `none` for an empty device (no arm strapped in).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SimPatient {
+    preset: Option<&'static str>,
+}
+
+impl SimPatient {
+    /// A healthy arm in every simulated device.
+    pub const DEFAULT: &'static str = "healthy";
+    /// The word for an empty device.
+    pub const NONE: &'static str = "none";
+
+    /// Empty devices.
+    pub fn none() -> Self {
+        Self { preset: None }
+    }
+
+    /// The preset's name; `None` for empty devices.
+    pub fn preset(&self) -> Option<&'static str> {
+        self.preset
+    }
+
+    /// The preset's parameters; `None` for empty devices.
+    pub fn params(&self) -> Option<PatientParams> {
+        self.preset.and_then(PatientParams::preset)
+    }
+}
+
+impl Default for SimPatient {
+    fn default() -> Self {
+        Self {
+            preset: Some(Self::DEFAULT),
+        }
+    }
+}
+
+impl std::fmt::Display for SimPatient {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.preset.unwrap_or(Self::NONE))
+    }
+}
+
+impl FromStr for SimPatient {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let s = s.trim();
+        if s == Self::NONE {
+            return Ok(Self::none());
+        }
+        PatientParams::PRESETS
+            .iter()
+            .find(|p| **p == s)
+            .map(|p| Self { preset: Some(*p) })
+            .ok_or_else(|| {
+                format!(
+                    "`{s}`: unknown patient preset; one of {}, or {}",
+                    PatientParams::PRESETS.join(", "),
+                    Self::NONE
+                )
+            })
+    }
 }
 
 /// How many simulated devices of each model to host: `assiston_arm=N,overconstrained_5dof=M`.
@@ -111,5 +181,21 @@ mod tests {
                 .is_err()
         );
         assert!("assiston_arm=1000".parse::<SimDevicesSpec>().is_err());
+    }
+
+    #[test]
+    fn sim_patient_is_a_preset_or_none() {
+        assert_eq!(SimPatient::default().preset(), Some("healthy"));
+        assert!(SimPatient::default().params().is_some());
+        let spastic: SimPatient = "spastic".parse().unwrap();
+        assert_eq!(spastic.to_string(), "spastic");
+        assert!(spastic.params().is_some());
+        let none: SimPatient = "none".parse().unwrap();
+        assert_eq!(none, SimPatient::none());
+        assert!(none.params().is_none());
+        assert!("athlete".parse::<SimPatient>().is_err());
+        for preset in PatientParams::PRESETS {
+            assert!(preset.parse::<SimPatient>().unwrap().params().is_some());
+        }
     }
 }

@@ -22,5 +22,5 @@ pub mod telemetry;
 pub mod time_fmt;
 pub mod web_assets;
 
-pub use configuration::{Settings, SimDevicesSpec};
+pub use configuration::{Settings, SimDevicesSpec, SimPatient};
 pub use startup::Application;

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::{Args, Parser, Subcommand};
-use exoarm_server::configuration::{Settings, SimDevicesSpec};
+use exoarm_server::configuration::{Settings, SimDevicesSpec, SimPatient};
 use exoarm_server::domain::{Password, Role, Username};
 use exoarm_server::{Application, db};
 
@@ -47,6 +47,10 @@ struct ServeArgs {
     /// Simulated devices: `assiston_arm=N,overconstrained_5dof=M`.
     #[arg(long, default_value = "assiston_arm=1,overconstrained_5dof=1")]
     sim_devices: SimDevicesSpec,
+    /// Simulated patient strapped into every simulated device: a preset (`healthy`,
+    /// `mild_hemiparesis`, `severe_hemiparesis`, `spastic`) or `none` for empty devices.
+    #[arg(long, env = "EXOARM_SIM_PATIENT", default_value = Settings::DEFAULT_SIM_PATIENT, value_name = "PRESET|none")]
+    sim_patient: SimPatient,
 }
 
 #[derive(Debug, Subcommand)]
@@ -97,6 +101,7 @@ async fn serve(args: ServeArgs) -> anyhow::Result<()> {
         bind: args.bind,
         database_path: args.database,
         sim_devices: args.sim_devices,
+        sim_patient: args.sim_patient,
     };
     let app = Application::build(settings).await?;
     if let Some(password) = app.admin_password() {

@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use anyhow::Context;
 use exoarm_control::device::DeviceDescription;
-use exoarm_control::sim::simulated_hardware;
+use exoarm_control::sim::{simulated_hardware, simulated_patient_hardware};
 use tokio::net::TcpListener;
 use tokio::sync::watch;
 use tokio::task::JoinHandle;
@@ -55,15 +55,18 @@ impl Application {
 
         let (recorder, writer) = Recorder::spawn(pool.clone());
         let mut devices = Vec::new();
+        let patient = settings.sim_patient.params();
         for (seed, (id, model)) in settings.sim_devices.device_ids().into_iter().enumerate() {
-            let hardware = simulated_hardware(model, seed as u64 + 1);
-            let handle = DeviceHandle::spawn(
-                id,
-                DeviceDescription::for_model(model),
-                hardware,
-                recorder.clone(),
-            )
-            .context("starting a device loop")?;
+            let description = DeviceDescription::for_model(model);
+            let seed = seed as u64 + 1;
+            // A simulated patient strapped in (springs preloaded for that arm), or none.
+            let hardware = match patient {
+                Some(params) => simulated_patient_hardware(&description, params, seed),
+                None => simulated_hardware(model, seed),
+            };
+            tracing::info!(device = %id, patient = %settings.sim_patient, "simulated device");
+            let handle = DeviceHandle::spawn(id, description, hardware, recorder.clone())
+                .context("starting a device loop")?;
             devices.push(handle);
         }
         let (shutdown_tx, shutdown_rx) = watch::channel(false);

@@ -53,6 +53,7 @@ async fn the_openapi_document_names_every_contract_path() {
         "/devices/{id}/estop",
         "/devices/{id}/reset",
         "/devices/{id}/loop",
+        "/devices/{id}/exercises",
         "/devices/{id}/telemetry",
         "/patients",
         "/patients/{id}",

@@ -3,11 +3,11 @@
 use std::time::Duration;
 
 use exoarm_server::domain::{Password, Role, Username};
-use exoarm_server::{Application, Settings, SimDevicesSpec, db};
+use exoarm_server::{Application, Settings, SimDevicesSpec, SimPatient, db};
 use reqwest::StatusCode;
 use serde_json::{Value, json};
 use tempfile::TempDir;
-use tokio::sync::oneshot;
+use tokio::sync::{oneshot, watch};
 use tokio::task::JoinHandle;
 
 pub const PASSWORD: &str = "a therapist's long password";
@@ -18,6 +18,8 @@ pub struct TestApp {
     pub pool: sqlx::SqlitePool,
     pub admin_password: Option<String>,
     dir: TempDir,
+    /// Turns true once the simulated patients' arms have settled ([`wait_until_settled`]).
+    settled: watch::Receiver<bool>,
     shutdown: Option<oneshot::Sender<()>>,
     server: Option<JoinHandle<anyhow::Result<()>>>,
 }
@@ -28,6 +30,8 @@ pub struct Client {
     pub http: reqwest::Client,
     pub base: String,
     pub cookie: Option<String>,
+    /// `start_exercise` waits for it (see [`wait_until_settled`]).
+    pub settled: Option<watch::Receiver<bool>>,
 }
 
 pub async fn spawn_app() -> TestApp {
@@ -45,10 +49,17 @@ async fn start(dir: TempDir, devices: &str) -> TestApp {
         bind: "127.0.0.1:0".parse().unwrap(),
         database_path: db_path.clone(),
         sim_devices: devices.parse::<SimDevicesSpec>().unwrap(),
+        sim_patient: SimPatient::default(),
     };
     let app = Application::build(settings)
         .await
         .expect("the application builds");
+    let (settled_tx, settled) = watch::channel(false);
+    let devices = app.state().devices.clone();
+    tokio::spawn(async move {
+        wait_until_settled(&devices).await;
+        let _ = settled_tx.send(true);
+    });
     let port = app.port();
     let admin_password = app.admin_password().map(str::to_owned);
     let pool = app.state().pool.clone();
@@ -62,8 +73,67 @@ async fn start(dir: TempDir, devices: &str) -> TestApp {
         pool,
         admin_password,
         dir,
+        settled,
         shutdown: Some(tx),
         server: Some(server),
+    }
+}
+
+/// With a simulated patient strapped in, the arm sags into the idle hold after start-up: on
+/// AssistOn-Arm the elbow dips about 0.14 rad below home (beyond the 0.1 rad start tolerance)
+/// within 0.2 s, then settles about 0.07 rad below it by 0.7 s; a start before then is refused
+/// (409 "the device is not at its home pose"). A therapist waits for the arm to rest; so do
+/// the tests (in the background from start-up; `start_exercise` waits for it): until every
+/// idle device has stayed within the start tolerance of its hold and nearly still (under a
+/// fifth of the tolerance) for 0.2 s, at most 5 s. A device that is not idle (e.g.
+/// faulted) is not waited for: its tests see its state.
+async fn wait_until_settled(devices: &exoarm_server::realtime::Devices) {
+    use exoarm_control::runtime::{DeviceState, START_TOLERANCE_M, START_TOLERANCE_RAD};
+    use exoarm_server::realtime::HubMessage;
+    const WINDOW_S: f64 = 0.2;
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(5);
+    for device in devices.all() {
+        let units: Vec<&str> = device.description.dofs.iter().map(|d| d.unit).collect();
+        let tolerance = |i: usize| {
+            if units[i] == "m" {
+                START_TOLERANCE_M
+            } else {
+                START_TOLERANCE_RAD
+            }
+        };
+        let mut rx = device.hub.subscribe();
+        // Start of the current still window: time and positions.
+        let mut anchor: Option<(f64, Vec<f64>)> = None;
+        'device: loop {
+            let message = match tokio::time::timeout_at(deadline, rx.recv()).await {
+                Ok(Ok(m)) => m,
+                Ok(Err(tokio::sync::broadcast::error::RecvError::Lagged(_))) => continue,
+                Ok(Err(_)) | Err(_) => break,
+            };
+            let HubMessage::Samples(batch) = message else {
+                continue;
+            };
+            for s in batch.iter() {
+                if s.state != DeviceState::Idle {
+                    break 'device;
+                }
+                let held = (0..units.len()).all(|i| {
+                    !s.reference[i].is_finite()
+                        || (s.position[i] - s.reference[i]).abs() <= tolerance(i)
+                });
+                let still = anchor.as_ref().is_some_and(|(_, p0)| {
+                    (0..units.len()).all(|i| {
+                        !p0[i].is_finite() || (s.position[i] - p0[i]).abs() <= 0.2 * tolerance(i)
+                    })
+                });
+                match (&anchor, held && still) {
+                    (Some((t0, _)), true) if s.t_s - t0 >= WINDOW_S => break 'device,
+                    (Some(_), true) => {}
+                    _ if held => anchor = Some((s.t_s, s.position[..units.len()].to_vec())),
+                    _ => anchor = None,
+                }
+            }
+        }
     }
 }
 
@@ -93,6 +163,7 @@ impl TestApp {
             http: reqwest::Client::builder().build().unwrap(),
             base: self.address.clone(),
             cookie: None,
+            settled: Some(self.settled.clone()),
         }
     }
 
@@ -235,7 +306,12 @@ impl Client {
         (body(r).await["id"].as_str().unwrap().to_owned(), device)
     }
 
+    /// Starts an exercise, once the device's simulated patient has settled.
     pub async fn start_exercise(&self, session_id: &str, body: &Value) -> reqwest::Response {
+        if let Some(mut settled) = self.settled.clone() {
+            // An error means the app has stopped: let the request show what happens.
+            let _ = settled.wait_for(|s| *s).await;
+        }
         self.post(&format!("/api/v1/sessions/{session_id}/exercises"), body)
             .await
     }

@@ -2,6 +2,7 @@
 
 mod auth;
 mod devices;
+mod exercise_types;
 mod exercises;
 mod health;
 mod helpers;

@@ -83,6 +83,40 @@ impl ImpedanceGains {
         joint_damping_nm_s_per_rad: [0.0; MAX_DOFS],
     };
 
+    /// Component-wise larger stiffness and damping of `a` and `b` (gravity feed-forward of
+    /// `a`): the firmer of two holds.
+    pub fn firmer(a: &Self, b: &Self) -> Self {
+        let mut out = *a;
+        for i in 0..2 {
+            out.task.stiffness_n_per_m[i] =
+                a.task.stiffness_n_per_m[i].max(b.task.stiffness_n_per_m[i]);
+            out.task.damping_n_s_per_m[i] =
+                a.task.damping_n_s_per_m[i].max(b.task.damping_n_s_per_m[i]);
+        }
+        out.task.stiffness_nm_per_rad =
+            a.task.stiffness_nm_per_rad.max(b.task.stiffness_nm_per_rad);
+        out.task.damping_nm_s_per_rad =
+            a.task.damping_nm_s_per_rad.max(b.task.damping_nm_s_per_rad);
+        for i in 0..MAX_DOFS {
+            out.joint_stiffness_nm_per_rad[i] =
+                a.joint_stiffness_nm_per_rad[i].max(b.joint_stiffness_nm_per_rad[i]);
+            out.joint_damping_nm_s_per_rad[i] =
+                a.joint_damping_nm_s_per_rad[i].max(b.joint_damping_nm_s_per_rad[i]);
+        }
+        out
+    }
+
+    /// Multiplies every damping by `factor`.
+    pub fn scale_damping(&mut self, factor: f64) {
+        for d in self.task.damping_n_s_per_m.iter_mut() {
+            *d *= factor;
+        }
+        self.task.damping_nm_s_per_rad *= factor;
+        for d in self.joint_damping_nm_s_per_rad.iter_mut() {
+            *d *= factor;
+        }
+    }
+
     /// Component-wise `a + s (b − a)`, `s ∈ [0, 1]`: used to change gains smoothly.
     pub fn lerp(a: &Self, b: &Self, s: f64) -> Self {
         let l = |x: f64, y: f64| x + s * (y - x);

@@ -2,7 +2,8 @@
 //! inertia (`DeviceDescription::dynamics`), so only stiffnesses are chosen here.
 
 use super::{ImpedanceGains, TaskImpedanceGains};
-use crate::device::{DeviceDescription, DofKind};
+use crate::device::{DeviceDescription, DofKind, assiston};
+use crate::exercise::ModeLaw;
 
 /// Damping ratio of every preset (dimensionless). 0.8: well damped without sluggish tracking,
 /// and robust to the phase lag of the velocity filter.
@@ -18,8 +19,10 @@ pub const IDLE_STIFFNESS_NM_PER_RAD: f64 = 30.0;
 /// Rotation held at theta = 0 during GH mobilisation, N·m/rad (000 Ch. 5: 50 N·m/rad).
 pub const EXERCISE_STIFFNESS_NM_PER_RAD: f64 = 50.0;
 
-/// Hold of every joint-space actuated joint, N·m/rad (gentle; thesis experiments use 50–100).
-pub const JOINT_HOLD_STIFFNESS_NM_PER_RAD: f64 = 20.0;
+/// Hold of every joint-space actuated joint, N·m/rad (thesis experiments use 50–100). 50:
+/// a limp 3.5 kg arm held 30° above the horizontal in the 5-DoF device sags by 10°, where
+/// 20 N·m/rad let it fall 26° onto the range limit.
+pub const JOINT_HOLD_STIFFNESS_NM_PER_RAD: f64 = 50.0;
 
 fn with_task(description: &DeviceDescription, k_trans: f64, k_rot: f64) -> ImpedanceGains {
     let mut gains = ImpedanceGains::ZERO;
@@ -47,6 +50,94 @@ fn with_task(description: &DeviceDescription, k_trans: f64, k_rot: f64) -> Imped
             2.0 * DAMPING_RATIO * (JOINT_HOLD_STIFFNESS_NM_PER_RAD * inertia).sqrt();
     }
     gains
+}
+
+/// Axis of `dof` in the 3RRP task law (0 = x, 1 = z, 2 = theta), if the device has a 3RRP
+/// and `dof` is one of its task coordinates.
+fn task_axis(description: &DeviceDescription, dof: usize) -> Option<usize> {
+    description.geometry.rrp3?;
+    match dof {
+        assiston::GH_X => Some(0),
+        assiston::GH_Z => Some(1),
+        assiston::FLEXION => Some(2),
+        _ => None,
+    }
+}
+
+/// Sets stiffness `k` (N/m or N·m/rad) on `dof` — a 3RRP task axis or a joint — with damping
+/// `d` (N·s/m or N·m·s/rad), or `2 ζ √(k m)` from the nominal inertia when `d` is `None`.
+pub fn set_dof(
+    gains: &mut ImpedanceGains,
+    description: &DeviceDescription,
+    dof: usize,
+    k: f64,
+    d: Option<f64>,
+) {
+    let critical = |m: f64| 2.0 * DAMPING_RATIO * (k.max(0.0) * m).sqrt();
+    match task_axis(description, dof) {
+        Some(axis) => {
+            let m = description.dynamics.rrp3_task_inertia.unwrap_or([1.0; 3])[axis];
+            let d = d.unwrap_or_else(|| critical(m));
+            if axis == 2 {
+                gains.task.stiffness_nm_per_rad = k;
+                gains.task.damping_nm_s_per_rad = d;
+            } else {
+                gains.task.stiffness_n_per_m[axis] = k;
+                gains.task.damping_n_s_per_m[axis] = d;
+            }
+        }
+        None => {
+            let d = d.unwrap_or_else(|| critical(description.dynamics.joint_inertia_kgm2[dof]));
+            gains.joint_stiffness_nm_per_rad[dof] = k;
+            gains.joint_damping_nm_s_per_rad[dof] = d;
+        }
+    }
+}
+
+/// Nominal inertia of `dof` (kg on a 3RRP translation, kg·m² otherwise), from the device
+/// description.
+pub fn inertia_of(description: &DeviceDescription, dof: usize) -> f64 {
+    match task_axis(description, dof) {
+        Some(axis) => description.dynamics.rrp3_task_inertia.unwrap_or([1.0; 3])[axis],
+        None => description.dynamics.joint_inertia_kgm2[dof],
+    }
+}
+
+/// Stiffness on `dof` (see [`set_dof`]).
+pub fn stiffness_of(gains: &ImpedanceGains, description: &DeviceDescription, dof: usize) -> f64 {
+    match task_axis(description, dof) {
+        Some(2) => gains.task.stiffness_nm_per_rad,
+        Some(axis) => gains.task.stiffness_n_per_m[axis],
+        None => gains.joint_stiffness_nm_per_rad[dof],
+    }
+}
+
+/// The running exercise's gains: `full` (the passive law) with the mode's law applied on the
+/// `primary` DoFs at support `level` (assist-as-needed scales the stiffness by the level and
+/// keeps the damping ratio; transparent zeroes both; resistive sets its own spring and
+/// damper). Allocation-free.
+pub fn with_mode(
+    full: &ImpedanceGains,
+    description: &DeviceDescription,
+    primary: &[usize],
+    law: &ModeLaw,
+    level: f64,
+) -> ImpedanceGains {
+    let mut g = *full;
+    for &dof in primary {
+        match *law {
+            ModeLaw::Impedance => {}
+            ModeLaw::AssistAsNeeded(_) => {
+                let k = stiffness_of(full, description, dof) * level.clamp(0.0, 1.0);
+                set_dof(&mut g, description, dof, k, None);
+            }
+            ModeLaw::Transparent => set_dof(&mut g, description, dof, 0.0, Some(0.0)),
+            ModeLaw::Resistive { stiffness, damping } => {
+                set_dof(&mut g, description, dof, stiffness, Some(damping));
+            }
+        }
+    }
+    g
 }
 
 /// Gains of the idle hold at home.

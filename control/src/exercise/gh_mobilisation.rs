@@ -9,7 +9,9 @@
 
 use core::f64::consts::PI;
 
-use super::envelope::{quintic, quintic_derivative};
+use super::modes::{self, ControlSpec, PrimaryUnit};
+use super::schema::{ParamSpec, Values, length_specs};
+use super::timing::{Timing, parse_length};
 use super::{FieldError, ParamSource, field};
 use crate::device::{DeviceDescription, assiston};
 use crate::runtime::Phase;
@@ -27,10 +29,7 @@ pub const MAX_PEAK_SPEED_M_PER_S: f64 = 0.1;
 pub const MIN_STIFFNESS_N_PER_M: f64 = 100.0;
 /// Upper stiffness bound, N/m.
 pub const MAX_STIFFNESS_N_PER_M: f64 = 40_000.0;
-/// Most repetitions in one exercise.
-pub const MAX_REPETITIONS: u32 = 200;
-/// Longest exercise, s (30 min).
-pub const MAX_DURATION_S: f64 = 1800.0;
+pub use super::timing::{MAX_DURATION_S, MAX_REPETITIONS, PlanLength};
 
 /// Shape of the GH movement.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -102,15 +101,6 @@ impl GhPattern {
     }
 }
 
-/// How long the exercise runs.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum PlanLength {
-    /// A number of full cycles.
-    Repetitions(u32),
-    /// A duration, s (the envelope still brings it back to home at the end).
-    DurationS(f64),
-}
-
 /// A validated GH mobilisation.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GhMobilisationPlan {
@@ -142,52 +132,35 @@ pub struct GhReference {
 }
 
 impl GhMobilisationPlan {
+    /// Frequency and length.
+    pub fn timing(&self) -> Timing {
+        Timing {
+            frequency_hz: self.frequency_hz,
+            length: self.length,
+        }
+    }
+
     /// Total length on the exercise clock, s.
     pub fn total_duration_s(&self) -> f64 {
-        match self.length {
-            PlanLength::Repetitions(n) => n as f64 / self.frequency_hz,
-            PlanLength::DurationS(d) => d,
-        }
+        self.timing().total_duration_s()
     }
 
     /// Cycles completed when the exercise ends.
     pub fn total_repetitions(&self) -> u32 {
-        match self.length {
-            PlanLength::Repetitions(n) => n,
-            PlanLength::DurationS(d) => (d * self.frequency_hz + 1e-9).floor() as u32,
-        }
+        self.timing().total_repetitions()
     }
 
-    /// Length of the amplitude ramps at each end, s: one cycle, or half the exercise if shorter.
+    /// Length of the amplitude ramps at each end, s.
     pub fn ramp_duration_s(&self) -> f64 {
-        (1.0 / self.frequency_hz).min(0.5 * self.total_duration_s())
-    }
-
-    /// Envelope E and dE/dτ.
-    fn envelope(&self, tau_s: f64) -> (f64, f64) {
-        let total = self.total_duration_s();
-        let ramp = self.ramp_duration_s();
-        if tau_s <= 0.0 || tau_s >= total {
-            (0.0, 0.0)
-        } else if tau_s < ramp {
-            (
-                quintic(tau_s / ramp),
-                quintic_derivative(tau_s / ramp) / ramp,
-            )
-        } else if tau_s > total - ramp {
-            let u = (total - tau_s) / ramp;
-            (quintic(u), -quintic_derivative(u) / ramp)
-        } else {
-            (1.0, 0.0)
-        }
+        self.timing().ramp_duration_s()
     }
 
     /// Reference at exercise time `tau_s` (clamped to the exercise; home before and after).
     pub fn reference(&self, tau_s: f64) -> GhReference {
-        let total = self.total_duration_s();
-        let omega = 2.0 * PI * self.frequency_hz;
-        let (e, e_dot) = self.envelope(tau_s);
-        let (shape, shape_du) = self.pattern.shape(omega * tau_s.clamp(0.0, total));
+        let timing = self.timing();
+        let (e, e_dot) = timing.envelope(tau_s);
+        let (u, omega) = timing.cycle_phase(tau_s);
+        let (shape, shape_du) = self.pattern.shape(u);
         let a = self.amplitude_m;
         let mut position_m = [0.0; 2];
         let mut velocity_m_per_s = [0.0; 2];
@@ -195,22 +168,13 @@ impl GhMobilisationPlan {
             position_m[i] = e * a * shape[i];
             velocity_m_per_s[i] = a * (e_dot * shape[i] + e * omega * shape_du[i]);
         }
-        let ramp = self.ramp_duration_s();
-        let phase = if tau_s < ramp {
-            Phase::RampIn
-        } else if tau_s > total - ramp {
-            Phase::RampOut
-        } else {
-            Phase::Steady
-        };
-        let cycles = (tau_s.max(0.0) * self.frequency_hz + 1e-9).floor();
-        let rep = (cycles as u32).min(self.total_repetitions());
+        let progress = timing.progress(tau_s);
         GhReference {
             position_m,
             velocity_m_per_s,
-            phase,
-            rep,
-            finished: tau_s >= total,
+            phase: progress.phase,
+            rep: progress.rep,
+            finished: progress.finished,
         }
     }
 }
@@ -229,6 +193,57 @@ pub fn default_stiffness_n_per_m(mode: super::Mode) -> f64 {
         super::Mode::ActiveAssisted => 4_000.0,
         super::Mode::Resistive => 2_000.0,
         super::Mode::Active => 500.0,
+    }
+}
+
+/// Parameter specs (the amplitude's upper bound depends on the pattern: the validator checks
+/// it against the GH range).
+pub fn specs(mode: super::Mode) -> Vec<ParamSpec> {
+    let mut specs = vec![
+        ParamSpec::choice(
+            "pattern",
+            &["elevation", "protraction", "circle", "figure_eight"],
+            "path of the GH centre",
+        ),
+        ParamSpec::number(
+            "amplitude_m",
+            "m",
+            (MIN_AMPLITUDE_M, 0.030),
+            "amplitude of the GH movement (limited per pattern by the human GH range)",
+        ),
+        ParamSpec::number(
+            "frequency_hz",
+            "Hz",
+            (MIN_FREQUENCY_HZ, MAX_FREQUENCY_HZ),
+            "cycles per second",
+        ),
+        ParamSpec::number(
+            "stiffness_n_per_m",
+            "N/m",
+            (MIN_STIFFNESS_N_PER_M, MAX_STIFFNESS_N_PER_M),
+            "translational impedance stiffness",
+        )
+        .or(default_stiffness_n_per_m(mode)),
+    ];
+    specs.extend(length_specs());
+    specs.extend(modes::mode_specs(mode, PrimaryUnit::Translation, true));
+    specs
+}
+
+/// The mode law of a GH mobilisation (its mode-specific parameters).
+pub fn control(
+    mode: super::Mode,
+    params: &dyn ParamSource,
+) -> Result<ControlSpec, Vec<FieldError>> {
+    let mut errors = Vec::new();
+    let values = Values::parse(
+        params,
+        &modes::mode_specs(mode, PrimaryUnit::Translation, true),
+        &mut errors,
+    );
+    match modes::control_spec(mode, PrimaryUnit::Translation, &values, &mut errors) {
+        Some(c) if errors.is_empty() => Ok(c),
+        _ => Err(errors),
     }
 }
 
@@ -365,64 +380,7 @@ pub fn plan(
         }
     }
 
-    let repetitions = super::optional_number(params, "repetitions", &mut errors);
-    let duration_s = super::optional_number(params, "duration_s", &mut errors);
-    let length = match (repetitions, duration_s) {
-        (Some(_), Some(_)) => {
-            errors.push(field(
-                "params.duration_s",
-                "give either repetitions or duration_s, not both".to_string(),
-            ));
-            None
-        }
-        (None, None) => {
-            errors.push(field(
-                "params.repetitions",
-                "either repetitions (whole number ≥ 1) or duration_s is required".to_string(),
-            ));
-            None
-        }
-        (Some(n), None) => {
-            if n.fract() != 0.0 || n < 1.0 || n > MAX_REPETITIONS as f64 {
-                errors.push(field(
-                    "params.repetitions",
-                    format!(
-                        "repetitions must be a whole number from 1 to {MAX_REPETITIONS} (got {n})"
-                    ),
-                ));
-                None
-            } else {
-                let n = n as u32;
-                if let Some(f) = frequency_hz
-                    && n as f64 / f > MAX_DURATION_S
-                {
-                    errors.push(field(
-                        "params.repetitions",
-                        format!("{n} repetitions at {f} Hz take {:.0} s, longer than the {MAX_DURATION_S:.0} s limit", n as f64 / f),
-                    ));
-                }
-                Some(PlanLength::Repetitions(n))
-            }
-        }
-        (None, Some(d)) => {
-            let min = frequency_hz.map_or(0.0, |f| 1.0 / f);
-            if d.is_nan() || d <= 0.0 || d > MAX_DURATION_S {
-                errors.push(field(
-                    "params.duration_s",
-                    format!("duration must be greater than 0 s and at most {MAX_DURATION_S:.0} s (got {d} s)"),
-                ));
-                None
-            } else if d + 1e-9 < min {
-                errors.push(field(
-                    "params.duration_s",
-                    format!("duration {d} s is shorter than one cycle ({min:.2} s at the given frequency)"),
-                ));
-                None
-            } else {
-                Some(PlanLength::DurationS(d))
-            }
-        }
-    };
+    let length = parse_length(params, frequency_hz, &mut errors);
 
     let stiffness_n_per_m = match super::optional_number(params, "stiffness_n_per_m", &mut errors) {
         None => Some(default_stiffness_n_per_m(mode)),

@@ -24,7 +24,8 @@ fn fields(errors: &[FieldError]) -> Vec<&str> {
 
 fn gh_plan(plan: &ExercisePlan) -> GhMobilisationPlan {
     match plan.detail() {
-        PlanDetail::GhMobilisation(p) => *p,
+        PlanDetail::GhMobilisation(p, _) => *p,
+        other => panic!("not a GH plan: {other:?}"),
     }
 }
 
@@ -55,7 +56,7 @@ fn a_valid_circle_is_accepted() {
     assert_eq!(plan.mode(), Mode::Passive);
     assert_abs_diff_eq!(plan.expected_duration_s(), 10.0, epsilon = 1e-12);
     assert_eq!(plan.expected_repetitions(), 5);
-    assert_abs_diff_eq!(plan.stiffness_n_per_m(), 20_000.0, epsilon = 1e-12);
+    assert_abs_diff_eq!(gh_plan(&plan).stiffness_n_per_m, 20_000.0, epsilon = 1e-12);
     assert!(plan.recorded_dofs().contains(&assiston::GH_X));
 }
 
@@ -208,22 +209,26 @@ fn duration_bounds() {
 }
 
 #[test]
-fn other_types_and_the_5dof_device_are_refused_on_type() {
+fn gh_types_are_refused_on_the_5dof_device_and_pronation_needs_active_on_assiston() {
     let p = ParamList(&[]);
-    let e = plan_exercise(&arm(), ExerciseType::ShRhythm, Mode::Passive, &p).unwrap_err();
-    assert_eq!(fields(&e), ["type"]);
-    assert_eq!(
-        e[0].message,
-        "exercise type sh_rhythm is not available on assiston_arm in this version"
-    );
     let oc5 = DeviceDescription::for_model(DeviceModel::Overconstrained5Dof);
-    let e = plan_exercise(&oc5, ExerciseType::GhMobilisation, Mode::Passive, &p).unwrap_err();
-    assert_eq!(fields(&e), ["type"]);
-    assert!(
-        e[0].message.contains("overconstrained_5dof"),
-        "{}",
-        e[0].message
-    );
+    for ty in [
+        ExerciseType::GhMobilisation,
+        ExerciseType::ScapularStabilisation,
+        ExerciseType::ShRhythm,
+    ] {
+        let e = plan_exercise(&oc5, ty, Mode::Passive, &p).unwrap_err();
+        assert_eq!(fields(&e), ["type"]);
+        assert!(
+            e[0].message.contains("overconstrained_5dof"),
+            "{}",
+            e[0].message
+        );
+    }
+    let e =
+        plan_exercise(&arm(), ExerciseType::PronationSupination, Mode::Passive, &p).unwrap_err();
+    assert_eq!(fields(&e), ["mode"]);
+    assert!(e[0].message.contains("measured"), "{}", e[0].message);
 }
 
 #[test]
@@ -235,21 +240,21 @@ fn mode_defaults_and_override() {
         ("repetitions", N(3.0)),
     ];
     let k = |mode| {
-        plan_exercise(
+        let plan = plan_exercise(
             &arm(),
             ExerciseType::GhMobilisation,
             mode,
             &ParamList(&params),
         )
-        .unwrap()
-        .stiffness_n_per_m()
+        .unwrap();
+        gh_plan(&plan).stiffness_n_per_m
     };
     assert!(k(Mode::Passive) > k(Mode::ActiveAssisted));
     assert!(k(Mode::ActiveAssisted) > k(Mode::Active));
     let mut custom = params.to_vec();
     custom.push(("stiffness_n_per_m", N(1234.0)));
     assert_abs_diff_eq!(
-        gh(&custom).unwrap().stiffness_n_per_m(),
+        gh_plan(&gh(&custom).unwrap()).stiffness_n_per_m,
         1234.0,
         epsilon = 1e-12
     );
@@ -390,3 +395,217 @@ proptest! {
 }
 
 use gh_mobilisation::MAX_PEAK_SPEED_M_PER_S;
+
+mod joint_and_girdle_types {
+    use super::*;
+
+    fn oc5() -> DeviceDescription {
+        DeviceDescription::for_model(DeviceModel::Overconstrained5Dof)
+    }
+
+    fn elbow(extra: &[(&str, ParamValue<'static>)]) -> Result<ExercisePlan, Vec<FieldError>> {
+        let mut p = vec![
+            ("center_rad", N(1.3)),
+            ("amplitude_rad", N(0.3)),
+            ("frequency_hz", N(0.25)),
+            ("repetitions", N(2.0)),
+        ];
+        for (k, v) in extra {
+            p.retain(|(key, _)| key != k);
+            p.push((k, *v));
+        }
+        plan_exercise(
+            &arm(),
+            ExerciseType::ElbowFlexionExtension,
+            Mode::Passive,
+            &ParamList(&p),
+        )
+    }
+
+    #[test]
+    fn a_valid_elbow_exercise_starts_and_ends_at_home() {
+        let plan = elbow(&[("repetitions", N(4.0))]).unwrap();
+        let d = arm();
+        let mut home = [f64::NAN; crate::MAX_DOFS];
+        home[..d.home.len()].copy_from_slice(d.home);
+        for tau in [0.0, plan.expected_duration_s()] {
+            let (mut p, mut v) = (home, [0.0; crate::MAX_DOFS]);
+            plan.target(tau, &home, &mut p, &mut v);
+            assert_abs_diff_eq!(p[assiston::ELBOW], home[assiston::ELBOW], epsilon = 1e-12);
+            assert_abs_diff_eq!(v[assiston::ELBOW], 0.0, epsilon = 1e-12);
+        }
+        // Mid-exercise (after the one-cycle ramp) the sine runs about the centre with the
+        // prescribed amplitude: at 5 s, 2π·0.25·5 = 2.5π, sin = 1.
+        let (mut p, mut v) = (home, [0.0; crate::MAX_DOFS]);
+        plan.target(5.0, &home, &mut p, &mut v);
+        assert_abs_diff_eq!(p[assiston::ELBOW], 1.3 + 0.3, epsilon = 1e-9);
+        assert_eq!(plan.primary_dofs(), [assiston::ELBOW]);
+        assert_eq!(plan.expected_repetitions(), 4);
+    }
+
+    #[test]
+    fn range_speed_and_mode_problems_name_their_fields() {
+        let e = elbow(&[("center_rad", N(2.4))]).unwrap_err();
+        assert_eq!(fields(&e), ["params.amplitude_rad"]);
+        assert!(e[0].message.contains("allowed range"), "{}", e[0].message);
+        let e = elbow(&[("center_rad", N(3.0))]).unwrap_err();
+        assert!(fields(&e).contains(&"params.center_rad"), "{e:?}");
+        let e = elbow(&[("amplitude_rad", N(0.6)), ("frequency_hz", N(1.0))]).unwrap_err();
+        assert!(
+            fields(&e).iter().all(|f| *f == "params.frequency_hz"),
+            "{e:?}"
+        );
+        let e = elbow(&[("stiffness_nm_per_rad", N(500.0))]).unwrap_err();
+        assert_eq!(fields(&e), ["params.stiffness_nm_per_rad"]);
+        let e = elbow(&[("force_feedback_gain", N(0.5))]).unwrap_err();
+        assert_eq!(fields(&e), ["params.force_feedback_gain"]);
+        let p = [
+            ("center_rad", N(1.9)),
+            ("amplitude_rad", N(0.2)),
+            ("frequency_hz", N(0.25)),
+            ("repetitions", N(2.0)),
+            ("max_interaction_force_n", N(20.0)),
+        ];
+        let e = plan_exercise(
+            &oc5(),
+            ExerciseType::ElbowFlexionExtension,
+            Mode::Passive,
+            &ParamList(&p),
+        )
+        .unwrap_err();
+        assert_eq!(fields(&e), ["params.max_interaction_force_n"]);
+    }
+
+    #[test]
+    fn mode_parameters_are_validated() {
+        let aan = |extra: &[(&str, ParamValue<'static>)]| {
+            let mut p = vec![
+                ("center_rad", N(1.3)),
+                ("amplitude_rad", N(0.3)),
+                ("frequency_hz", N(0.25)),
+                ("repetitions", N(2.0)),
+            ];
+            p.extend_from_slice(extra);
+            plan_exercise(
+                &arm(),
+                ExerciseType::ElbowFlexionExtension,
+                Mode::ActiveAssisted,
+                &ParamList(&p),
+            )
+        };
+        let plan = aan(&[]).unwrap();
+        match plan.control().law {
+            ModeLaw::AssistAsNeeded(a) => {
+                assert_eq!((a.min_level, a.max_level, a.initial_level), (0.2, 1.0, 1.0));
+            }
+            other => panic!("{other:?}"),
+        }
+        let e = aan(&[("min_assistance", N(0.8)), ("max_assistance", N(0.5))]).unwrap_err();
+        assert_eq!(fields(&e), ["params.max_assistance"]);
+        let e = aan(&[("initial_assistance", N(0.1))]).unwrap_err();
+        assert_eq!(fields(&e), ["params.initial_assistance"]);
+        let p = [
+            ("center_rad", N(1.3)),
+            ("amplitude_rad", N(0.3)),
+            ("frequency_hz", N(0.25)),
+            ("repetitions", N(2.0)),
+            ("resistance_stiffness_nm_per_rad", N(40.0)),
+        ];
+        let e = plan_exercise(
+            &arm(),
+            ExerciseType::ElbowFlexionExtension,
+            Mode::Resistive,
+            &ParamList(&p),
+        )
+        .unwrap_err();
+        assert_eq!(fields(&e), ["params.resistance_stiffness_nm_per_rad"]);
+    }
+
+    #[test]
+    fn sh_rhythm_and_scapular_rules() {
+        let sh = |mode, form: &'static str| {
+            let p = [
+                ("movement", T("abduction")),
+                ("form", T(form)),
+                ("amplitude_rad", N(1.0)),
+                ("frequency_hz", N(0.2)),
+                ("repetitions", N(2.0)),
+            ];
+            plan_exercise(&arm(), ExerciseType::ShRhythm, mode, &ParamList(&p))
+        };
+        assert!(sh(Mode::Active, "guided").is_ok());
+        assert!(sh(Mode::Passive, "diagnostic").is_ok());
+        assert_eq!(
+            fields(&sh(Mode::Active, "diagnostic").unwrap_err()),
+            ["mode"]
+        );
+        let e = sh(Mode::Passive, "sideways").unwrap_err();
+        assert_eq!(fields(&e), ["params.form"]);
+
+        let scapular = |push: f64, k: f64| {
+            let p = [
+                ("target_x_m", N(0.005)),
+                ("target_z_m", N(-0.005)),
+                ("stiffness_n_per_m", N(k)),
+                ("perturbation_n", N(push)),
+                ("repetitions", N(2.0)),
+            ];
+            plan_exercise(
+                &arm(),
+                ExerciseType::ScapularStabilisation,
+                Mode::Active,
+                &ParamList(&p),
+            )
+        };
+        assert!(scapular(20.0, 5000.0).is_ok());
+        assert_eq!(
+            fields(&scapular(20.0, 1000.0).unwrap_err()),
+            ["params.perturbation_n"]
+        );
+        let p = [
+            ("target_x_m", N(0.1)),
+            ("target_z_m", N(0.0)),
+            ("stiffness_n_per_m", N(5000.0)),
+            ("repetitions", N(2.0)),
+        ];
+        let e = plan_exercise(
+            &arm(),
+            ExerciseType::ScapularStabilisation,
+            Mode::Passive,
+            &ParamList(&p),
+        )
+        .unwrap_err();
+        assert_eq!(fields(&e), ["params.target_x_m"]);
+    }
+
+    #[test]
+    fn every_available_combination_publishes_its_parameters() {
+        for model in DeviceModel::ALL {
+            let d = DeviceDescription::for_model(model);
+            let mut available = 0;
+            for ty in ExerciseType::ALL {
+                for mode in Mode::ALL {
+                    match parameter_specs(&d, ty, mode) {
+                        Ok(specs) => {
+                            available += 1;
+                            assert!(specs.iter().any(|s| s.name == "repetitions"));
+                            for s in &specs {
+                                if let (Some(lo), Some(hi)) = (s.minimum, s.maximum) {
+                                    assert!(lo <= hi, "{} {}", ty.as_str(), s.name);
+                                }
+                            }
+                        }
+                        Err(e) => assert!(e.field == "type" || e.field == "mode"),
+                    }
+                }
+            }
+            // AssistOn-Arm: 7 types × 4 modes + pronation in active; 5-DoF: 5 × 4.
+            let expected = if model == DeviceModel::AssistOnArm {
+                29
+            } else {
+                20
+            };
+            assert_eq!(available, expected, "{}", model.as_str());
+        }
+    }
+}

@@ -159,7 +159,7 @@ impl Default for ArmGeometry {
             handle_d2_m: 0.0,
             // Same ranges as `device.rs` ASSISTON_DOFS (a test checks they agree).
             joint_limits: [
-                (deg(-140.0), deg(30.0)), // abduction
+                (deg(-50.0), deg(120.0)), // abduction
                 (-0.025, 0.025),          // gh_x
                 (-0.050, 0.030),          // gh_z
                 (deg(-50.0), deg(150.0)), // flexion

@@ -483,6 +483,34 @@ impl Body for Patient {
     }
 }
 
+/// The girdle's GH-centre set-point `[x, z]` (m, relative to rest) at humeral elevation
+/// `elevation_rad` and its derivative (m/rad): the SH-rhythm model of [`GirdleParams`].
+pub fn girdle_set_point(g: &GirdleParams, elevation_rad: f64) -> ([f64; 2], [f64; 2]) {
+    girdle::target(g, elevation_rad)
+}
+
+/// The weight of an arm with `segments` as generalized forces on the DoFs of `model` at
+/// positions `q` (N·m on the joints; 0 elsewhere): what a device must supply to hold the arm.
+/// Allocation-free (used inside the tick for gravity compensation).
+pub fn arm_weight_force(
+    model: DeviceModel,
+    segments: &SegmentParams,
+    q: &[f64; MAX_DOFS],
+    out: &mut [f64; MAX_DOFS],
+) {
+    *out = [0.0; MAX_DOFS];
+    let mut clean = *q;
+    for x in clean.iter_mut() {
+        if !x.is_finite() {
+            *x = 0.0;
+        }
+    }
+    Pose::new(model, segments, &clean).add_gravity(model, segments, out);
+    for x in out.iter_mut() {
+        *x = finite_or_zero(*x);
+    }
+}
+
 /// Horizontal and vertical stiffness with which the girdle holds the GH centre at its
 /// SH-rhythm set-point, N/m: relaxed scapulothoracic tissue in series with the capsule
 /// (`k = k_s k_c / (k_s + k_c)`), so a device that moves the GH centre moves the whole

@@ -14,9 +14,10 @@ use super::{
 use crate::control_law::{self, ImpedanceGains, presets};
 use crate::device::{DeviceDescription, DeviceModel, assiston};
 use crate::exercise::envelope::cubic;
-use crate::exercise::{ExercisePlan, PlanDetail};
+use crate::exercise::{ExercisePlan, ModeLaw};
 use crate::hardware::{ActuatorCommand, Hardware, MAX_CHANNELS, SensorFrame};
 use crate::kinematics::rrp3::{self, Rrp3Geometry, Rrp3Joints, TaskPose};
+use crate::patient::{SegmentParams, arm_weight_force};
 
 /// Pause: the exercise clock slows from full speed to a halt over this time, s.
 pub const PAUSE_RAMP_S: f64 = 0.5;
@@ -36,6 +37,22 @@ pub const HOMING_SPEED_RAD_PER_S: f64 = 0.3;
 const HOMING_MIN_S: f64 = 0.5;
 /// Homing takes at most this long, s (the farthest 3RRP pose is 0.12 m away: 7.5 s).
 const HOMING_MAX_S: f64 = 10.0;
+/// An interaction force sensor that repeats exactly the same reading for this many ticks is
+/// stale (a live strain-gauge reading always carries noise: the AssistOn-Arm sensor's is
+/// 0.1 N), ticks. Typical 20–100.
+pub const STALE_SENSOR_TICKS: u32 = 50;
+/// Protective stop: the exercise's full-support gains are blended in over this time, s
+/// (short, so a transparent or resistive exercise is caught at once; long enough that the
+/// torque does not step).
+pub const PROTECTIVE_CATCH_S: f64 = 0.02;
+/// Protective stop: the catch holds the GH translations at least this stiffly, N/m (the
+/// idle hold's 2000 N/m yields 10 mm to the patient's own girdle after a shove; typical
+/// 5000–20 000).
+pub const PROTECTIVE_STIFFNESS_N_PER_M: f64 = 10_000.0;
+/// Protective stop: damping of the catch relative to the exercise's (dimensionless; 1.25
+/// turns the presets' damping ratio of 0.8 into critical damping, the fastest settling
+/// without overshoot — more damping leaves a slow creep back to the hold point).
+pub const PROTECTIVE_DAMPING_FACTOR: f64 = 1.25;
 /// Protective stop: once at rest this long, the drives go limp (Fault), s.
 pub const PROTECTIVE_REST_S: f64 = 0.2;
 /// Protective stop: the drives go limp after this long at the latest, s.
@@ -94,6 +111,25 @@ struct ActiveExercise {
     stopping: bool,
     rep: u32,
     phase: Phase,
+    /// Support level of the mode law (1 passive, adapted for assist-as-needed).
+    level: f64,
+    /// Σ (normalised tracking error)² on the primary DoFs over the current repetition.
+    error_sq_sum: f64,
+    /// Samples in `error_sq_sum`.
+    error_count: u32,
+}
+
+impl ActiveExercise {
+    /// The exercise's gains at its current support level.
+    fn gains(&self, description: &DeviceDescription) -> ImpedanceGains {
+        presets::with_mode(
+            &self.plan.full_support_gains(description),
+            description,
+            self.plan.primary_dofs(),
+            &self.plan.control().law,
+            self.level,
+        )
+    }
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -101,6 +137,8 @@ struct GainBlend {
     from: ImpedanceGains,
     to: ImpedanceGains,
     t0_s: f64,
+    /// Length of the blend, s.
+    duration_s: f64,
 }
 
 impl GainBlend {
@@ -108,7 +146,7 @@ impl GainBlend {
         let mut g = ImpedanceGains::lerp(
             &self.from,
             &self.to,
-            cubic((now_s - self.t0_s) / GAIN_BLEND_S),
+            cubic((now_s - self.t0_s) / self.duration_s),
         );
         // Gravity feed-forward is compensation, not impedance: applying it at once keeps the
         // end effector from sagging while the stiffness fades in (it only cancels the weight).
@@ -117,9 +155,14 @@ impl GainBlend {
     }
 
     fn retarget(&mut self, now_s: f64, to: ImpedanceGains) {
+        self.retarget_over(now_s, to, GAIN_BLEND_S);
+    }
+
+    fn retarget_over(&mut self, now_s: f64, to: ImpedanceGains, duration_s: f64) {
         self.from = self.current(now_s);
         self.to = to;
         self.t0_s = now_s;
+        self.duration_s = duration_s;
     }
 
     fn set_zero(&mut self) {
@@ -146,6 +189,8 @@ pub struct DeviceRuntime<H: Hardware> {
     /// Continuous torque limit per hardware channel, N·m (0 = no motor).
     torque_limit_nm: [f64; MAX_CHANNELS],
     idle_gains: ImpedanceGains,
+    /// Nominal arm (000 Table 4.3) for gravity compensation.
+    nominal_arm: SegmentParams,
 
     state: DeviceState,
     motion: Motion,
@@ -167,6 +212,9 @@ pub struct DeviceRuntime<H: Hardware> {
     last_now_s: f64,
     /// Consecutive late ticks (see [`LATE_TICK_PERIODS`]).
     late_streak: u32,
+    /// Consecutive ticks with the same interaction force reading.
+    stale_ticks: u32,
+    last_interaction: [f64; 2],
     position: [f64; MAX_DOFS],
     velocity: [f64; MAX_DOFS],
     force: [f64; MAX_FORCES],
@@ -176,6 +224,12 @@ pub struct DeviceRuntime<H: Hardware> {
     rrp_s_m: [f64; 3],
     reference: [f64; MAX_DOFS],
     reference_velocity: [f64; MAX_DOFS],
+    /// What the impedance pulls towards: the reference, except on the primary DoFs of a
+    /// resistive exercise (its start posture).
+    command_reference: [f64; MAX_DOFS],
+    command_velocity: [f64; MAX_DOFS],
+    /// Generalized force commanded this tick (see [`Sample::effort`]).
+    effort: [f64; MAX_DOFS],
 }
 
 impl<H: Hardware> core::fmt::Debug for DeviceRuntime<H> {
@@ -219,6 +273,7 @@ impl<H: Hardware> DeviceRuntime<H> {
             home,
             torque_limit_nm,
             idle_gains,
+            nominal_arm: SegmentParams::default(),
             description,
             hardware,
             state: DeviceState::Idle,
@@ -231,6 +286,7 @@ impl<H: Hardware> DeviceRuntime<H> {
                 from: ImpedanceGains::ZERO,
                 to: ImpedanceGains::ZERO,
                 t0_s: 0.0,
+                duration_s: GAIN_BLEND_S,
             },
             torque_saturated: false,
             ended_this_tick: None,
@@ -240,6 +296,8 @@ impl<H: Hardware> DeviceRuntime<H> {
             ticked: false,
             last_now_s: 0.0,
             late_streak: 0,
+            stale_ticks: 0,
+            last_interaction: [f64::NAN; 2],
             position: [f64::NAN; MAX_DOFS],
             velocity: [0.0; MAX_DOFS],
             force: [f64::NAN; MAX_FORCES],
@@ -247,6 +305,9 @@ impl<H: Hardware> DeviceRuntime<H> {
             rrp_s_m: [0.0; 3],
             reference: [f64::NAN; MAX_DOFS],
             reference_velocity: [0.0; MAX_DOFS],
+            command_reference: [f64::NAN; MAX_DOFS],
+            command_velocity: [0.0; MAX_DOFS],
+            effort: [0.0; MAX_DOFS],
         }
     }
 
@@ -350,6 +411,9 @@ impl<H: Hardware> DeviceRuntime<H> {
                     stopping: false,
                     rep: 0,
                     phase: Phase::RampIn,
+                    level: plan.control().initial_level(),
+                    error_sq_sum: 0.0,
+                    error_count: 0,
                 });
                 self.motion = Motion::Exercise;
                 self.set_state(DeviceState::Running, events);
@@ -492,6 +556,16 @@ impl<H: Hardware> DeviceRuntime<H> {
             self.sensors_ok = false;
             self.fault(v, events);
         }
+        if self.sensors_ok && enabled && self.interaction_sensor_stale() {
+            self.sensors_ok = false;
+            self.fault(
+                Violation {
+                    kind: SafetyKind::SensorFault,
+                    detail: "interaction force sensor reading is frozen (stale data)",
+                },
+                events,
+            );
+        }
         if self.sensors_ok {
             self.update_force_tare(dt_s);
         }
@@ -582,6 +656,22 @@ impl<H: Hardware> DeviceRuntime<H> {
         true
     }
 
+    /// Counts ticks with a bit-identical interaction force reading; true once the streak
+    /// reaches [`STALE_SENSOR_TICKS`].
+    fn interaction_sensor_stale(&mut self) -> bool {
+        let Some((x, z)) = self.supervisor.interaction_channels() else {
+            return false;
+        };
+        let reading = [self.force[x], self.force[z]];
+        self.stale_ticks = if reading == self.last_interaction {
+            self.stale_ticks.saturating_add(1)
+        } else {
+            0
+        };
+        self.last_interaction = reading;
+        self.stale_ticks >= STALE_SENSOR_TICKS
+    }
+
     /// Follows the force sensors with [`FORCE_TARE_TAU_S`] while idle and not homing; the
     /// first reading seeds it. Frozen otherwise (the exercise is supervised against the
     /// limb's resting load).
@@ -604,7 +694,14 @@ impl<H: Hardware> DeviceRuntime<H> {
         for &i in self.controlled {
             from[i] = self.position[i];
         }
-        self.gains.retarget(now_s, self.idle_gains);
+        if matches!(self.motion, Motion::Limp) {
+            // Drives coming on (start-up, reset): the reference starts where the limb is, so
+            // the hold can take over at once — a slow blend would let a weak arm drop.
+            self.gains
+                .retarget_over(now_s, self.idle_gains, PROTECTIVE_CATCH_S);
+        } else {
+            self.gains.retarget(now_s, self.idle_gains);
+        }
         if self.near_home_strict() {
             // Already home (e.g. a fresh simulator): hold, no homing move needed.
             self.motion = Motion::Hold(self.home);
@@ -664,8 +761,13 @@ impl<H: Hardware> DeviceRuntime<H> {
                     }
                 }
             }
-            Motion::Exercise => self.exercise_reference(now_s, dt_s, events),
+            Motion::Exercise => {
+                self.exercise_reference(now_s, dt_s, events);
+                return;
+            }
         }
+        self.command_reference = self.reference;
+        self.command_velocity = self.reference_velocity;
     }
 
     fn exercise_reference(&mut self, now_s: f64, dt_s: f64, events: &mut dyn FnMut(Event)) {
@@ -676,10 +778,7 @@ impl<H: Hardware> DeviceRuntime<H> {
         if ex.started_s.is_none() {
             ex.started_s = Some(now_s);
             ex.rate.t0_s = now_s;
-            self.gains.retarget(
-                now_s,
-                presets::exercise(&self.description, ex.plan.stiffness_n_per_m()),
-            );
+            self.gains.retarget(now_s, ex.gains(&self.description));
         }
         // Mid-point rate: the exercise clock integrates the (smoothly ramping) rate.
         let rate_now = ex.rate.rate(now_s);
@@ -688,21 +787,52 @@ impl<H: Hardware> DeviceRuntime<H> {
 
         self.reference = self.home;
         self.reference_velocity = [0.0; MAX_DOFS];
-        let finished = match ex.plan.detail() {
-            PlanDetail::GhMobilisation(p) => {
-                let r = p.reference(ex.tau_s);
-                self.reference[assiston::GH_X] = self.home[assiston::GH_X] + r.position_m[0];
-                self.reference[assiston::GH_Z] = self.home[assiston::GH_Z] + r.position_m[1];
-                self.reference_velocity[assiston::GH_X] = r.velocity_m_per_s[0] * rate_now;
-                self.reference_velocity[assiston::GH_Z] = r.velocity_m_per_s[1] * rate_now;
-                ex.rep = r.rep;
-                ex.phase = r.phase;
-                r.finished
+        let progress = ex.plan.target(
+            ex.tau_s,
+            &self.home,
+            &mut self.reference,
+            &mut self.reference_velocity,
+        );
+        for v in self.reference_velocity.iter_mut() {
+            *v *= rate_now;
+        }
+        self.command_reference = self.reference;
+        self.command_velocity = self.reference_velocity;
+        let law = ex.plan.control().law;
+        if matches!(law, ModeLaw::Resistive { .. }) {
+            let mut anchor = self.reference;
+            let mut anchor_velocity = self.reference_velocity;
+            ex.plan
+                .anchor(ex.tau_s, &self.home, &mut anchor, &mut anchor_velocity);
+            for &i in ex.plan.primary_dofs() {
+                self.command_reference[i] = anchor[i];
+                self.command_velocity[i] = anchor_velocity[i] * rate_now;
             }
-        };
+        }
+        if let ModeLaw::AssistAsNeeded(aan) = law {
+            let scale = ex.plan.amplitude().max(1e-6);
+            for &i in ex.plan.primary_dofs() {
+                let e = (self.reference[i] - self.position[i]) / scale;
+                if e.is_finite() {
+                    ex.error_sq_sum += e * e;
+                    ex.error_count += 1;
+                }
+            }
+            if progress.rep > ex.rep && ex.error_count > 0 {
+                let rms = (ex.error_sq_sum / ex.error_count as f64).sqrt();
+                ex.level = aan.next_level(ex.level, rms);
+                ex.error_sq_sum = 0.0;
+                ex.error_count = 0;
+                if !ex.stopping {
+                    self.gains.retarget(now_s, ex.gains(&self.description));
+                }
+            }
+        }
+        ex.rep = progress.rep;
+        ex.phase = progress.phase;
         self.exercise = Some(ex);
 
-        if finished {
+        if progress.finished {
             let outcome = if ex.stopping {
                 ExerciseOutcome::Stopped
             } else {
@@ -712,9 +842,22 @@ impl<H: Hardware> DeviceRuntime<H> {
             self.motion = Motion::Hold(self.home);
             self.gains.retarget(now_s, self.idle_gains);
             self.set_state(DeviceState::Idle, events);
+            // The patient may have left the path (active, resistive modes): home again
+            // along a quintic from where the limb is.
+            self.needs_homing = true;
         } else if ex.stopping && ex.rate.done(now_s) {
-            // Halted on the path: return home along a quintic.
-            let from = self.reference;
+            // Halted on the path: return home along a quintic, from where the limb is on
+            // the DoFs the patient moved, stiffly (the full-support gains).
+            let mut from = self.reference;
+            if law != ModeLaw::Impedance {
+                for &i in ex.plan.primary_dofs() {
+                    if self.position[i].is_finite() {
+                        from[i] = self.position[i];
+                    }
+                }
+                self.gains
+                    .retarget(now_s, ex.plan.full_support_gains(&self.description));
+            }
             let supervisor = self.supervisor;
             let duration_s = QuinticMove::duration_for(
                 &from,
@@ -768,10 +911,36 @@ impl<H: Hardware> DeviceRuntime<H> {
             kind: violation.kind,
             detail: violation.detail,
         });
+        if let Some(ex) = self.exercise {
+            // Catch the limb with the prescribed impedance (at least the idle hold) even if the
+            // mode was transparent or resistive on the moved DoFs — quickly: the stop must
+            // reach rest within PROTECTIVE_REST_S.
+            let mut catch = ImpedanceGains::firmer(
+                &ex.plan.full_support_gains(&self.description),
+                &presets::exercise(&self.description, PROTECTIVE_STIFFNESS_N_PER_M),
+            );
+            catch.scale_damping(PROTECTIVE_DAMPING_FACTOR);
+            self.gains.retarget_over(now_s, catch, PROTECTIVE_CATCH_S);
+        }
         self.end_exercise(ExerciseOutcome::Aborted, events);
+        // Hold where a critically damped stop from the current speed comes to rest,
+        // `x + v/ω` with `ω = √(k/m)` of the catch: the limb then decelerates monotonically
+        // (speed `v e^{−ωt}`) instead of overshooting a hold at `x` and swinging back.
+        let gains = self.gains.to;
         let mut hold = self.home;
         for &i in self.controlled {
-            hold[i] = self.position[i];
+            let k = presets::stiffness_of(&gains, &self.description, i);
+            let m = presets::inertia_of(&self.description, i);
+            let lead = if k > 0.0 && m > 0.0 && self.velocity[i].is_finite() {
+                self.velocity[i] / (k / m).sqrt()
+            } else {
+                0.0
+            };
+            let range = &self.description.dofs[i];
+            hold[i] = (self.position[i] + lead).clamp(
+                range.min.min(self.position[i]),
+                range.max.max(self.position[i]),
+            );
         }
         self.motion = Motion::Hold(hold);
         self.reference = hold;
@@ -810,6 +979,7 @@ impl<H: Hardware> DeviceRuntime<H> {
             || matches!(self.motion, Motion::Limp)
         {
             self.out = ActuatorCommand::DISABLED;
+            self.effort = [0.0; MAX_DOFS];
             return;
         }
         let gains = self.gains.current(now_s);
@@ -818,19 +988,65 @@ impl<H: Hardware> DeviceRuntime<H> {
             enabled: true,
         };
         let mut saturated = false;
+        // Feed-forward of the running exercise: arm-weight compensation on the moved DoFs,
+        // force perturbation on the GH centre.
+        let mut feedforward = [0.0; MAX_DOFS];
+        let mut force_feedback_gain = 0.0;
+        if let (Some(ex), Motion::Exercise) = (&self.exercise, &self.motion) {
+            let spec = ex.plan.control();
+            force_feedback_gain = spec.force_feedback_gain;
+            if spec.gravity_compensation > 0.0 {
+                let mut weight = [0.0; MAX_DOFS];
+                arm_weight_force(
+                    self.description.model,
+                    &self.nominal_arm,
+                    &self.position,
+                    &mut weight,
+                );
+                // Joint torques only: on AssistOn-Arm the springs carry the arm's weight on
+                // the GH translations.
+                for &i in ex.plan.primary_dofs() {
+                    if self.supervisor.is_angle(i) {
+                        feedforward[i] -= spec.gravity_compensation * weight[i];
+                    }
+                }
+            }
+            let push = ex.plan.perturbation_n(ex.tau_s);
+            if self.rrp3.is_some() {
+                feedforward[assiston::GH_X] += push[0];
+                feedforward[assiston::GH_Z] += push[1];
+            }
+        }
 
         if let Some(g) = self.rrp3 {
             let at = |a: &[f64; MAX_DOFS]| {
                 Vector3::new(a[assiston::GH_X], a[assiston::GH_Z], a[assiston::FLEXION])
             };
             let pose = at(&self.position);
-            let wrench = control_law::task_impedance_wrench(
+            let mut wrench = control_law::task_impedance_wrench(
                 &gains.task,
-                &at(&self.reference),
-                &at(&self.reference_velocity),
+                &at(&self.command_reference),
+                &at(&self.command_velocity),
                 &pose,
                 &at(&self.velocity),
-            );
+            ) + at(&feedforward);
+            if force_feedback_gain > 0.0 {
+                // Closed-loop impedance (000 Fig. 5.7): the sensor reads the limb's force on
+                // the device relative to its resting load, so the force delivered to the limb
+                // is its negative; the inner loop drives that towards the desired interaction
+                // (the wrench less the end effector's own weight compensation).
+                let mut sensed = Vector3::zeros();
+                for (k, c) in [assiston::EE_FX, assiston::EE_FZ, assiston::EE_TY]
+                    .into_iter()
+                    .enumerate()
+                {
+                    let tare = self.force_tare[c];
+                    sensed[k] = self.force[c] - if tare.is_finite() { tare } else { 0.0 };
+                }
+                let mut desired = wrench;
+                desired[1] -= gains.task.gravity_feedforward_n;
+                wrench += force_feedback_gain * (desired + sensed);
+            }
             let joints = Rrp3Joints {
                 q_rad: [
                     self.position[assiston::Q1],
@@ -850,6 +1066,9 @@ impl<H: Hardware> DeviceRuntime<H> {
                 return;
             };
             let mut tau = control_law::joint_torques_for_wrench(&jacobian, &wrench);
+            self.effort[assiston::GH_X] = wrench[0];
+            self.effort[assiston::GH_Z] = wrench[1];
+            self.effort[assiston::FLEXION] = wrench[2];
             let limits = [
                 self.torque_limit_nm[assiston::Q1],
                 self.torque_limit_nm[assiston::Q2],
@@ -865,14 +1084,15 @@ impl<H: Hardware> DeviceRuntime<H> {
             let t = control_law::joint_impedance_torque(
                 gains.joint_stiffness_nm_per_rad[i],
                 gains.joint_damping_nm_s_per_rad[i],
-                self.reference[i],
-                self.reference_velocity[i],
+                self.command_reference[i],
+                self.command_velocity[i],
                 self.position[i],
                 self.velocity[i],
-            );
+            ) + feedforward[i];
             let limit = self.torque_limit_nm[i];
             saturated |= t.abs() > limit;
             out.motor_torque_nm[i] = t.clamp(-limit, limit);
+            self.effort[i] = out.motor_torque_nm[i];
         }
 
         if saturated && !self.torque_saturated {
@@ -903,6 +1123,12 @@ impl<H: Hardware> DeviceRuntime<H> {
         {
             for &i in self.controlled {
                 reference[i] = self.reference[i];
+            }
+            if let (Some(ex), Motion::Exercise) = (&self.exercise, &self.motion) {
+                // Measured-only DoFs an exercise asks the patient to move (on-screen target).
+                for &i in ex.plan.primary_dofs() {
+                    reference[i] = self.reference[i];
+                }
             }
             if let Some(g) = self.rrp3 {
                 let pose = TaskPose {
@@ -938,6 +1164,8 @@ impl<H: Hardware> DeviceRuntime<H> {
             reference,
             position,
             force,
+            effort: self.effort,
+            assistance: self.exercise.map_or(f64::NAN, |e| e.level),
         }
     }
 }

@@ -19,8 +19,9 @@ pub mod supervisor;
 
 pub use device_runtime::{
     DeviceRuntime, GAIN_BLEND_S, HOMING_SPEED_M_PER_S, HOMING_SPEED_RAD_PER_S, LATE_TICK_PERIODS,
-    OVERRUN_STREAK_TICKS, PAUSE_RAMP_S, PROTECTIVE_REST_S, PROTECTIVE_TIMEOUT_S, START_TOLERANCE_M,
-    START_TOLERANCE_RAD, STOP_DECEL_S, STOP_MAX_S, STOP_RETURN_MAX_S,
+    OVERRUN_STREAK_TICKS, PAUSE_RAMP_S, PROTECTIVE_CATCH_S, PROTECTIVE_REST_S,
+    PROTECTIVE_TIMEOUT_S, STALE_SENSOR_TICKS, START_TOLERANCE_M, START_TOLERANCE_RAD, STOP_DECEL_S,
+    STOP_MAX_S, STOP_RETURN_MAX_S,
 };
 
 use crate::exercise::ExercisePlan;
@@ -120,9 +121,21 @@ pub struct Sample {
     pub position: [f64; MAX_DOFS],
     /// Force/torque per channel (index = `DeviceDescription::force_channels`; NaN beyond).
     pub force: [f64; MAX_FORCES],
+    /// Generalized force the controller commanded on each DoF this tick, before the
+    /// actuators (N on `_m` DoFs, N·m on `_rad` DoFs; the 3RRP's task wrench on `gh_x_m`,
+    /// `gh_z_m`, `flexion_rad`): the torque the device applies to the limb where no
+    /// force sensor measures it. 0 where the drives are off or the DoF is not driven.
+    pub effort: [f64; MAX_DOFS],
+    /// Support level of the running exercise, 0 (none) .. 1 (full prescribed impedance):
+    /// 1 in passive mode, adapted between repetitions in active-assisted mode, 0 in
+    /// active and resistive mode; NaN without an exercise.
+    pub assistance: f64,
 }
 
 /// Commands from the loop host (`Copy`: they cross a lock-free queue).
+// `Start` carries the whole plan by value on purpose: boxing it would free memory inside the
+// tick when the command is consumed.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy)]
 pub enum Command {
     /// Start `plan`; `token` identifies the exercise in samples and events (non-zero).

@@ -174,6 +174,11 @@ impl Supervisor {
         self.is_angle[i]
     }
 
+    /// Force channels of the interaction force sensor (x, z), if the device has one.
+    pub fn interaction_channels(&self) -> Option<(usize, usize)> {
+        self.interaction_force.map(|(x, z, _)| (x, z))
+    }
+
     /// The frame is usable: flagged valid, and every non-derived position and every force
     /// channel finite.
     pub fn sensors_ok(&self, frame: &SensorFrame) -> bool {

@@ -9,8 +9,9 @@ pub mod joint_plant;
 pub mod rng;
 pub mod rrp3_plant;
 
-use crate::device::DeviceModel;
+use crate::device::{DeviceDescription, DeviceModel};
 use crate::hardware::Hardware;
+use crate::patient::{Patient, PatientParams};
 
 pub use assiston_plant::{
     AssistOnArmParams, AssistOnArmSim, ElbowDriveParams, PassiveJointParams, RigidDriveParams,
@@ -45,6 +46,26 @@ pub fn simulated_hardware_with_body(
 ) -> Box<dyn Hardware + Send> {
     match model {
         DeviceModel::AssistOnArm => Box::new(AssistOnArmSim::new(seed).with_body(body)),
+        DeviceModel::Overconstrained5Dof => Box::new(Oc5Sim::new(seed).with_body(body)),
+    }
+}
+
+/// A simulated device of `description`'s model with a simulated patient strapped in; on
+/// AssistOn-Arm the gravity-compensation springs are preloaded for the patient's arm (as a
+/// therapist sets them when fitting the device).
+pub fn simulated_patient_hardware(
+    description: &DeviceDescription,
+    params: PatientParams,
+    seed: u64,
+) -> Box<dyn Hardware + Send> {
+    let arm_mass_kg = params.segments.arm_mass_kg();
+    let body = Box::new(Patient::new(description, params, seed));
+    match description.model {
+        DeviceModel::AssistOnArm => {
+            let mut device = AssistOnArmParams::default();
+            device.gravity.preload_arm_mass_kg = arm_mass_kg;
+            Box::new(AssistOnArmSim::with_device_params(device, seed).with_body(body))
+        }
         DeviceModel::Overconstrained5Dof => Box::new(Oc5Sim::new(seed).with_body(body)),
     }
 }

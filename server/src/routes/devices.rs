@@ -4,6 +4,7 @@ use axum::{Json, Router};
 use exoarm_control::runtime::{Command, CommandError, DeviceState};
 use serde_json::{Value, json};
 
+use super::exercise_catalog::exercises_json;
 use super::kinematics::kin_error;
 use crate::auth::CurrentUser;
 use crate::error::{ApiError, ApiResult};
@@ -19,6 +20,7 @@ pub fn router() -> Router<AppState> {
         .route("/devices/{id}/estop", post(estop))
         .route("/devices/{id}/reset", post(reset))
         .route("/devices/{id}/loop", get(loop_stats))
+        .route("/devices/{id}/exercises", get(exercises))
         .route("/devices/{id}/kinematics/inverse", post(kinematics_inverse))
         .route("/devices/{id}/kinematics/forward", post(kinematics_forward))
 }
@@ -133,6 +135,19 @@ async fn loop_stats(
     Ok(Json(
         serde_json::to_value(d.stats.report()).map_err(|e| ApiError::Internal(e.into()))?,
     ))
+}
+
+/// Every exercise type × mode this device's model runs, with each parameter's unit, range
+/// and default (the dashboard builds its forms from it), or why it is not available.
+async fn exercises(
+    _user: CurrentUser,
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> ApiResult<Json<Value>> {
+    let d = device(&state, &id)?;
+    let mut v = exercises_json(&d.description);
+    v["device_id"] = json!(d.id);
+    Ok(Json(v))
 }
 
 /// `{"name": value}` over `names` → a vector starting from `defaults`; unknown names and

@@ -5,6 +5,7 @@
 
 mod auth;
 mod devices;
+mod exercise_catalog;
 mod exercises;
 mod health;
 mod kinematics;

@@ -5,8 +5,10 @@
 
 use axum::routing::get;
 use axum::{Json, Router};
+use exoarm_control::exercise::ExerciseType;
 use serde_json::{Value, json};
 
+use super::exercise_catalog::{new_exercise_branches, params_schema, params_schema_name};
 use crate::state::AppState;
 
 pub fn router() -> Router<AppState> {
@@ -224,6 +226,8 @@ pub fn document() -> Value {
             "/devices/{id}/estop": with_params(json!({"post": op("Emergency stop: actuators limp at once, latched", None, 200, r("Device"), &[401, 403, 404, 503])}), &["id"]),
             "/devices/{id}/reset": with_params(json!({"post": op("Leave e-stop or fault back to idle", None, 200, r("Device"), &[401, 403, 404, 409, 503])}), &["id"]),
             "/devices/{id}/loop": with_params(json!({"get": op("Control-loop timing", None, 200, r("LoopReport"), &[401, 404])}), &["id"]),
+            "/devices/{id}/exercises": with_params(json!({"get": op("Every exercise type × mode of this device's model: the parameters (unit, range, default) of each available combination, or why it is not available",
+                None, 200, r("DeviceExercises"), &[401, 404])}), &["id"]),
             "/devices/{id}/kinematics/inverse": with_params(json!({"post": op("Actuator positions for a DoF pose of this device (DoFs not given keep their home value)",
                 Some(json!({"type": "object", "required": ["dofs"], "properties": {"dofs": {"type": "object", "additionalProperties": {"type": "number"}}}})),
                 200, json!({"type": "object", "required": ["actuators"], "properties": {"actuators": {"type": "object", "additionalProperties": {"type": "number"}}}}), &[400, 401, 404, 422])}), &["id"]),
@@ -272,6 +276,13 @@ pub fn document() -> Value {
             "schemas": schemas(),
         }
     });
+    if let Some(schemas) = doc["components"]["schemas"].as_object_mut() {
+        schemas.extend(
+            ExerciseType::ALL
+                .into_iter()
+                .map(|ty| (params_schema_name(ty), params_schema(ty))),
+        );
+    }
     if let Some(paths) = doc["paths"].as_object_mut() {
         paths.extend(
             kinematics_paths()
@@ -321,16 +332,35 @@ fn schemas() -> Value {
             "created_by": s, "started_at": s, "ended_at": ns,
             "exercises": {"type": "array", "items": {"$ref": "#/components/schemas/Exercise"}},
             "safety_events": {"type": "array", "items": {"type": "object"}}}},
-        "NewExercise": {"type": "object", "required": ["type", "mode"], "properties": {
+        "NewExercise": {"type": "object", "required": ["type", "mode"],
+            "description": "The `params` of each type are described by `Params_<type>`, selected by `type` (the `oneOf` below).",
+            "properties": {
             "type": {"enum": ["gh_mobilisation", "scapular_stabilisation", "sh_rhythm", "shoulder_flexion_extension", "shoulder_abduction_adduction", "internal_external_rotation", "elbow_flexion_extension", "pronation_supination"]},
             "mode": {"enum": ["passive", "active_assisted", "active", "resistive"]},
-            "params": {"type": "object", "description": "gh_mobilisation: pattern (elevation|protraction|circle|figure_eight), amplitude_m, frequency_hz, repetitions | duration_s, optional stiffness_n_per_m",
-                       "properties": {"pattern": {"enum": ["elevation", "protraction", "circle", "figure_eight"]}, "amplitude_m": num, "frequency_hz": num,
-                                      "repetitions": {"type": "integer", "minimum": 1}, "duration_s": num, "stiffness_n_per_m": num,
-                                      "max_interaction_force_n": {"type": "number", "minimum": 10, "maximum": 60, "description": "lowers the device interaction-force limit for this exercise"}}}}},
+            "params": {"type": "object", "description": "Parameters of the exercise type: see `Params_<type>` (e.g. `Params_gh_mobilisation`); unknown keys are ignored."}},
+            "oneOf": new_exercise_branches()},
         "Exercise": {"type": "object", "required": ["id", "type", "mode", "params", "state", "started_at"], "properties": {
             "id": s, "session_id": s, "seq": {"type": "integer"}, "type": s, "mode": s, "params": {"type": "object"},
             "state": {"enum": ["running", "paused", "stopping", "completed", "stopped", "aborted", "interrupted"]},
             "started_at": s, "ended_at": ns, "metrics": {"type": "object"}, "device_state": s}},
+        "ExerciseParameter": {"type": "object", "required": ["name", "kind", "unit", "minimum", "maximum", "default", "required", "description"], "properties": {
+            "name": s, "kind": {"enum": ["number", "integer", "choice"]},
+            "unit": {"type": ["string", "null"], "description": "SI unit (`m`, `rad`, `Hz`, `s`, `N`, `N/m`, `N·m/rad`, `1` for a ratio); null for choices"},
+            "minimum": nn, "maximum": nn, "default": {"type": ["number", "string", "null"]},
+            "options": {"type": "array", "items": s, "description": "the accepted values of a choice"},
+            "required": {"type": "boolean", "description": "`repetitions` and `duration_s` are both listed as optional: exactly one of them is required"},
+            "description": s}},
+        "DeviceExercises": {"type": "object", "required": ["device_id", "model", "exercises"], "properties": {
+            "device_id": s, "model": {"enum": ["assiston_arm", "overconstrained_5dof"]},
+            "exercises": {"type": "array", "items": {"type": "object", "required": ["type", "modes"], "properties": {
+                "type": s,
+                "modes": {"type": "array", "items": {"oneOf": [
+                    {"type": "object", "required": ["mode", "available", "parameters"], "properties": {
+                        "mode": s, "available": {"const": true},
+                        "parameters": {"type": "array", "items": {"$ref": "#/components/schemas/ExerciseParameter"}}}},
+                    {"type": "object", "required": ["mode", "available", "reason"], "properties": {
+                        "mode": s, "available": {"const": false},
+                        "field": {"enum": ["type", "mode"], "description": "the request field a start with this combination is refused on (422)"},
+                        "reason": s}}]}}}}}}},
     })
 }

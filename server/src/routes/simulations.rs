@@ -14,11 +14,9 @@ use axum::routing::{get, post};
 use axum::{Json, Router};
 use exoarm_control::device::{DeviceDescription, DeviceModel};
 use exoarm_control::exercise::plan_exercise;
-use exoarm_control::hardware::Hardware;
-use exoarm_control::patient::Patient;
 use exoarm_control::patient::PatientParams;
 use exoarm_control::runtime::Sample;
-use exoarm_control::sim::{AssistOnArmParams, AssistOnArmSim, Oc5Sim};
+use exoarm_control::sim::simulated_patient_hardware;
 use exoarm_control::simulation::run_exercise;
 use serde_json::{Map, Value, json};
 
@@ -95,24 +93,6 @@ fn prefixed(problems: Vec<FieldProblem>, prefix: &str) -> impl Iterator<Item = F
     problems
         .into_iter()
         .map(move |p| FieldProblem::new(format!("{prefix}.{}", p.field), p.message))
-}
-
-/// The simulated device with the simulated patient strapped in.
-fn patient_in_device(
-    description: &DeviceDescription,
-    params: PatientParams,
-    seed: u64,
-) -> Box<dyn Hardware + Send> {
-    let arm_mass_kg = params.segments.arm_mass_kg();
-    let body = Box::new(Patient::new(description, params, seed));
-    match description.model {
-        DeviceModel::AssistOnArm => {
-            let mut device = AssistOnArmParams::default();
-            device.gravity.preload_arm_mass_kg = arm_mass_kg;
-            Box::new(AssistOnArmSim::with_device_params(device, seed).with_body(body))
-        }
-        DeviceModel::Overconstrained5Dof => Box::new(Oc5Sim::new(seed).with_body(body)),
-    }
 }
 
 async fn create(
@@ -195,7 +175,7 @@ async fn create(
     let run = tokio::task::spawn_blocking(move || {
         let mut chunks: Vec<(i64, Vec<u8>)> = Vec::new();
         let mut buffer: Vec<Sample> = Vec::with_capacity(CHUNK_SAMPLES);
-        let hardware = patient_in_device(&description, patient, seed as u64);
+        let hardware = simulated_patient_hardware(&description, patient, seed as u64);
         let result = run_exercise(description, hardware, plan, &mut |s| {
             buffer.push(*s);
             if buffer.len() == CHUNK_SAMPLES {

@@ -183,6 +183,8 @@ mod tests {
             reference,
             position,
             force,
+            effort: [0.0; MAX_DOFS],
+            assistance: f64::NAN,
         }
     }
 

@@ -136,6 +136,11 @@ impl Pump {
                 let _ = self.device.hub.send(HubMessage::State(state));
             }
             Event::Safety { kind, detail } => {
+                if let Some(active) = self.active.as_mut() {
+                    // The exercise being recorded (until its ExerciseEnded, which follows an
+                    // event that ends it).
+                    active.metrics.push_event(kind);
+                }
                 let current = self.device.current.lock().unwrap().clone();
                 let session = self.device.session.lock().unwrap().clone();
                 tracing::warn!(device = %self.device.id, kind = kind.as_str(), detail, "safety event");

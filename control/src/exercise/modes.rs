@@ -1,0 +1,312 @@
+//! What each therapy mode does to the exercised DoFs, and its parameters.
+//!
+//! | mode | law on the exercised ("primary") DoFs |
+//! | --- | --- |
+//! | `passive` | impedance towards the reference with the prescribed stiffness: the device moves the limb |
+//! | `active_assisted` | assist-as-needed: the same impedance scaled by a support level that adapts after every repetition |
+//! | `active` | transparent: zero stiffness and damping; optional compensation of the arm's weight (`gravity_compensation`, any mode) |
+//! | `resistive` | a spring towards the exercise's start posture plus a damper: the device opposes the motion |
+//!
+//! In every mode the reference is still the patient's visual target (telemetry `ref.*`, the
+//! simulated patient follows it) and the DoFs the exercise does not move are held.
+//!
+//! Assist-as-needed (error-based with forgetting, Emken, Bobrow & Reinkensmeyer 2005,
+//! "Robotic movement training as an optimization problem", with a dead band): after
+//! repetition `k`, `level ← clamp(f · level + g · max(0, e_k − e_tol), min, max)` with `e_k`
+//! the RMS tracking error of that repetition divided by the exercise amplitude. The support
+//! fades by the forgetting factor `f` as long as the patient keeps the error within the
+//! tolerance `e_tol` by their own effort; a patient who falls behind gets it back. The dead band
+//! matters: at full support the device tracks well by itself (10–15 % of the amplitude in
+//! the simulator), so error alone would never tell a working patient from a limp one, but as
+//! the support fades only the patient's own effort keeps the error down.
+
+use super::schema::{ParamSpec, Values};
+use super::{FieldError, Mode, field};
+
+/// Default share of the nominal arm's weight the device cancels on the exercised joints, in
+/// every mode: 0. A patient who lifts their own arm would be lifted twice (the simulated
+/// healthy patient overshoots by 0.3 rad in active shoulder flexion with full support), so
+/// weight support is the therapist's choice for a weak arm.
+pub const DEFAULT_GRAVITY_COMPENSATION: f64 = 0.0;
+
+/// Parameters of assist-as-needed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AssistAsNeeded {
+    /// Lowest support level, 0..1.
+    pub min_level: f64,
+    /// Highest support level, 0..1.
+    pub max_level: f64,
+    /// Level of the first repetition.
+    pub initial_level: f64,
+    /// Support added per unit of normalised RMS error, dimensionless (typical 1–3).
+    pub adaptation_gain: f64,
+    /// Share of the level kept from one repetition to the next, dimensionless (typical 0.8–0.95).
+    pub forgetting_factor: f64,
+    /// Normalised RMS error that needs no more support, dimensionless (typical 0.1–0.3).
+    pub error_tolerance: f64,
+}
+
+impl AssistAsNeeded {
+    /// The level after a repetition with normalised RMS error `error`.
+    pub fn next_level(&self, level: f64, error: f64) -> f64 {
+        let e = if error.is_finite() {
+            error.max(0.0)
+        } else {
+            0.0
+        };
+        (self.forgetting_factor * level
+            + self.adaptation_gain * (e - self.error_tolerance).max(0.0))
+        .clamp(self.min_level, self.max_level)
+    }
+}
+
+/// The law applied to the primary DoFs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ModeLaw {
+    /// `passive`.
+    Impedance,
+    /// `active_assisted`.
+    AssistAsNeeded(AssistAsNeeded),
+    /// `active`.
+    Transparent,
+    /// `resistive`: stiffness (N/m or N·m/rad) and damping (N·s/m or N·m·s/rad) in the unit
+    /// of the primary DoFs.
+    Resistive {
+        /// Spring towards the start posture.
+        stiffness: f64,
+        /// Damper.
+        damping: f64,
+    },
+}
+
+/// How the controller runs one exercise.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlSpec {
+    /// Law on the primary DoFs.
+    pub law: ModeLaw,
+    /// Share of the nominal arm's weight cancelled on the primary DoFs, 0..1.
+    pub gravity_compensation: f64,
+    /// Inner force-loop gain of closed-loop impedance on the 3RRP, 0 = open loop (000 §5.2,
+    /// Fig. 5.7; the thesis uses 0.5).
+    pub force_feedback_gain: f64,
+}
+
+impl ControlSpec {
+    /// Support level the law starts with (1 = full impedance, 0 = none).
+    pub fn initial_level(&self) -> f64 {
+        match self.law {
+            ModeLaw::Impedance => 1.0,
+            ModeLaw::AssistAsNeeded(a) => a.initial_level,
+            ModeLaw::Transparent | ModeLaw::Resistive { .. } => 0.0,
+        }
+    }
+}
+
+/// Units of the resistive parameters: the exercise's primary DoFs are translations or
+/// rotations.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PrimaryUnit {
+    /// GH translations.
+    Translation,
+    /// Joint rotations.
+    Rotation,
+}
+
+/// Mode-specific parameter specs (see the module docs). `force_feedback` says whether the
+/// exercise runs on the 3RRP with its force/torque sensor.
+pub fn mode_specs(mode: Mode, unit: PrimaryUnit, force_feedback: bool) -> Vec<ParamSpec> {
+    let mut specs = vec![
+        ParamSpec::number(
+            "gravity_compensation",
+            "1",
+            (0.0, 1.0),
+            "share of the arm's weight the device cancels on the exercised joints (weight support for a weak arm; 0 = transparent)",
+        )
+        .or(DEFAULT_GRAVITY_COMPENSATION),
+    ];
+    if force_feedback {
+        specs.push(
+            ParamSpec::number(
+                "force_feedback_gain",
+                "1",
+                (0.0, 1.0),
+                "inner force-loop gain of closed-loop impedance with the shoulder force sensor (0 = open loop; thesis 0.5)",
+            )
+            .or(0.0),
+        );
+    }
+    match mode {
+        Mode::ActiveAssisted => specs.extend([
+            ParamSpec::number("min_assistance", "1", (0.0, 1.0), "lowest support level").or(0.2),
+            ParamSpec::number("max_assistance", "1", (0.0, 1.0), "highest support level").or(1.0),
+            ParamSpec::number(
+                "initial_assistance",
+                "1",
+                (0.0, 1.0),
+                "support level of the first repetition (default: max_assistance)",
+            )
+            .optional(),
+            ParamSpec::number(
+                "adaptation_gain",
+                "1",
+                (0.0, 5.0),
+                "support added per unit of RMS tracking error relative to the amplitude",
+            )
+            .or(2.0),
+            ParamSpec::number(
+                "forgetting_factor",
+                "1",
+                (0.5, 1.0),
+                "share of the support kept from one repetition to the next",
+            )
+            .or(0.9),
+            ParamSpec::number(
+                "error_tolerance",
+                "1",
+                (0.0, 1.0),
+                "RMS tracking error, as a share of the amplitude, that needs no more support",
+            )
+            .or(0.2),
+        ]),
+        Mode::Resistive => match unit {
+            PrimaryUnit::Rotation => specs.extend([
+                ParamSpec::number(
+                    "resistance_stiffness_nm_per_rad",
+                    "N·m/rad",
+                    (0.0, 30.0),
+                    "spring towards the start posture that the patient works against",
+                )
+                .or(5.0),
+                ParamSpec::number(
+                    "resistance_damping_nm_s_per_rad",
+                    "N·m·s/rad",
+                    (0.0, 10.0),
+                    "damping that opposes the patient's speed",
+                )
+                .or(2.0),
+            ]),
+            PrimaryUnit::Translation => specs.extend([
+                ParamSpec::number(
+                    "resistance_stiffness_n_per_m",
+                    "N/m",
+                    (0.0, 2000.0),
+                    "spring towards the start posture that the patient works against",
+                )
+                .or(300.0),
+                ParamSpec::number(
+                    "resistance_damping_n_s_per_m",
+                    "N·s/m",
+                    (0.0, 400.0),
+                    "damping that opposes the patient's speed",
+                )
+                .or(100.0),
+            ]),
+        },
+        Mode::Passive | Mode::Active => {}
+    }
+    specs
+}
+
+/// Builds the [`ControlSpec`] from values parsed with [`mode_specs`].
+pub fn control_spec(
+    mode: Mode,
+    unit: PrimaryUnit,
+    values: &Values,
+    errors: &mut Vec<FieldError>,
+) -> Option<ControlSpec> {
+    let gravity_compensation = values.number("gravity_compensation")?;
+    let force_feedback_gain = values.number("force_feedback_gain").unwrap_or(0.0);
+    let law = match mode {
+        Mode::Passive => ModeLaw::Impedance,
+        Mode::Active => ModeLaw::Transparent,
+        Mode::ActiveAssisted => {
+            let min_level = values.number("min_assistance")?;
+            let max_level = values.number("max_assistance")?;
+            if max_level < min_level {
+                errors.push(field(
+                    "params.max_assistance",
+                    format!("max_assistance {max_level} is below min_assistance {min_level}"),
+                ));
+                return None;
+            }
+            let initial_level = values.number("initial_assistance").unwrap_or(max_level);
+            if !(min_level..=max_level).contains(&initial_level) {
+                errors.push(field(
+                    "params.initial_assistance",
+                    format!(
+                        "initial_assistance {initial_level} must lie between min_assistance {min_level} and max_assistance {max_level}"
+                    ),
+                ));
+                return None;
+            }
+            ModeLaw::AssistAsNeeded(AssistAsNeeded {
+                min_level,
+                max_level,
+                initial_level,
+                adaptation_gain: values.number("adaptation_gain")?,
+                forgetting_factor: values.number("forgetting_factor")?,
+                error_tolerance: values.number("error_tolerance")?,
+            })
+        }
+        Mode::Resistive => {
+            let (k, d) = match unit {
+                PrimaryUnit::Rotation => (
+                    "resistance_stiffness_nm_per_rad",
+                    "resistance_damping_nm_s_per_rad",
+                ),
+                PrimaryUnit::Translation => (
+                    "resistance_stiffness_n_per_m",
+                    "resistance_damping_n_s_per_m",
+                ),
+            };
+            ModeLaw::Resistive {
+                stiffness: values.number(k)?,
+                damping: values.number(d)?,
+            }
+        }
+    };
+    Some(ControlSpec {
+        law,
+        gravity_compensation,
+        force_feedback_gain,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn assistance_fades_with_good_tracking_and_returns_with_errors() {
+        let a = AssistAsNeeded {
+            min_level: 0.2,
+            max_level: 1.0,
+            initial_level: 1.0,
+            adaptation_gain: 2.0,
+            forgetting_factor: 0.9,
+            error_tolerance: 0.0,
+        };
+        let mut level = a.initial_level;
+        for _ in 0..5 {
+            level = a.next_level(level, 0.0);
+        }
+        approx::assert_abs_diff_eq!(level, 0.9f64.powi(5), epsilon = 1e-12);
+        for _ in 0..50 {
+            level = a.next_level(level, 0.0);
+        }
+        assert_eq!(level, 0.2);
+        // 10 % error: equilibrium level g e / (1 − f) = 2.
+        let mut level = 0.5;
+        for _ in 0..50 {
+            level = a.next_level(level, 0.1);
+        }
+        assert_eq!(level, 1.0);
+        // 1 % error: equilibrium 0.2.
+        let mut level = 1.0;
+        for _ in 0..200 {
+            level = a.next_level(level, 0.01);
+        }
+        approx::assert_abs_diff_eq!(level, 0.2, epsilon = 1e-6);
+        assert_eq!(a.next_level(0.5, f64::NAN), 0.45);
+    }
+}

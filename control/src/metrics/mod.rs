@@ -1,0 +1,529 @@
+//! Exercise metrics, computed off the tick from the [`Sample`] stream (the server does this for
+//! sessions; headless simulations use the same code).
+//!
+//! [`MetricsAccumulator::push`] runs once per sample and does not allocate: running sums in
+//! fixed arrays, plus the 100 Hz resampled positions of the controlled DoFs in buffers
+//! allocated once in [`MetricsAccumulator::new`] (up to [`RESAMPLED_CAPACITY_S`]). Everything
+//! spectral (SPARC) happens in [`MetricsAccumulator::finish`], which may allocate.
+//!
+//! Modules: [`sparc`] (smoothness), [`power`] (interaction work), [`sh_rhythm`] (model-based
+//! GH:scapulothoracic ratio).
+
+pub mod power;
+pub mod sh_rhythm;
+pub mod sparc;
+
+use std::collections::BTreeMap;
+
+use crate::device::DeviceDescription;
+use crate::exercise::{ExercisePlan, ExerciseType};
+use crate::runtime::{MAX_DOFS, SafetyKind, Sample};
+
+use power::{ForceSource, WorkAccumulator};
+use sh_rhythm::ShRhythmEstimator;
+use sparc::{Binner, RESAMPLE_HZ};
+
+/// Longest stretch of an exercise whose resampled positions are kept for SPARC, s: the longest
+/// exercise (30 min) plus 10 min of pauses. Later samples do not enter SPARC.
+pub const RESAMPLED_CAPACITY_S: f64 = 2400.0;
+/// Most repetition boundaries kept for the per-repetition SPARC windows (the exercises allow
+/// at most 200 repetitions).
+pub const MAX_REPETITION_WINDOWS: usize = 1024;
+/// Shortest window SPARC is computed over, s.
+pub const MIN_SPARC_WINDOW_S: f64 = 0.1;
+
+/// DoF and its force/torque channel: the AssistOn-Arm 3RRP sensor reads the limb's load on
+/// the device in these coordinates (see `sim::assiston_plant`, `AssistOnArmSim::read`).
+const INTERFACE_SENSORS: [(&str, &str); 3] = [
+    ("gh_x_m", "ee_fx_n"),
+    ("gh_z_m", "ee_fz_n"),
+    ("flexion_rad", "ee_ty_nm"),
+];
+
+/// Every [`SafetyKind`], in the order of [`safety_index`].
+const SAFETY_KINDS: [SafetyKind; 8] = [
+    SafetyKind::PositionLimit,
+    SafetyKind::VelocityLimit,
+    SafetyKind::TorqueLimit,
+    SafetyKind::ForceLimit,
+    SafetyKind::SensorFault,
+    SafetyKind::Estop,
+    SafetyKind::ProtectiveStop,
+    SafetyKind::LoopOverrun,
+];
+
+fn safety_index(kind: SafetyKind) -> usize {
+    match kind {
+        SafetyKind::PositionLimit => 0,
+        SafetyKind::VelocityLimit => 1,
+        SafetyKind::TorqueLimit => 2,
+        SafetyKind::ForceLimit => 3,
+        SafetyKind::SensorFault => 4,
+        SafetyKind::Estop => 5,
+        SafetyKind::ProtectiveStop => 6,
+        SafetyKind::LoopOverrun => 7,
+    }
+}
+
+/// Excursion of the GH centre on the AssistOn-Arm, m.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct GhTranslationRange {
+    /// max − min of the measured `gh_x_m` (protraction/retraction), m.
+    pub x: f64,
+    /// max − min of the measured `gh_z_m` (elevation/depression), m.
+    pub z: f64,
+    /// Length of the path of the GH centre in the x–z plane, `Σ |p_k − p_{k−1}|` over its
+    /// positions averaged in 10 ms bins (the bins keep encoder quantisation jitter out of the
+    /// length), m.
+    pub path: f64,
+}
+
+/// What a clinician reads after an exercise. Serialises to a flat JSON object, e.g.
+/// `{"duration_s":10.0,"samples":10001,"repetitions":5,"rms_error":{"gh_x_m":0.0003,...},
+///   "max_abs_error":{...},"range_of_motion":{"gh_x_m":0.04,...},"peak_interaction_force_n":0.4,
+///   "smoothness_sparc":{"gh_x_m":-1.9,...},
+///   "gh_translation_range_m":{"x":0.03,"z":0.03,"path":0.19},
+///   "sh_ratio":null,"active_contribution":0.04,"patient_work_j":0.13,"device_work_j":3.0,
+///   "mean_assistance":1.0,"final_assistance":1.0,"safety_events":0,"safety_event_kinds":{}}`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ExerciseMetrics {
+    /// From the first to the last sample of the exercise, s.
+    pub duration_s: f64,
+    /// Samples counted.
+    pub samples: u64,
+    /// Completed cycles.
+    pub repetitions: u32,
+    /// RMS tracking error per controlled DoF (key = DoF name, value in its unit).
+    pub rms_error: BTreeMap<String, f64>,
+    /// Largest |reference − position| per controlled DoF.
+    pub max_abs_error: BTreeMap<String, f64>,
+    /// max − min of the measured position per recorded DoF.
+    pub range_of_motion: BTreeMap<String, f64>,
+    /// Largest change of the interaction force at the shoulder F/T sensor from its reading at
+    /// the start of the exercise (the limb at rest in the cuffs), N (`null` without a sensor).
+    pub peak_interaction_force_n: Option<f64>,
+    /// Smoothness per controlled DoF (key = DoF name): SPARC, dimensionless, negative, closer to
+    /// 0 is smoother (minimum jerk ≈ −1.4; see [`sparc`]) of the DoF's measured speed `|q̇|`.
+    /// `q̇` is the central difference of the position resampled at 100 Hz (10 ms bin means),
+    /// lightly smoothed ([`sparc::speed_profile`]). Computed over each complete repetition
+    /// (from one change of `Sample::rep` to the next; the first starts with the exercise, the
+    /// part after the last change is left out) and averaged over the repetitions; over the
+    /// whole exercise when it has no complete repetition. Windows in which the DoF's peak speed
+    /// stays below the device's at-rest speed (`Limits::rest_speed_*`) are left out: the DoF
+    /// did not move there. A DoF without any window is absent. Pauses inside a window count
+    /// as the arrest they are.
+    pub smoothness_sparc: BTreeMap<String, f64>,
+    /// GH-centre excursion from the measured positions (`null` on devices without the
+    /// `gh_x_m` and `gh_z_m` DoFs), m.
+    pub gh_translation_range_m: Option<GhTranslationRange>,
+    /// GH:scapulothoracic ratio, dimensionless, for `sh_rhythm` exercises only (`null`
+    /// otherwise, or with too few samples above the setting phase): a model-based estimate
+    /// from humeral elevation and GH-centre elevation ([`sh_rhythm`]). Healthy ≈ 2.
+    pub sh_ratio: Option<f64>,
+    /// Share of the mechanical work at the human–device interface done by the patient, 0..1
+    /// ([`power`]): 0 = the device moved a passive limb, 1 = the limb moved the device;
+    /// `null` below 1 mJ of total work. Energy the limb gives back (tissue springs, its weight
+    /// as it is lowered) counts as the patient's: a stiff or heavy passive limb scores above 0.
+    pub active_contribution: Option<f64>,
+    /// Work the limb did on the device, `∫ max(0, P) dt`, J.
+    pub patient_work_j: f64,
+    /// Work the device did on the limb, `∫ max(0, −P) dt`, J.
+    pub device_work_j: f64,
+    /// Mean of the finite `Sample::assistance` values, 0..1 (`null` if none).
+    pub mean_assistance: Option<f64>,
+    /// Last finite `Sample::assistance`, 0..1 (`null` if none).
+    pub final_assistance: Option<f64>,
+    /// Safety events during the exercise.
+    pub safety_events: u32,
+    /// The same, per kind (`SafetyKind::as_str`; kinds that did not occur are absent).
+    pub safety_event_kinds: BTreeMap<String, u32>,
+}
+
+/// Running sums for [`ExerciseMetrics`] (fixed size; `push` does not allocate).
+#[derive(Debug, Clone)]
+pub struct MetricsAccumulator {
+    names: [&'static str; MAX_DOFS],
+    controlled: &'static [usize],
+    recorded: &'static [usize],
+    interaction: Option<(usize, usize)>,
+    token: Option<u64>,
+    samples: u64,
+    first_t_s: f64,
+    last_t_s: f64,
+    repetitions: u32,
+    error_sq_sum: [f64; MAX_DOFS],
+    error_count: [u64; MAX_DOFS],
+    error_max: [f64; MAX_DOFS],
+    min: [f64; MAX_DOFS],
+    max: [f64; MAX_DOFS],
+    peak_force_n: f64,
+    force_at_start: [f64; 2],
+    /// At-rest speed per DoF, in its unit per second (SPARC windows below it are left out).
+    rest_speed: [f64; MAX_DOFS],
+    /// 10 ms bin means of every position.
+    binner: Binner<MAX_DOFS>,
+    /// Bin means of each controlled DoF (parallel to `controlled`), index = bin since the first
+    /// sample; NaN for a bin without a finite position. Capacity allocated in `new`.
+    resampled: Vec<Vec<f32>>,
+    resampled_capacity: usize,
+    /// Bin of each first sample with a new `rep` value. Capacity allocated in `new`.
+    rep_bins: Vec<u64>,
+    last_rep: Option<u32>,
+    /// `gh_x_m`, `gh_z_m` indices.
+    gh: Option<(usize, usize)>,
+    gh_min: [f64; 2],
+    gh_max: [f64; 2],
+    gh_path_m: f64,
+    gh_last_bin_mean: Option<[f64; 2]>,
+    /// `flexion_rad`, `gh_z_m` indices and the estimator (sh_rhythm exercises only).
+    sh: Option<(usize, usize, ShRhythmEstimator)>,
+    work: WorkAccumulator,
+    assistance_sum: f64,
+    assistance_count: u64,
+    assistance_last: f64,
+    safety: [u32; SAFETY_KINDS.len()],
+}
+
+impl MetricsAccumulator {
+    /// Accumulator for `plan` on `description`; counts the samples of the first exercise token
+    /// it sees (use [`MetricsAccumulator::for_token`] to name it). Allocates the resampling
+    /// buffers (4 bytes per 10 ms per controlled DoF, [`RESAMPLED_CAPACITY_S`]).
+    pub fn new(description: &DeviceDescription, plan: &ExercisePlan) -> Self {
+        Self::build(
+            description,
+            plan.exercise_type(),
+            plan.controlled_dofs(),
+            plan.recorded_dofs(),
+        )
+    }
+
+    /// Accumulator that only counts samples of exercise `token`.
+    pub fn for_token(description: &DeviceDescription, plan: &ExercisePlan, token: u64) -> Self {
+        let mut m = Self::new(description, plan);
+        m.token = Some(token);
+        m
+    }
+
+    /// [`MetricsAccumulator::new`] from the parts of a plan it uses.
+    pub(crate) fn build(
+        description: &DeviceDescription,
+        exercise_type: ExerciseType,
+        controlled: &'static [usize],
+        recorded: &'static [usize],
+    ) -> Self {
+        let mut names = [""; MAX_DOFS];
+        for (n, d) in names.iter_mut().zip(description.dofs) {
+            *n = d.name;
+        }
+        let mut rest_speed = [f64::INFINITY; MAX_DOFS];
+        for (r, d) in rest_speed.iter_mut().zip(description.dofs) {
+            *r = if d.unit == "m" {
+                description.limits.rest_speed_m_per_s
+            } else {
+                description.limits.rest_speed_rad_per_s
+            };
+        }
+        let interaction = match (
+            description.force_index("ee_fx_n"),
+            description.force_index("ee_fz_n"),
+        ) {
+            (Some(x), Some(z)) => Some((x, z)),
+            _ => None,
+        };
+        let gh = match (
+            description.dof_index("gh_x_m"),
+            description.dof_index("gh_z_m"),
+        ) {
+            (Some(x), Some(z)) => Some((x, z)),
+            _ => None,
+        };
+        let sh = match (
+            exercise_type,
+            description.dof_index("flexion_rad"),
+            description.dof_index("gh_z_m"),
+        ) {
+            (ExerciseType::ShRhythm, Some(theta), Some(z)) => {
+                Some((theta, z, ShRhythmEstimator::new()))
+            }
+            _ => None,
+        };
+        let mut sources = [(0, ForceSource::Effort); MAX_DOFS];
+        let controlled = &controlled[..controlled.len().min(MAX_DOFS)];
+        for (s, &dof) in sources.iter_mut().zip(controlled) {
+            let sensor = INTERFACE_SENSORS
+                .iter()
+                .find(|(name, _)| description.dofs.get(dof).is_some_and(|d| d.name == *name))
+                .and_then(|(_, channel)| description.force_index(channel));
+            *s = (dof, sensor.map_or(ForceSource::Effort, ForceSource::Sensor));
+        }
+        let resampled_capacity = (RESAMPLED_CAPACITY_S * RESAMPLE_HZ) as usize;
+        Self {
+            names,
+            controlled,
+            recorded,
+            interaction,
+            token: None,
+            samples: 0,
+            first_t_s: 0.0,
+            last_t_s: 0.0,
+            repetitions: 0,
+            error_sq_sum: [0.0; MAX_DOFS],
+            error_count: [0; MAX_DOFS],
+            error_max: [0.0; MAX_DOFS],
+            min: [f64::INFINITY; MAX_DOFS],
+            max: [f64::NEG_INFINITY; MAX_DOFS],
+            peak_force_n: 0.0,
+            force_at_start: [0.0; 2],
+            rest_speed,
+            binner: Binner::new(),
+            resampled: controlled
+                .iter()
+                .map(|_| Vec::with_capacity(resampled_capacity))
+                .collect(),
+            resampled_capacity,
+            rep_bins: Vec::with_capacity(MAX_REPETITION_WINDOWS),
+            last_rep: None,
+            gh,
+            gh_min: [f64::INFINITY; 2],
+            gh_max: [f64::NEG_INFINITY; 2],
+            gh_path_m: 0.0,
+            gh_last_bin_mean: None,
+            sh,
+            work: WorkAccumulator::new(&sources[..controlled.len()]),
+            assistance_sum: 0.0,
+            assistance_count: 0,
+            assistance_last: f64::NAN,
+            safety: [0; SAFETY_KINDS.len()],
+        }
+    }
+
+    /// Adds one sample (ignored unless it belongs to the exercise).
+    pub fn push(&mut self, sample: &Sample) {
+        if sample.exercise_token == 0 {
+            return;
+        }
+        match self.token {
+            None => self.token = Some(sample.exercise_token),
+            Some(t) if t != sample.exercise_token => return,
+            Some(_) => {}
+        }
+        if self.samples == 0 {
+            self.first_t_s = sample.t_s;
+        }
+        self.samples += 1;
+        self.last_t_s = sample.t_s;
+        self.repetitions = self.repetitions.max(sample.rep);
+        for &i in self.controlled {
+            let e = sample.reference[i] - sample.position[i];
+            if e.is_finite() {
+                self.error_sq_sum[i] += e * e;
+                self.error_count[i] += 1;
+                self.error_max[i] = self.error_max[i].max(e.abs());
+            }
+        }
+        for &i in self.recorded {
+            let p = sample.position[i];
+            if p.is_finite() {
+                self.min[i] = self.min[i].min(p);
+                self.max[i] = self.max[i].max(p);
+            }
+        }
+        if let Some((x, z)) = self.interaction {
+            if self.samples == 1 {
+                // The exercise starts at rest: its first reading is the limb's resting load.
+                self.force_at_start = [sample.force[x], sample.force[z]];
+            }
+            let f = (sample.force[x] - self.force_at_start[0])
+                .hypot(sample.force[z] - self.force_at_start[1]);
+            if f.is_finite() {
+                self.peak_force_n = self.peak_force_n.max(f);
+            }
+        }
+
+        if let Some((bin, mean)) = self.binner.push(sample.t_s, &sample.position) {
+            self.close_bin(bin, &mean);
+        }
+        if let Some(bin) = self.binner.pending().map(|(b, _)| b) {
+            match self.last_rep {
+                Some(r) if r != sample.rep && self.rep_bins.len() < self.rep_bins.capacity() => {
+                    self.rep_bins.push(bin);
+                }
+                _ => {}
+            }
+            self.last_rep = Some(sample.rep);
+        }
+        if let Some((x, z)) = self.gh {
+            for (k, p) in [sample.position[x], sample.position[z]]
+                .into_iter()
+                .enumerate()
+            {
+                if p.is_finite() {
+                    self.gh_min[k] = self.gh_min[k].min(p);
+                    self.gh_max[k] = self.gh_max[k].max(p);
+                }
+            }
+        }
+        if let Some((theta, z, sh)) = self.sh.as_mut() {
+            sh.push(sample.position[*theta], sample.position[*z]);
+        }
+        self.work.push(sample);
+        if sample.assistance.is_finite() {
+            self.assistance_sum += sample.assistance;
+            self.assistance_count += 1;
+            self.assistance_last = sample.assistance;
+        }
+    }
+
+    /// Counts a safety event of the exercise (the caller decides which events belong to it).
+    pub fn push_event(&mut self, kind: SafetyKind) {
+        let n = &mut self.safety[safety_index(kind)];
+        *n = n.saturating_add(1);
+    }
+
+    /// Stores the means of a closed 10 ms bin (allocation-free: within the buffers' capacity).
+    fn close_bin(&mut self, bin: u64, mean: &[f64; MAX_DOFS]) {
+        for (buffer, &dof) in self.resampled.iter_mut().zip(self.controlled) {
+            // Bins without samples (a gap in the stream) stay NaN; `finish` bridges them.
+            while (buffer.len() as u64) < bin && buffer.len() < self.resampled_capacity {
+                buffer.push(f32::NAN);
+            }
+            if buffer.len() as u64 == bin && buffer.len() < self.resampled_capacity {
+                buffer.push(mean[dof] as f32);
+            }
+        }
+        if let Some((x, z)) = self.gh {
+            self.gh_path_m += gh_step(&mut self.gh_last_bin_mean, [mean[x], mean[z]]);
+        }
+    }
+
+    /// The metrics so far.
+    pub fn finish(&self) -> ExerciseMetrics {
+        let mut rms_error = BTreeMap::new();
+        let mut max_abs_error = BTreeMap::new();
+        for &i in self.controlled {
+            if self.error_count[i] > 0 {
+                rms_error.insert(
+                    self.names[i].to_string(),
+                    (self.error_sq_sum[i] / self.error_count[i] as f64).sqrt(),
+                );
+                max_abs_error.insert(self.names[i].to_string(), self.error_max[i]);
+            }
+        }
+        let mut range_of_motion = BTreeMap::new();
+        for &i in self.recorded {
+            if self.max[i] >= self.min[i] {
+                range_of_motion.insert(self.names[i].to_string(), self.max[i] - self.min[i]);
+            }
+        }
+        let pending = self.binner.pending();
+        let gh_translation_range_m = self.gh.map(|(x, z)| {
+            let mut path = self.gh_path_m;
+            if let Some((_, mean)) = pending {
+                path += gh_step(&mut self.gh_last_bin_mean.clone(), [mean[x], mean[z]]);
+            }
+            let range = |k: usize| {
+                if self.gh_max[k] >= self.gh_min[k] {
+                    self.gh_max[k] - self.gh_min[k]
+                } else {
+                    0.0
+                }
+            };
+            GhTranslationRange {
+                x: range(0),
+                z: range(1),
+                path,
+            }
+        });
+        let mut safety_event_kinds = BTreeMap::new();
+        for (kind, &n) in SAFETY_KINDS.iter().zip(&self.safety) {
+            if n > 0 {
+                safety_event_kinds.insert(kind.as_str().to_string(), n);
+            }
+        }
+        ExerciseMetrics {
+            duration_s: if self.samples > 0 {
+                self.last_t_s - self.first_t_s
+            } else {
+                0.0
+            },
+            samples: self.samples,
+            repetitions: self.repetitions,
+            rms_error,
+            max_abs_error,
+            range_of_motion,
+            peak_interaction_force_n: self.interaction.map(|_| self.peak_force_n),
+            smoothness_sparc: self.smoothness(pending),
+            gh_translation_range_m,
+            sh_ratio: self.sh.as_ref().and_then(|(_, _, sh)| sh.ratio()),
+            active_contribution: self.work.active_contribution(),
+            patient_work_j: self.work.patient_j(),
+            device_work_j: self.work.device_j(),
+            mean_assistance: (self.assistance_count > 0)
+                .then(|| self.assistance_sum / self.assistance_count as f64),
+            final_assistance: self
+                .assistance_last
+                .is_finite()
+                .then_some(self.assistance_last),
+            safety_events: self.safety.iter().fold(0u32, |a, &n| a.saturating_add(n)),
+            safety_event_kinds,
+        }
+    }
+
+    /// SPARC per controlled DoF (see [`ExerciseMetrics::smoothness_sparc`]).
+    fn smoothness(&self, pending: Option<(u64, [f64; MAX_DOFS])>) -> BTreeMap<String, f64> {
+        let mut out = BTreeMap::new();
+        let min_window = (MIN_SPARC_WINDOW_S * RESAMPLE_HZ).ceil() as usize;
+        for (buffer, &dof) in self.resampled.iter().zip(self.controlled) {
+            let mut position: Vec<f64> = buffer.iter().map(|&p| f64::from(p)).collect();
+            if let Some((bin, mean)) = pending {
+                let bin = (bin as usize).min(self.resampled_capacity);
+                if bin >= position.len() && bin < self.resampled_capacity {
+                    position.resize(bin, f64::NAN);
+                    position.push(mean[dof]);
+                }
+            }
+            if !sparc::fill_gaps(&mut position) {
+                continue;
+            }
+            let speed = sparc::speed_profile(&position, RESAMPLE_HZ);
+            let n = speed.len();
+            let mut windows: Vec<(usize, usize)> = Vec::new();
+            let mut start = 0usize;
+            for &b in &self.rep_bins {
+                let end = (b as usize).min(n);
+                windows.push((start, end));
+                start = end;
+            }
+            if windows.is_empty() {
+                windows.push((0, n));
+            }
+            let values: Vec<f64> = windows
+                .into_iter()
+                .filter(|(a, b)| b - a >= min_window)
+                .map(|(a, b)| &speed[a..b])
+                .filter(|w| w.iter().copied().fold(0.0, f64::max) >= self.rest_speed[dof])
+                .filter_map(|w| sparc::sparc(w, RESAMPLE_HZ))
+                .collect();
+            if !values.is_empty() {
+                out.insert(
+                    self.names[dof].to_string(),
+                    values.iter().sum::<f64>() / values.len() as f64,
+                );
+            }
+        }
+        out
+    }
+}
+
+/// Path length added by the next GH bin mean `p` (0 if it is not finite), m.
+fn gh_step(last: &mut Option<[f64; 2]>, p: [f64; 2]) -> f64 {
+    if !(p[0].is_finite() && p[1].is_finite()) {
+        return 0.0;
+    }
+    let step = last.map_or(0.0, |q| (p[0] - q[0]).hypot(p[1] - q[1]));
+    *last = Some(p);
+    step
+}
+
+#[cfg(test)]
+mod tests;
