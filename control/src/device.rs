@@ -224,6 +224,9 @@ pub mod assiston {
     pub const EE_TY: usize = 2;
     /// `motor_q1_nm` (then q2, q3)
     pub const MOTOR_Q1: usize = 3;
+    /// `handle_pronation_nm`: the hand's torque on the handle about the forearm axis (then
+    /// `handle_wrist_flexion_nm`, `handle_wrist_deviation_nm`).
+    pub const HANDLE_PRONATION: usize = 6;
 }
 
 /// 3RRP actuator (000 Table 4.6, 2nd prototype): 3 × 200 W DC, two-level capstan 1:27.5;
@@ -377,7 +380,7 @@ static ASSISTON_HOME: [f64; 15] = [
     0.0,
 ];
 
-static ASSISTON_FORCES: [ForceChannelSpec; 6] = [
+static ASSISTON_FORCES: [ForceChannelSpec; 9] = [
     ForceChannelSpec {
         name: "ee_fx_n",
         unit: "n",
@@ -400,6 +403,20 @@ static ASSISTON_FORCES: [ForceChannelSpec; 6] = [
     },
     ForceChannelSpec {
         name: "motor_q3_nm",
+        unit: "nm",
+    },
+    // Torque sensor in the handle (000 §3: force/torque sensing at the 3RRP end effector and
+    // the handle): what the hand applies about the forearm–wrist module's axes.
+    ForceChannelSpec {
+        name: "handle_pronation_nm",
+        unit: "nm",
+    },
+    ForceChannelSpec {
+        name: "handle_wrist_flexion_nm",
+        unit: "nm",
+    },
+    ForceChannelSpec {
+        name: "handle_wrist_deviation_nm",
         unit: "nm",
     },
 ];

@@ -483,19 +483,22 @@ mod protective_stop {
     use exoarm_control::sim::{AssistOnArmParams, AssistOnArmSim};
     use nalgebra::Vector3;
 
-    /// Shoves the GH centre at 1.5 m/s (the limit is 0.3 m/s; the limb and the impedance brake it within milliseconds) 2 s into a GH circle and
-    /// returns (time from the violation to standstill, s; final state).
-    fn shove(mode: Mode) -> (f64, DeviceState) {
+    /// Runs `p` on AssistOn-Arm with a patient who does not react (the test is about what
+    /// the device does; a reacting patient moves the limb again after its 0.18 s reaction
+    /// delay); at tick 2000 of the exercise applies `disturb`. Returns (time from the first
+    /// `kind` event to standstill of the GH centre and the 3RRP rotation, s; final state).
+    fn stop_after(
+        p: ExercisePlan,
+        kind: SafetyKind,
+        disturb: impl Fn(&mut AssistOnArmSim),
+    ) -> (f64, DeviceState) {
         let d = DeviceDescription::for_model(DeviceModel::AssistOnArm);
-        // A patient who does not react: the test is about what the device does (a reacting
-        // patient moves the limb again after its 0.18 s reaction delay).
         let mut patient = PatientParams::preset("healthy").unwrap();
         patient.voluntary.effort = 0.0;
         let mut device = AssistOnArmParams::default();
         device.gravity.preload_arm_mass_kg = patient.segments.arm_mass_kg();
         let sim = AssistOnArmSim::with_device_params(device, 3)
             .with_body(Box::new(Patient::new(&d, patient, 3)));
-        let p = plan(&d, ExerciseType::GhMobilisation, mode);
         let mut rt = DeviceRuntime::new(d, sim);
         let mut t = 0.0;
         for _ in 0..600 {
@@ -505,37 +508,77 @@ mod protective_stop {
         rt.command(1, Command::Start { token: 1, plan: p }, &mut |_| {});
         let mut violation_at = None;
         let mut rest_at = None;
-        let mut previous = [f64::NAN; 2];
+        let mut still_since: Option<f64> = None;
+        let mut previous = [f64::NAN; 3];
         for k in 0..4000 {
             if k == 2000 {
-                let pose = rt.hardware().pose();
-                rt.hardware_mut()
-                    .set_state(pose, Vector3::new(1.5, 0.0, 0.0))
-                    .unwrap();
+                disturb(rt.hardware_mut());
             }
             let s = rt.tick(t, &mut |e| {
-                if let Event::Safety {
-                    kind: SafetyKind::VelocityLimit,
-                    ..
-                } = e
+                if let Event::Safety { kind: seen, .. } = e
+                    && seen == kind
                 {
                     violation_at.get_or_insert(t);
                 }
             });
-            let gh = [s.position[assiston::GH_X], s.position[assiston::GH_Z]];
-            let speed = ((gh[0] - previous[0]).hypot(gh[1] - previous[1])) / 1e-3;
-            previous = gh;
-            if let Some(v) = violation_at
-                && rest_at.is_none()
-                && t > v
-                && speed < 0.01
-            {
-                rest_at = Some(t);
+            let now = [
+                s.position[assiston::GH_X],
+                s.position[assiston::GH_Z],
+                s.position[assiston::FLEXION],
+            ];
+            let speed = (now[0] - previous[0]).hypot(now[1] - previous[1]) / 1e-3;
+            let turn = (now[2] - previous[2]).abs() / 1e-3;
+            previous = now;
+            // At rest: below 10 mm/s and 0.05 rad/s, and staying there for 20 ms.
+            let still = speed < 0.01 && turn < 0.05;
+            if violation_at.is_some_and(|v| t > v) && rest_at.is_none() {
+                if !still {
+                    still_since = None;
+                } else if still_since.is_none() {
+                    still_since = Some(t);
+                } else if rest_at.is_none() && still_since.is_some_and(|s| t - s >= 0.02) {
+                    rest_at = still_since;
+                }
             }
             t += 1e-3;
         }
-        let v = violation_at.expect("the shove is a velocity-limit violation");
+        let v = violation_at.unwrap_or_else(|| panic!("no {} event", kind.as_str()));
         (rest_at.expect("came to rest") - v, rt.state())
+    }
+
+    /// Shoves the GH centre at 1.5 m/s (the limit is 0.3 m/s; the limb and the impedance
+    /// brake it within milliseconds) 2 s into a GH circle.
+    fn shove(mode: Mode) -> (f64, DeviceState) {
+        let d = DeviceDescription::for_model(DeviceModel::AssistOnArm);
+        stop_after(
+            plan(&d, ExerciseType::GhMobilisation, mode),
+            SafetyKind::VelocityLimit,
+            |sim| {
+                let pose = sim.pose();
+                sim.set_state(pose, Vector3::new(1.5, 0.0, 0.0)).unwrap();
+            },
+        )
+    }
+
+    #[test]
+    fn exceeding_the_prescribed_force_limit_stops_within_200_ms() {
+        // A 15 mm GH circle at 20 N/mm peaks near 19 N; the therapist allowed 12 N.
+        let p = with(
+            DeviceModel::AssistOnArm,
+            ExerciseType::GhMobilisation,
+            Mode::Passive,
+            &[
+                ("max_interaction_force_n", N(12.0)),
+                ("repetitions", N(5.0)),
+            ],
+        );
+        let (to_rest_s, state) = stop_after(p, SafetyKind::ForceLimit, |_| {});
+        println!(
+            "force limit: at rest {:.0} ms after the violation",
+            1e3 * to_rest_s
+        );
+        assert!(to_rest_s <= 0.2, "{to_rest_s} s");
+        assert_eq!(state, DeviceState::Fault);
     }
 
     #[test]

@@ -284,6 +284,7 @@ fn ft_sensor_reads_the_body_force() {
     let mut f = started(&mut sim);
     let n = 4000;
     let mut sum = [0.0; 3];
+    let mut handle_sum = 0.0;
     let mut t = 0.0;
     // Drives hold the 3RRP near home so it stays in its workspace.
     for _ in 0..n {
@@ -292,6 +293,7 @@ fn ft_sensor_reads_the_body_force() {
         for k in 0..3 {
             sum[k] += f.force[k];
         }
+        handle_sum += f.force[assiston::HANDLE_PRONATION];
         let pose = sim.pose();
         let v = sim.velocity();
         let wrench = Vector3::new(
@@ -324,6 +326,10 @@ fn ft_sensor_reads_the_body_force() {
         );
     }
     assert_eq!(sim.handle_generalized_force()[0], 0.03);
+    // The handle torque sensor reads the hand's torque about the forearm axis, with its noise.
+    let mean = handle_sum / n as f64;
+    let tol = 3.0 * sim.device_params().handle_torque_noise_nm / (n as f64).sqrt();
+    assert!((mean - 0.03).abs() <= tol, "handle: {mean} (±{tol})");
 }
 
 #[test]

@@ -106,17 +106,6 @@ impl ImpedanceGains {
         out
     }
 
-    /// Multiplies every damping by `factor`.
-    pub fn scale_damping(&mut self, factor: f64) {
-        for d in self.task.damping_n_s_per_m.iter_mut() {
-            *d *= factor;
-        }
-        self.task.damping_nm_s_per_rad *= factor;
-        for d in self.joint_damping_nm_s_per_rad.iter_mut() {
-            *d *= factor;
-        }
-    }
-
     /// Component-wise `a + s (b − a)`, `s ∈ [0, 1]`: used to change gains smoothly.
     pub fn lerp(a: &Self, b: &Self, s: f64) -> Self {
         let l = |x: f64, y: f64| x + s * (y - x);

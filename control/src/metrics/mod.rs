@@ -34,10 +34,13 @@ pub const MIN_SPARC_WINDOW_S: f64 = 0.1;
 
 /// DoF and its force/torque channel: the AssistOn-Arm 3RRP sensor reads the limb's load on
 /// the device in these coordinates (see `sim::assiston_plant`, `AssistOnArmSim::read`).
-const INTERFACE_SENSORS: [(&str, &str); 3] = [
+const INTERFACE_SENSORS: [(&str, &str); 6] = [
     ("gh_x_m", "ee_fx_n"),
     ("gh_z_m", "ee_fz_n"),
     ("flexion_rad", "ee_ty_nm"),
+    ("pronation_rad", "handle_pronation_nm"),
+    ("wrist_flexion_rad", "handle_wrist_flexion_nm"),
+    ("wrist_deviation_rad", "handle_wrist_deviation_nm"),
 ];
 
 /// Every [`SafetyKind`], in the order of [`safety_index`].

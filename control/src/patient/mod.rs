@@ -511,6 +511,27 @@ pub fn arm_weight_force(
     }
 }
 
+/// The diagonal inertia an arm with `segments` adds to the DoFs of `model` at positions `q`
+/// (kg on GH translations, kg·m² on joints). Allocation-free.
+pub fn arm_added_inertia(
+    model: DeviceModel,
+    segments: &SegmentParams,
+    q: &[f64; MAX_DOFS],
+    out: &mut [f64; MAX_DOFS],
+) {
+    *out = [0.0; MAX_DOFS];
+    let mut clean = *q;
+    for x in clean.iter_mut() {
+        if !x.is_finite() {
+            *x = 0.0;
+        }
+    }
+    Pose::new(model, segments, &clean).inertia(model, segments, out);
+    for x in out.iter_mut() {
+        *x = finite_or_zero(*x).max(0.0);
+    }
+}
+
 /// Horizontal and vertical stiffness with which the girdle holds the GH centre at its
 /// SH-rhythm set-point, N/m: relaxed scapulothoracic tissue in series with the capsule
 /// (`k = k_s k_c / (k_s + k_c)`), so a device that moves the GH centre moves the whole

@@ -17,7 +17,7 @@ use crate::exercise::envelope::cubic;
 use crate::exercise::{ExercisePlan, ModeLaw};
 use crate::hardware::{ActuatorCommand, Hardware, MAX_CHANNELS, SensorFrame};
 use crate::kinematics::rrp3::{self, Rrp3Geometry, Rrp3Joints, TaskPose};
-use crate::patient::{SegmentParams, arm_weight_force};
+use crate::patient::{SegmentParams, arm_added_inertia, arm_weight_force};
 
 /// Pause: the exercise clock slows from full speed to a halt over this time, s.
 pub const PAUSE_RAMP_S: f64 = 0.5;
@@ -49,10 +49,14 @@ pub const PROTECTIVE_CATCH_S: f64 = 0.02;
 /// idle hold's 2000 N/m yields 10 mm to the patient's own girdle after a shove; typical
 /// 5000–20 000).
 pub const PROTECTIVE_STIFFNESS_N_PER_M: f64 = 10_000.0;
-/// Protective stop: damping of the catch relative to the exercise's (dimensionless; 1.25
-/// turns the presets' damping ratio of 0.8 into critical damping, the fastest settling
-/// without overshoot — more damping leaves a slow creep back to the hold point).
-pub const PROTECTIVE_DAMPING_FACTOR: f64 = 1.25;
+/// Protective stop: the hold leads the position by at most this much on a translation, m.
+pub const PROTECTIVE_MAX_LEAD_M: f64 = 0.005;
+/// Protective stop: the hold leads the position by at most this much on a rotation, rad.
+pub const PROTECTIVE_MAX_LEAD_RAD: f64 = 0.05;
+/// Protective stop: the catch holds rotations at least this stiffly, N·m/rad (a limb
+/// held at 50 N·m/rad still creeps at 3–5°/s towards its loaded equilibrium for a few
+/// hundred ms; typical 100–300).
+pub const PROTECTIVE_STIFFNESS_NM_PER_RAD: f64 = 150.0;
 /// Protective stop: once at rest this long, the drives go limp (Fault), s.
 pub const PROTECTIVE_REST_S: f64 = 0.2;
 /// Protective stop: the drives go limp after this long at the latest, s.
@@ -175,6 +179,8 @@ impl GainBlend {
 struct ProtectiveStop {
     since_s: f64,
     rest_since_s: Option<f64>,
+    /// `√(k/m)` of the catch per controlled DoF, rad/s (0: no lead).
+    omega: [f64; MAX_DOFS],
 }
 
 /// The control loop of one device. See the [module docs](super) for the state machine.
@@ -911,28 +917,79 @@ impl<H: Hardware> DeviceRuntime<H> {
             kind: violation.kind,
             detail: violation.detail,
         });
-        if let Some(ex) = self.exercise {
-            // Catch the limb with the prescribed impedance (at least the idle hold) even if the
-            // mode was transparent or resistive on the moved DoFs — quickly: the stop must
-            // reach rest within PROTECTIVE_REST_S.
-            let mut catch = ImpedanceGains::firmer(
-                &ex.plan.full_support_gains(&self.description),
-                &presets::exercise(&self.description, PROTECTIVE_STIFFNESS_N_PER_M),
-            );
-            catch.scale_damping(PROTECTIVE_DAMPING_FACTOR);
-            self.gains.retarget_over(now_s, catch, PROTECTIVE_CATCH_S);
+        // Catch the limb firmly whatever the mode did to the impedance (transparent,
+        // resistive), critically damped for the device *and* the nominal arm's inertia at
+        // this pose — quickly: the stop must reach rest within PROTECTIVE_REST_S.
+        let mut floor = ImpedanceGains::ZERO;
+        for &i in self.controlled {
+            let k = if self.supervisor.is_angle(i) {
+                PROTECTIVE_STIFFNESS_NM_PER_RAD
+            } else {
+                PROTECTIVE_STIFFNESS_N_PER_M
+            };
+            presets::set_dof(&mut floor, &self.description, i, k, None);
         }
+        let mut catch = ImpedanceGains::firmer(
+            &self.exercise.map_or(self.gains.to, |ex| {
+                ex.plan.full_support_gains(&self.description)
+            }),
+            &floor,
+        );
+        catch.task.gravity_feedforward_n = self.idle_gains.task.gravity_feedforward_n;
         self.end_exercise(ExerciseOutcome::Aborted, events);
+        let mut arm_inertia = [0.0; MAX_DOFS];
+        arm_added_inertia(
+            self.description.model,
+            &self.nominal_arm,
+            &self.position,
+            &mut arm_inertia,
+        );
         // Hold where a critically damped stop from the current speed comes to rest,
-        // `x + v/ω` with `ω = √(k/m)` of the catch: the limb then decelerates monotonically
-        // (speed `v e^{−ωt}`) instead of overshooting a hold at `x` and swinging back.
-        let gains = self.gains.to;
+        // `x + v/ω` with `ω = √(k/m)`: the limb then decelerates monotonically (speed
+        // `v e^{−ωt}`) instead of overshooting a hold at `x` and swinging back.
+        let mut omega = [0.0; MAX_DOFS];
+        for &i in self.controlled {
+            let k = presets::stiffness_of(&catch, &self.description, i);
+            let m = presets::inertia_of(&self.description, i) + arm_inertia[i];
+            presets::set_dof(
+                &mut catch,
+                &self.description,
+                i,
+                k,
+                Some(2.0 * (k.max(0.0) * m).sqrt()),
+            );
+            if k > 0.0 && m > 0.0 {
+                omega[i] = (k / m).sqrt();
+            }
+        }
+        let hold = self.protective_hold(&omega);
+        self.gains.retarget_over(now_s, catch, PROTECTIVE_CATCH_S);
+        self.motion = Motion::Hold(hold);
+        self.reference = hold;
+        self.reference_velocity = [0.0; MAX_DOFS];
+        self.homing = false;
+        self.protective = Some(ProtectiveStop {
+            since_s: now_s,
+            rest_since_s: None,
+            omega,
+        });
+        self.set_state(DeviceState::Stopping, events);
+    }
+
+    /// The protective hold for the current position and speed (see
+    /// [`Self::begin_protective_stop`]).
+    fn protective_hold(&self, omega: &[f64; MAX_DOFS]) -> [f64; MAX_DOFS] {
         let mut hold = self.home;
         for &i in self.controlled {
-            let k = presets::stiffness_of(&gains, &self.description, i);
-            let m = presets::inertia_of(&self.description, i);
-            let lead = if k > 0.0 && m > 0.0 && self.velocity[i].is_finite() {
-                self.velocity[i] / (k / m).sqrt()
+            // The prediction ignores the limb's own braking (tissue, the girdle), so it is
+            // capped: the catch never chases a far-off point.
+            let cap = if self.supervisor.is_angle(i) {
+                PROTECTIVE_MAX_LEAD_RAD
+            } else {
+                PROTECTIVE_MAX_LEAD_M
+            };
+            let lead = if omega[i] > 0.0 && self.velocity[i].is_finite() {
+                (self.velocity[i] / omega[i]).clamp(-cap, cap)
             } else {
                 0.0
             };
@@ -942,19 +999,19 @@ impl<H: Hardware> DeviceRuntime<H> {
                 range.max.max(self.position[i]),
             );
         }
-        self.motion = Motion::Hold(hold);
-        self.reference = hold;
-        self.reference_velocity = [0.0; MAX_DOFS];
-        self.homing = false;
-        self.protective = Some(ProtectiveStop {
-            since_s: now_s,
-            rest_since_s: None,
-        });
-        self.set_state(DeviceState::Stopping, events);
+        hold
     }
 
     fn update_protective(&mut self, now_s: f64, events: &mut dyn FnMut(Event)) {
         let Some(mut p) = self.protective else { return };
+        if now_s > p.since_s && now_s - p.since_s < PROTECTIVE_CATCH_S {
+            // While the catch gains blend in, the hold moves with the limb: the spring must
+            // not pull it back over ground the weak early catch let it cover.
+            let hold = self.protective_hold(&p.omega);
+            self.motion = Motion::Hold(hold);
+            self.reference = hold;
+            self.command_reference = hold;
+        }
         if self.supervisor.at_rest(&self.velocity) {
             p.rest_since_s.get_or_insert(now_s);
         } else {

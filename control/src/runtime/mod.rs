@@ -29,7 +29,7 @@ use crate::exercise::ExercisePlan;
 /// Size of the per-DoF arrays of a [`Sample`].
 pub const MAX_DOFS: usize = 16;
 /// Size of the force array of a [`Sample`].
-pub const MAX_FORCES: usize = 8;
+pub const MAX_FORCES: usize = 12;
 
 /// Device state as the contract names it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

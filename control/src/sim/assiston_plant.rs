@@ -154,6 +154,9 @@ pub struct AssistOnArmParams {
     pub measured: [PassiveJointParams; 6],
     /// Gravity compensation and the device's weight distribution.
     pub gravity: GravityParams,
+    /// Noise (1 σ) of the handle torque sensor, N·m (assumed: a miniature 6-axis sensor,
+    /// e.g. ATI Nano17, resolves about 0.5 mN·m; 2 mN·m with cabling and vibration).
+    pub handle_torque_noise_nm: f64,
 }
 
 /// DoF indices of the measured-only DoFs, the order of [`AssistOnArmParams::measured`].
@@ -302,6 +305,7 @@ impl Default for AssistOnArmParams {
                 wrist,
             ],
             gravity: GravityParams::default(),
+            handle_torque_noise_nm: 0.002,
         }
     }
 }
@@ -836,6 +840,19 @@ impl Hardware for AssistOnArmSim {
             self.body_force[assiston::FLEXION] + p.rrp3.torque_noise_nm * self.rng.normal();
         for i in 0..3 {
             frame.force[assiston::MOTOR_Q1 + i] = self.rrp.applied_torque_nm[i];
+        }
+        // The module's joints are free, so the hand's generalized force on them is what the
+        // handle sensor reads.
+        for (k, dof) in [
+            assiston::PRONATION,
+            assiston::WRIST_FLEXION,
+            assiston::WRIST_DEVIATION,
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            frame.force[assiston::HANDLE_PRONATION + k] =
+                self.body_force[dof] + p.handle_torque_noise_nm * self.rng.normal();
         }
     }
 
