@@ -211,12 +211,7 @@ pub fn specs(mode: super::Mode) -> Vec<ParamSpec> {
             (MIN_AMPLITUDE_M, 0.030),
             "amplitude of the GH movement (limited per pattern by the human GH range)",
         ),
-        ParamSpec::number(
-            "frequency_hz",
-            "Hz",
-            (MIN_FREQUENCY_HZ, MAX_FREQUENCY_HZ),
-            "cycles per second",
-        ),
+        super::frequency_spec((MIN_FREQUENCY_HZ, MAX_FREQUENCY_HZ), "cycles per second"),
         ParamSpec::number(
             "stiffness_n_per_m",
             "N/m",

@@ -25,7 +25,7 @@ use super::schema::{ParamSpec, Values, length_specs};
 use super::timing::{Progress, Timing, parse_length};
 use super::{ExerciseType, FieldError, Mode, ParamSource, field};
 use crate::MAX_DOFS;
-use crate::device::{DeviceDescription, DeviceModel, DofKind, assiston, oc5};
+use crate::device::{DeviceDescription, DeviceModel, assiston, oc5};
 
 /// Cap on the steady peak reference speed `A 2π f`, rad/s: half the supervisor's 3 rad/s
 /// limit, leaving room for tracking overshoot.
@@ -150,12 +150,7 @@ pub fn specs(description: &DeviceDescription, ty: ExerciseType, mode: Mode) -> V
             (MIN_AMPLITUDE_RAD, 0.5 * (hi - lo)),
             "amplitude of the sine about the centre",
         ),
-        ParamSpec::number(
-            "frequency_hz",
-            "Hz",
-            (MIN_FREQUENCY_HZ, MAX_FREQUENCY_HZ),
-            "cycles per second",
-        ),
+        super::frequency_spec((MIN_FREQUENCY_HZ, MAX_FREQUENCY_HZ), "cycles per second"),
         ParamSpec::number(
             "stiffness_nm_per_rad",
             "N·m/rad",
@@ -187,16 +182,8 @@ pub fn plan(
         )]);
     };
     let mut errors = Vec::new();
-    if description.dofs[dof].kind == DofKind::Measured && mode != Mode::Active {
-        errors.push(field(
-            "mode",
-            format!(
-                "{} on {} runs only in active mode: {} is measured, not driven (the patient moves it to the on-screen target)",
-                ty.as_str(),
-                description.model.as_str(),
-                description.dofs[dof].name
-            ),
-        ));
+    if let Some(e) = super::availability(description, ty, mode) {
+        errors.push(e);
     }
     let specs = specs(description, ty, mode);
     let values = Values::parse(params, &specs, &mut errors);

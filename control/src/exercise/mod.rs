@@ -583,6 +583,22 @@ impl ExercisePlan {
     }
 }
 
+/// The resistive anchor of the shoulder-elevation exercises: the arm hanging (3RRP theta at
+/// home, at rest).
+fn hang_the_arm(
+    home: &[f64; MAX_DOFS],
+    position: &mut [f64; MAX_DOFS],
+    velocity: &mut [f64; MAX_DOFS],
+) {
+    position[assiston::FLEXION] = home[assiston::FLEXION];
+    velocity[assiston::FLEXION] = 0.0;
+}
+
+/// The `frequency_hz` spec of a cyclic exercise.
+fn frequency_spec(range: (f64, f64), description: &'static str) -> ParamSpec {
+    ParamSpec::number("frequency_hz", "Hz", range, description)
+}
+
 /// Why `ty` cannot run on `device` in `mode`, as a field error (`type` or `mode`); `None` if
 /// it can (parameters aside).
 pub fn availability(

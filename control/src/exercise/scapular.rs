@@ -219,11 +219,9 @@ impl ScapularPlan {
             position[dof] = home[dof] + e * self.target_m[k];
             velocity[dof] = e_dot * self.target_m[k];
         }
-        let (u, omega) = self.timing.cycle_phase(tau_s);
-        let (s, c) = u.sin_cos();
-        let half = 0.5 * self.arm_amplitude_rad;
-        position[assiston::FLEXION] = home[assiston::FLEXION] + e * half * (1.0 - c);
-        velocity[assiston::FLEXION] = e_dot * half * (1.0 - c) + e * half * omega * s;
+        let (theta, theta_dot) = self.timing.raise_and_lower(tau_s, self.arm_amplitude_rad);
+        position[assiston::FLEXION] = home[assiston::FLEXION] + theta;
+        velocity[assiston::FLEXION] = theta_dot;
         self.timing.progress(tau_s)
     }
 
@@ -236,8 +234,7 @@ impl ScapularPlan {
         velocity: &mut [f64; MAX_DOFS],
     ) {
         self.target(tau_s, home, position, velocity);
-        position[assiston::FLEXION] = home[assiston::FLEXION];
-        velocity[assiston::FLEXION] = 0.0;
+        super::hang_the_arm(home, position, velocity);
     }
 
     /// Perturbation force on the GH centre (x, z), N.

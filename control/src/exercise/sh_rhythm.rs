@@ -93,9 +93,7 @@ pub fn specs(mode: Mode) -> Vec<ParamSpec> {
             (0.1, MAX_ELEVATION_RAD),
             "peak humeral elevation (from the arm hanging)",
         ),
-        ParamSpec::number(
-            "frequency_hz",
-            "Hz",
+        super::frequency_spec(
             (MIN_FREQUENCY_HZ, MAX_FREQUENCY_HZ),
             "elevation cycles per second",
         ),
@@ -259,11 +257,7 @@ impl ShRhythmPlan {
         velocity: &mut [f64; MAX_DOFS],
     ) -> Progress {
         let (e, e_dot) = self.timing.envelope(tau_s);
-        let (u, omega) = self.timing.cycle_phase(tau_s);
-        let (s, c) = u.sin_cos();
-        let half = 0.5 * self.amplitude_rad;
-        let theta = e * half * (1.0 - c);
-        let theta_dot = e_dot * half * (1.0 - c) + e * half * omega * s;
+        let (theta, theta_dot) = self.timing.raise_and_lower(tau_s, self.amplitude_rad);
         position[assiston::FLEXION] = home[assiston::FLEXION] + theta;
         velocity[assiston::FLEXION] = theta_dot;
         if self.movement == ShMovement::Abduction {
@@ -290,7 +284,6 @@ impl ShRhythmPlan {
         velocity: &mut [f64; MAX_DOFS],
     ) {
         self.target(tau_s, home, position, velocity);
-        position[assiston::FLEXION] = home[assiston::FLEXION];
-        velocity[assiston::FLEXION] = 0.0;
+        super::hang_the_arm(home, position, velocity);
     }
 }

@@ -89,6 +89,19 @@ impl Timing {
         (omega * tau_s.clamp(0.0, self.total_duration_s()), omega)
     }
 
+    /// Raise-and-lower profile `E(τ) (A/2)(1 − cos 2π f τ)` — from 0 up to `amplitude` and
+    /// back each cycle — and its rate.
+    pub fn raise_and_lower(&self, tau_s: f64, amplitude: f64) -> (f64, f64) {
+        let (e, e_dot) = self.envelope(tau_s);
+        let (u, omega) = self.cycle_phase(tau_s);
+        let (s, c) = u.sin_cos();
+        let half = 0.5 * amplitude;
+        (
+            e * half * (1.0 - c),
+            e_dot * half * (1.0 - c) + e * half * omega * s,
+        )
+    }
+
     /// Phase, completed cycles and end flag at `tau_s`.
     pub fn progress(&self, tau_s: f64) -> Progress {
         let total = self.total_duration_s();

@@ -489,6 +489,17 @@ pub fn girdle_set_point(g: &GirdleParams, elevation_rad: f64) -> ([f64; 2], [f64
     girdle::target(g, elevation_rad)
 }
 
+/// The arm's pose at `q`, non-finite entries (DoFs the device does not report) at 0.
+fn pose_at(model: DeviceModel, segments: &SegmentParams, q: &[f64; MAX_DOFS]) -> Pose {
+    let mut clean = *q;
+    for x in clean.iter_mut() {
+        if !x.is_finite() {
+            *x = 0.0;
+        }
+    }
+    Pose::new(model, segments, &clean)
+}
+
 /// The weight of an arm with `segments` as generalized forces on the DoFs of `model` at
 /// positions `q` (N·m on the joints; 0 elsewhere): what a device must supply to hold the arm.
 /// Allocation-free (used inside the tick for gravity compensation).
@@ -499,13 +510,7 @@ pub fn arm_weight_force(
     out: &mut [f64; MAX_DOFS],
 ) {
     *out = [0.0; MAX_DOFS];
-    let mut clean = *q;
-    for x in clean.iter_mut() {
-        if !x.is_finite() {
-            *x = 0.0;
-        }
-    }
-    Pose::new(model, segments, &clean).add_gravity(model, segments, out);
+    pose_at(model, segments, q).add_gravity(model, segments, out);
     for x in out.iter_mut() {
         *x = finite_or_zero(*x);
     }
@@ -520,13 +525,7 @@ pub fn arm_added_inertia(
     out: &mut [f64; MAX_DOFS],
 ) {
     *out = [0.0; MAX_DOFS];
-    let mut clean = *q;
-    for x in clean.iter_mut() {
-        if !x.is_finite() {
-            *x = 0.0;
-        }
-    }
-    Pose::new(model, segments, &clean).inertia(model, segments, out);
+    pose_at(model, segments, q).inertia(model, segments, out);
     for x in out.iter_mut() {
         *x = finite_or_zero(*x).max(0.0);
     }
