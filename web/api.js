@@ -43,7 +43,7 @@ export async function request(method, path, body, opts = {}) {
   let res;
   try {
     res = await fetch(API + path, init);
-  } catch (e) {
+  } catch {
     throw new ApiError(0, { detail: ctrl.signal.aborted ? 'The server did not answer in time' : 'Cannot reach the server' });
   } finally {
     clearTimeout(timer);
@@ -82,13 +82,17 @@ export const me = async (opts = { allow401: true }) => {
 
 // ---- patients ----
 export const listPatients = () => request('GET', '/patients');
+export const getPatient = (id) => request('GET', `/patients/${enc(id)}`);
 export const createPatient = (p) => request('POST', '/patients', p);
 
 // ---- devices ----
 export const listDevices = () => request('GET', '/devices');
 export const getDevice = (id) => request('GET', `/devices/${enc(id)}`);
+export const deviceExercises = (id) => request('GET', `/devices/${enc(id)}/exercises`);
 export const estop = (id) => request('POST', `/devices/${enc(id)}/estop`, undefined, { timeoutMs: 4000 });
 export const resetDevice = (id) => request('POST', `/devices/${enc(id)}/reset`);
+export const rrp3Workspace = (geometry, gridN = 41) =>
+  request('POST', '/kinematics/rrp3/workspace', { theta_rad: 0, grid_n: gridN, ...(geometry ? { geometry } : {}) });
 
 // ---- sessions and exercises ----
 export const createSession = (patientId, deviceId) =>
@@ -100,6 +104,45 @@ export const exerciseAction = (sid, eid, action) =>
   request('POST', `/sessions/${enc(sid)}/exercises/${enc(eid)}/${action}`);
 export const telemetryCsvUrl = (sid, eid) =>
   `${API}/sessions/${enc(sid)}/exercises/${enc(eid)}/telemetry.csv`;
+
+// ---- headless simulation (dry run) ----
+export const simulate = (body) => request('POST', '/simulations', body, { timeoutMs: 60000 });
+
+/**
+ * Streams a simulation's telemetry CSV and keeps one row every `everyS` seconds:
+ * `{columns: [...], rows: [[t_s, ...numbers]]}` (text columns such as `phase` become NaN).
+ */
+export async function simulationSeries(id, everyS = 0.02) {
+  const res = await fetch(`${API}/simulations/${enc(id)}/telemetry.csv`, { credentials: 'same-origin', cache: 'no-store' });
+  if (!res.ok) {
+    if (res.status === 401 && unauthorizedHandler) unauthorizedHandler(new ApiError(401, null));
+    throw new ApiError(res.status, { detail: `Could not read the dry run's telemetry (HTTP ${res.status})` });
+  }
+  const reader = res.body.pipeThrough(new TextDecoderStream()).getReader();
+  let columns = null;
+  const rows = [];
+  let rest = '';
+  let next = -Infinity;
+  const take = (line) => {
+    if (!line) return;
+    if (!columns) { columns = line.split(','); return; }
+    const comma = line.indexOf(',');
+    const t = Number(comma < 0 ? line : line.slice(0, comma));
+    if (!(t + 1e-9 >= next)) return;
+    next = t + everyS;
+    rows.push(line.split(',').map(Number));
+  };
+  for (;;) {
+    const { value, done } = await reader.read();
+    if (done) break;
+    const text = rest + value;
+    const lines = text.split('\n');
+    rest = lines.pop();
+    for (const l of lines) take(l.trim());
+  }
+  take(rest.trim());
+  return { columns: columns || [], rows };
+}
 
 /** Same-origin WebSocket URL (ws: or wss: from the page's own scheme). */
 export function telemetryWsUrl(deviceId, rateHz = 50) {

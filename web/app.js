@@ -1,30 +1,36 @@
-// exoarm therapist dashboard — entry module.
+// exoarm therapist dashboard — entry module: login gating, screens, telemetry wiring, rendering.
 import * as api from './api.js';
-import { state, update, subscribe, exerciseActive } from './store.js';
+import { state, update, subscribe, exerciseActive, SCREENS } from './store.js';
 import { TelemetryClient } from './telemetry.js';
 import { showMsg } from './format.js';
 import { initLogin, resetLogin } from './views/login.js';
 import { renderTopbar } from './views/topbar.js';
-import { initPatients, loadPatients, renderPatients } from './views/patients.js';
-import { initDevices, loadDevices, refreshDevice, renderDevices } from './views/devices.js';
-import { initSession, renderSession, restoreSession, forget } from './views/session.js';
+import { initPatients, loadPatients, loadHistory, renderPatients } from './views/patients.js';
+import { initDevices, loadDevices, loadCatalog, refreshDevice, renderDevices } from './views/devices.js';
+import { initSession, renderSession, restoreSession, refreshSession, forget, observeDeviceSession } from './views/session.js';
 import { initExercise, renderExercise, watchExercise, stopWatching, onDeviceState, onExerciseMessage } from './views/exercise.js';
+import { initDryRun, renderDryRun } from './views/dryrun.js';
 import { initSafety, renderSafety, showEvent, homingSamples, startHoming, endHoming } from './views/safety.js';
-import { initLive, ensurePlot, pushSamples, setConnStatus, telemetryGap } from './views/live.js';
-import { renderMetrics } from './views/metrics.js';
+import { initLive, pushSamples, setConnStatus, telemetryGap, configureDevice, configureTracking, setVisible } from './views/live.js';
+import { renderSummary } from './views/summary.js';
 
 const $ = (id) => document.getElementById(id);
 const CONTROL_ROLES = new Set(['therapist', 'admin']);
+const AUTH_CHECK_MS = 60000;
 
 let authCheckPending = false;
+let expiredUser = null; // the user whose login expired: the same user logging in again resumes
 
 const telemetry = new TelemetryClient({
   onStatus: ({ status, retryInS }) => {
     const wasLive = state.conn.status === 'live';
     update({ conn: { status, retryInS }, deviceStateLive: status === 'live' });
     setConnStatus(status);
-    // (Re)connected: changes may have been missed while away — re-read the device.
-    if (status === 'live' && !wasLive && state.deviceId) refreshDevice(state.deviceId);
+    // (Re)connected: changes may have been missed while away — re-read the device and session.
+    if (status === 'live' && !wasLive && state.deviceId) {
+      refreshDevice(state.deviceId);
+      if (state.session) refreshSession().catch(() => {});
+    }
   },
   onSamples: (samples) => { pushSamples(samples); homingSamples(samples); },
   onGap: () => telemetryGap(),
@@ -34,17 +40,27 @@ const telemetry = new TelemetryClient({
     const devices = state.devices.map((d) => (String(d.id) === String(state.deviceId) ? { ...d, state: devState } : d));
     update({ deviceState: devState, devices });
     onDeviceState(devState);
+    if (!state.canControl && state.deviceId) refreshDevice(state.deviceId); // which session / exercise now
   },
   onEvent: (msg) => showEvent(msg),
   onExercise: (msg) => onExerciseMessage(msg),
   onDisconnect: () => checkAuth(),
 });
 
-/** After a dropped WebSocket, find out whether the login has expired (the upgrade hides a 401). */
+/** Find out whether the login has expired (a WebSocket upgrade cannot report a 401). */
 async function checkAuth() {
-  if (authCheckPending || !state.user) return;
+  if (authCheckPending || !state.user || document.body.dataset.view !== 'app') return;
   authCheckPending = true;
   try { await api.me({ allow401: false }); } catch { /* 401 → onUnauthorized */ } finally { authCheckPending = false; }
+}
+
+function go(screen) {
+  if (!SCREENS.includes(screen)) screen = 'patients';
+  const patch = { screen };
+  if (screen === 'summary') patch.summaryUnseen = false;
+  update(patch);
+  if (location.hash !== `#${screen}`) history.replaceState(null, '', `#${screen}`);
+  window.scrollTo(0, 0);
 }
 
 const ctx = {
@@ -52,22 +68,54 @@ const ctx = {
     $('global-error-text').textContent = msg;
     $('global-error').hidden = false;
   },
+  go,
   selectDevice(id, { force = false } = {}) {
     id = id ? String(id) : '';
-    if (state.session && !force) return; // the session's device is fixed
+    if (state.session && !force && state.canControl) return; // the session's device is fixed
+    if (state.session && !state.canControl) update({ session: null, exercise: null, results: null }); // stop watching it
     if (id === state.deviceId && !force && telemetry.deviceId != null) return;
     const dev = state.devices.find((d) => String(d.id) === id);
-    update({ deviceId: id, deviceState: dev ? dev.state : null, deviceStateLive: false });
+    update({ deviceId: id, deviceState: dev ? dev.state : null, deviceStateLive: false, deviceDetail: null, catalog: null, dryRun: null });
     if (id) {
       telemetry.connect(id, 50);
       refreshDevice(id);
+      loadCatalog(id);
     } else {
       telemetry.stop();
     }
   },
+  refreshDevices: () => loadDevices(ctx),
   onDeviceState: (s) => onDeviceState(s),
   watchExercise,
-  onLoggedIn: (user) => enterApp(user),
+  onSetupChanged() {
+    if (!exerciseActive(state.exercise)) configureTracking(null);
+    update({});
+  },
+  onExerciseStarted(exercise) {
+    configureTracking(exercise);
+    configureDevice();
+    go('live');
+  },
+  onExerciseEnded(ex, hasMetrics) {
+    if (hasMetrics) configureTracking(ex, ex.metrics);
+    configureDevice();
+    if (!hasMetrics) return;
+    if (state.screen === 'live' && (ex.state === 'completed' || ex.state === 'stopped')) go('summary');
+    else if (state.screen !== 'summary') update({ summaryUnseen: true });
+  },
+  async showSessionSummary(id) {
+    try {
+      const s = await api.getSession(id);
+      update({ results: { sessionId: s.id, exercises: s.exercises || [], safety_events: s.safety_events || [], state: s.state, started_at: s.started_at } });
+      go('summary');
+    } catch (e) {
+      if (e.status !== 401) ctx.showError(`Could not load session ${id}: ${e.message}`);
+    }
+  },
+  onLoggedIn: (user) => {
+    if (expiredUser && user && String(user.id) === String(expiredUser.id)) resumeApp(user);
+    else { teardown(); enterApp(user); }
+  },
 };
 
 function showView(name) {
@@ -81,39 +129,75 @@ function teardown() {
   telemetry.stop();
   endHoming();
   stopWatching();
+  expiredUser = null;
   update({
-    user: null, canControl: false, patients: [], patientId: '', devices: [], deviceId: '',
-    deviceState: null, deviceStateLive: false, session: null, exercise: null, results: null,
+    user: null, canControl: false, patients: [], patientId: '', history: null, devices: [], deviceId: '',
+    deviceDetail: null, catalog: null, deviceState: null, deviceStateLive: false, session: null, exercise: null,
+    results: null, dryRun: null, summaryUnseen: false,
   });
 }
 
-function showLogin(notice) {
-  teardown();
-  showView('login');
-  resetLogin(notice);
-}
-
-async function enterApp(user) {
+function setUser(user) {
   const canControl = !!user && CONTROL_ROLES.has(user.role);
   document.body.dataset.readonly = String(!canControl);
   document.body.dataset.role = user && user.role ? user.role : '';
   update({ user, canControl });
+}
+
+async function enterApp(user) {
+  setUser(user);
+  const fromHash = location.hash.replace('#', '');
+  update({ screen: SCREENS.includes(fromHash) ? fromHash : 'patients' });
   showView('app');
-  ensurePlot();
   await Promise.all([loadPatients(ctx), loadDevices(ctx)]);
   if (state.user) await restoreSession(ctx);
+  if (!state.deviceId && state.devices.length === 1) ctx.selectDevice(String(state.devices[0].id));
+  if (state.patientId) loadHistory(state.patientId);
 }
+
+/** The same user logged in again after an expiry: everything on the page is as it was. */
+async function resumeApp(user) {
+  expiredUser = null;
+  setUser(user);
+  showView('app');
+  if (state.deviceId) telemetry.connect(state.deviceId, 50);
+  await Promise.all([loadPatients(ctx), loadDevices(ctx)]);
+  if (state.session) { refreshSession().catch(() => {}); if (exerciseActive(state.exercise)) watchExercise(); }
+}
+
+/** Login expired: the login screen over the page, which keeps its state for the same user. */
+function expired() {
+  if (document.body.dataset.view !== 'app') return;
+  expiredUser = state.user;
+  const moving = exerciseActive(state.exercise) || ['running', 'paused', 'stopping'].includes(state.deviceState);
+  telemetry.stop();
+  stopWatching();
+  showView('login');
+  if (state.user) $('login-username').value = state.user.username;
+  resetLogin('Your login has expired. Log in again to carry on where you were.' +
+    (moving ? ' The device may still be moving: use the hardware emergency stop if needed.' : ''));
+}
+
+let deviceKey = '';
+let lastScreen = '';
 
 function render(s) {
   if (document.body.dataset.view !== 'app') return;
   document.body.dataset.session = s.session ? 'open' : 'none';
+  document.body.dataset.screen = s.screen;
+  for (const name of SCREENS) $(`screen-${name}`).hidden = name !== s.screen;
+  if (s.screen !== lastScreen) { lastScreen = s.screen; setVisible(s.screen === 'live'); }
+  const dk = JSON.stringify([s.deviceId, s.deviceDetail && s.deviceDetail.id, s.session && s.session.patient_id]);
+  if (dk !== deviceKey) { deviceKey = dk; configureDevice(); } else configureTracking();
+  if (!s.canControl && s.deviceDetail) observeDeviceSession(s.deviceDetail, ctx);
   renderTopbar(s);
   renderPatients(s);
   renderDevices(s);
   renderSession(s);
   renderExercise(s);
+  renderDryRun(s);
   renderSafety(s);
-  renderMetrics(s);
+  renderSummary(s);
 }
 
 async function boot() {
@@ -122,31 +206,32 @@ async function boot() {
   initDevices(ctx);
   initSession(ctx);
   initExercise(ctx);
+  initDryRun(ctx);
   initSafety(ctx);
   initLive();
   subscribe(render);
+  for (const b of document.querySelectorAll('.tab')) b.addEventListener('click', () => go(b.dataset.screen));
+  window.addEventListener('hashchange', () => { if (state.user) go(location.hash.replace('#', '')); });
   $('global-error-dismiss').addEventListener('click', () => { $('global-error').hidden = true; });
   $('logout-button').addEventListener('click', async () => {
     $('logout-button').disabled = true;
     try { await api.logout(); } catch { /* leave anyway */ }
     $('logout-button').disabled = false;
     forget();
-    showLogin('');
+    teardown();
+    showView('login');
+    resetLogin('');
   });
-
-  // Any 401 after login: back to the login screen.
-  api.onUnauthorized(() => {
-    if (document.body.dataset.view !== 'app') return;
-    const moving = exerciseActive(state.exercise) || ['running', 'paused', 'stopping'].includes(state.deviceState);
-    showLogin('Your login has expired. Please log in again.' +
-      (moving ? ' The device may still be moving: use the hardware emergency stop if needed.' : ''));
-  });
+  api.onUnauthorized(expired);
+  setInterval(checkAuth, AUTH_CHECK_MS);
+  document.addEventListener('visibilitychange', () => { if (document.visibilityState === 'visible') checkAuth(); });
 
   try {
     const user = await api.me();
     await enterApp(user);
   } catch (e) {
-    showLogin(e.status === 401 ? '' : `Cannot check the login: ${e.message}`);
+    showView('login');
+    resetLogin(e.status === 401 ? '' : `Cannot check the login: ${e.message}`);
   }
 }
 

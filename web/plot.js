@@ -1,123 +1,154 @@
-// Live plot of the GH centre: reference vs measured x and z (mm) over the last 10 s.
+// uPlot charts: a scrolling live chart (last N seconds) and a static one (dry-run preview).
 
 import uPlot from './vendor/uplot/uPlot.esm.js';
 
-const WINDOW_S = 10;
-const KEEP_S = WINDOW_S + 1;
-const COLORS = { x: '#0072b2', z: '#d55e00' };
+export const COLORS = ['#0072b2', '#d55e00', '#009e73', '#cc79a7', '#6a3d9a', '#8a6d00'];
+export const LIMIT_COLOR = '#c00000';
 
-/** m → mm, or null when absent/null/non-finite (uPlot draws a gap). */
-const mm = (v) => (typeof v === 'number' && Number.isFinite(v) ? v * 1000 : null);
+/** The smallest of 1, 2, 2.5, 5 × 10^k at least `v` (so the axis has ticks at its ends). */
+function niceCeil(v) {
+  const p = 10 ** Math.floor(Math.log10(v));
+  for (const m of [1, 2, 2.5, 5, 10]) if (m * p >= v - 1e-12) return m * p;
+  return 10 * p;
+}
 
-export class GhPlot {
-  constructor(container) {
-    this.el = container;
-    this.data = [[], [], [], [], []]; // t_s, ref x, pos x, ref z, pos z
-    this.u = null;
-    this.pending = false;
-    this.ro = null;
-  }
+function yRange(minSpan) {
+  return (u, min, max) => {
+    if (min == null || max == null || !Number.isFinite(min) || !Number.isFinite(max)) return [-minSpan / 2, minSpan / 2];
+    const half = niceCeil(Math.max(((max - min) / 2) * 1.4, minSpan / 2)); // ≥ the data even with the centre rounded
+    const mid = Math.round((min + max) / 2 / (half / 2)) * (half / 2);
+    return [mid - half, mid + half];
+  };
+}
 
-  /** Create the chart once the container has a size. */
-  ensure() {
-    if (this.u) return;
-    const width = Math.max(300, this.el.clientWidth || 600);
-    const self = this;
-    const opts = {
-      width,
-      height: 280,
-      pxAlign: false,
-      cursor: { show: false },
-      legend: { show: true, live: false },
-      scales: {
-        x: {
-          time: false,
-          range: () => {
-            const t = self.data[0];
-            const tmax = t.length ? t[t.length - 1] : WINDOW_S;
-            return [tmax - WINDOW_S, tmax];
-          },
-        },
-        mm: {
-          range: (u, min, max) => {
-            if (min == null || max == null || !Number.isFinite(min) || !Number.isFinite(max)) return [-10, 10];
-            const mid = (min + max) / 2;
-            const half = Math.max(((max - min) / 2) * 1.15, 5);
-            return [mid - half, mid + half];
-          },
-        },
-      },
-      axes: [
-        { label: 'time (s)', stroke: '#111', grid: { stroke: '#e0e0e0' }, ticks: { stroke: '#999' } },
-        { scale: 'mm', label: 'GH centre (mm)', stroke: '#111', grid: { stroke: '#e0e0e0' }, ticks: { stroke: '#999' } },
-      ],
-      series: [
-        { label: 't (s)' },
-        { label: 'x ref', scale: 'mm', stroke: COLORS.x, width: 2, dash: [8, 6], spanGaps: false, points: { show: false } },
-        { label: 'x', scale: 'mm', stroke: COLORS.x, width: 2.5, spanGaps: false, points: { show: false } },
-        { label: 'z ref', scale: 'mm', stroke: COLORS.z, width: 2, dash: [8, 6], spanGaps: false, points: { show: false } },
-        { label: 'z', scale: 'mm', stroke: COLORS.z, width: 2.5, spanGaps: false, points: { show: false } },
-      ],
-    };
-    this.u = new uPlot(opts, this.data, this.el);
-    if ('ResizeObserver' in window) {
-      this.ro = new ResizeObserver(() => {
-        const w = this.el.clientWidth;
-        if (this.u && w > 0 && Math.abs(w - this.u.width) > 2) this.u.setSize({ width: w, height: 280 });
-      });
-      this.ro.observe(this.el);
-    }
-  }
+/**
+ * @param {{label: string, unit: string, series: {label, color, dash?, width?}[], height?: number,
+ *          minSpan?: number, zeroBased?: boolean}} spec
+ */
+function options(spec, width, xRange) {
+  const axisFont = '13px system-ui, sans-serif';
+  return {
+    width,
+    height: spec.height || 120,
+    pxAlign: false,
+    cursor: { show: false },
+    legend: { show: false },
+    scales: {
+      x: { time: false, range: xRange },
+      y: spec.zeroBased
+        ? { range: (u, min, max) => [0, Math.max(spec.minSpan || 1, (max || 0) * 1.15)] }
+        : { range: yRange(spec.minSpan || 1) },
+    },
+    axes: [
+      { stroke: '#111', font: axisFont, size: 26, space: 50, grid: { stroke: '#e3e3e3' }, ticks: { stroke: '#999' } },
+      { stroke: '#111', font: axisFont, size: 54, space: 16, label: spec.unit, labelSize: 16, labelFont: 'bold 13px system-ui, sans-serif', grid: { stroke: '#e3e3e3' }, ticks: { stroke: '#999' } },
+    ],
+    series: [
+      {},
+      ...spec.series.map((s) => ({
+        label: s.label, stroke: s.color, width: s.width || 2, dash: s.dash, spanGaps: false, points: { show: false },
+      })),
+    ],
+  };
+}
 
-  /** Append telemetry samples (each `{t_s, ref:{gh_x_m,...}, pos:{...}}`). */
-  push(samples) {
-    for (const s of samples) {
-      if (!s || typeof s.t_s !== 'number' || !Number.isFinite(s.t_s)) continue;
+function titled(container, spec) {
+  const box = document.createElement('div');
+  box.className = 'chart';
+  const t = document.createElement('div');
+  t.className = 'chart-title';
+  t.textContent = spec.label;
+  const plot = document.createElement('div');
+  box.append(t, plot);
+  container.append(box);
+  return { box, plot };
+}
+
+/** A chart of the last `windowS` seconds; `push(t, values)`, then `redraw()` once per frame. */
+export class LiveChart {
+  constructor(container, spec, windowS = 10) {
+    this.spec = spec;
+    this.windowS = windowS;
+    this.n = spec.series.length;
+    this.data = Array.from({ length: this.n + 1 }, () => []);
+    const { box, plot } = titled(container, spec);
+    this.box = box;
+    const width = Math.max(200, container.clientWidth || 480);
+    this.u = new uPlot(options(spec, width, () => {
       const t = this.data[0];
-      const last = t.length ? t[t.length - 1] : -Infinity;
-      if (s.t_s < last - 0.5) this.clear();       // device clock restarted
-      else if (s.t_s <= last) continue;           // duplicate / out of order
-      const ref = s.ref || {};
-      const pos = s.pos || {};
-      this.data[0].push(s.t_s);
-      this.data[1].push(mm(ref.gh_x_m));
-      this.data[2].push(mm(pos.gh_x_m));
-      this.data[3].push(mm(ref.gh_z_m));
-      this.data[4].push(mm(pos.gh_z_m));
-    }
-    this._trim();
-    this._schedule();
+      const tmax = t.length ? t[t.length - 1] : this.windowS;
+      return [tmax - this.windowS, tmax];
+    }), this.data, plot);
+    this.dirty = false;
   }
 
-  /** Insert a break so the line does not bridge missing data (e.g. a telemetry gap). */
+  push(t, values) {
+    const prev = this.data[0];
+    if (prev.length && t <= prev[prev.length - 1]) {
+      if (t < prev[prev.length - 1] - 0.5) this.clear(); // the device clock restarted
+      else return; // a duplicate
+    }
+    this.data[0].push(t);
+    for (let i = 0; i < this.n; i++) {
+      const v = values[i];
+      this.data[i + 1].push(typeof v === 'number' && Number.isFinite(v) ? v : null);
+    }
+    this.dirty = true;
+  }
+
+  /** A break so the line does not bridge missing data. */
   gap() {
-    const t = this.data[0];
-    if (!t.length) return;
-    const last = t[t.length - 1];
-    t.push(last + 1e-6);
-    for (let i = 1; i < 5; i++) this.data[i].push(null);
+    const ts = this.data[0];
+    if (!ts.length) return;
+    ts.push(ts[ts.length - 1] + 1e-6);
+    for (let i = 1; i <= this.n; i++) this.data[i].push(null);
+    this.dirty = true;
   }
 
   clear() {
-    this.data = [[], [], [], [], []];
-    this._schedule();
+    this.data = Array.from({ length: this.n + 1 }, () => []);
+    this.dirty = true;
   }
 
-  _trim() {
-    const t = this.data[0];
-    if (!t.length) return;
-    const cutoff = t[t.length - 1] - KEEP_S;
-    let n = 0;
-    while (n < t.length && t[n] < cutoff) n++;
-    if (n > 0) for (const a of this.data) a.splice(0, n);
+  /** Redraw if anything changed; returns whether it drew. */
+  redraw() {
+    if (!this.dirty) return false;
+    this.dirty = false;
+    const ts = this.data[0];
+    if (ts.length) {
+      const cutoff = ts[ts.length - 1] - this.windowS - 1;
+      let k = 0;
+      while (k < ts.length && ts[k] < cutoff) k++;
+      if (k > 0) for (const a of this.data) a.splice(0, k);
+    }
+    this.u.setData(this.data);
+    return true;
   }
 
-  _schedule() {
-    if (this.pending) return;
-    this.pending = true;
-    requestAnimationFrame(() => {
-      this.pending = false;
-      if (this.u) this.u.setData(this.data);
-    });
+  resize(width) {
+    if (width > 0 && Math.abs(width - this.u.width) > 2) this.u.setSize({ width, height: this.u.height });
   }
+
+  destroy() { this.u.destroy(); this.box.remove(); }
+}
+
+/** A static chart of whole series: `data = [xs, ...ys]`. */
+export function staticChart(container, spec, data) {
+  const { box, plot } = titled(container, spec);
+  const width = Math.max(200, container.clientWidth || 480);
+  const u = new uPlot(options(spec, width, (u2, min, max) => [min, max]), data, plot);
+  return { u, box, destroy() { u.destroy(); box.remove(); } };
+}
+
+/** Keep charts as wide as their container. */
+export function autoResize(container, charts) {
+  if (!('ResizeObserver' in window)) return;
+  const ro = new ResizeObserver(() => {
+    const w = container.clientWidth;
+    for (const c of charts()) {
+      const u = c.u;
+      if (u && w > 0 && Math.abs(w - u.width) > 2) u.setSize({ width: w, height: u.height });
+    }
+  });
+  ro.observe(container);
 }

@@ -1,19 +1,30 @@
 // Tiny observable store: views subscribe and re-render from the whole state.
 
+export const SCREENS = ['patients', 'session', 'live', 'summary'];
+
 export const state = {
   user: null,            // {id, username, role}
   canControl: false,     // therapist/admin: device control; clinician: read-only
+  screen: 'patients',    // one of SCREENS
   patients: [],
   patientId: '',
+  patientQuery: '',
+  patientMode: 'view',   // view | create (the right-hand card of the patients screen)
+  history: null,         // {patientId, sessions: [...], note}
   devices: [],
   deviceId: '',
+  deviceDetail: null,    // GET /devices/{id} of the selected device (geometry, limits, force channels)
   deviceState: null,     // last known device state (idle|running|paused|stopping|estop|fault)
   deviceStateLive: false,// true while it comes from a live telemetry connection
+  catalog: null,         // GET /devices/{id}/exercises of the selected device
   conn: { status: 'offline', retryInS: 0 }, // offline|connecting|live|stale|lost
-  session: null,         // {id, state, patient_id?, device_id?, exercises?}
-  exercise: null,        // the current/last exercise {id, state, ...}
-  results: null,         // {sessionId, exercises: [...]} from GET /sessions/{id}
+  session: null,         // {id, state, patient_id, device_id, ...}
+  exercise: null,        // the current/last exercise {id, type, mode, params, state, ...}
+  results: null,         // {sessionId, exercises: [...], safety_events: [...]} from GET /sessions/{id}
   homing: false,         // after a reset: the device returns to its home pose (still "idle" on the API)
+  setup: { type: '', mode: '' },
+  dryRun: null,          // {key, status: running|done|error, result, series, tracked, truncated, error}
+  summaryUnseen: false,  // an exercise ended since the summary was last shown
 };
 
 const listeners = new Set();
@@ -36,6 +47,10 @@ export function update(patch) {
 
 export const selectedDevice = () => state.devices.find((d) => String(d.id) === String(state.deviceId)) || null;
 export const selectedPatient = () => state.patients.find((p) => String(p.id) === String(state.patientId)) || null;
+export const sessionPatient = () => {
+  const id = state.session ? state.session.patient_id : state.patientId;
+  return state.patients.find((p) => String(p.id) === String(id)) || null;
+};
 
 /** Exercise states that mean "still under way" (anything else, or an ended_at, means it ended). */
 const ACTIVE = new Set(['pending', 'starting', 'running', 'paused', 'stopping']);

@@ -8,6 +8,7 @@
 // channels); iterator chains would obscure the equations.
 #![allow(clippy::needless_range_loop)]
 
+pub mod characterization;
 pub mod clock;
 pub mod control_law;
 pub mod device;

@@ -192,7 +192,9 @@ mod tests {
         // Three cycles at 0.5 Hz: 6 s, one sample per millisecond.
         assert_relative_eq!(r.sim_time_s, 6.0, epsilon = 0.01);
         assert!((5990..=6010).contains(&n), "{n} samples");
-        assert!(max_error < 5e-4, "max |error| {max_error} m");
+        // 20 N/mm against the assembled 3RRP's Coulomb friction (≈ 11 N, 000 Table 4.8):
+        // about 0.55 mm.
+        assert!(max_error < 8e-4, "max |error| {max_error} m");
         assert!(r.events.is_empty(), "{:?}", r.events);
     }
 

@@ -174,9 +174,10 @@ fn circle_tracking_rms() {
         m.max_abs_error["gh_z_m"] * 1e3,
         m.rms_error["flexion_rad"].to_degrees()
     );
-    // Measured 0.11 mm RMS / 0.18 mm max in both axes (seed 42); bound with ~2× margin.
-    assert!(rx < 0.25e-3 && rz < 0.25e-3, "RMS {rx} {rz}");
-    assert!(m.max_abs_error["gh_x_m"] < 0.5e-3 && m.max_abs_error["gh_z_m"] < 0.5e-3);
+    // Measured 0.38 mm RMS / 0.58 mm max in both axes (seed 42): mostly the 3RRP's Coulomb
+    // friction (≈ 11 N, calibrated to 000 Table 4.8) against 20 N/mm; bound with ~1.5× margin.
+    assert!(rx < 0.6e-3 && rz < 0.6e-3, "RMS {rx} {rz}");
+    assert!(m.max_abs_error["gh_x_m"] < 0.9e-3 && m.max_abs_error["gh_z_m"] < 0.9e-3);
     assert_eq!(m.repetitions, 5);
     // The GH centre really went round: range of motion ≈ 2 A in both axes.
     assert!((m.range_of_motion["gh_x_m"] - 0.04).abs() < 0.002);
@@ -334,7 +335,12 @@ fn reset_only_at_rest_then_homes_back() {
     let mut b = arm_bench();
     b.command(1, Command::Estop).unwrap();
     b.tick();
-    // Limp: gravity pulls the end effector down, so it is moving right after the e-stop.
+    // Limp, and shoved downwards: the friction (≈ 11 N vertically, 000 Table 4.8) brakes it
+    // against its 0.7 kg weight, so it is still moving 0.1 s later. (Unshoved, the calibrated
+    // friction holds the limp end effector where it is.)
+    let sim = &mut b.rt.hardware_mut().inner;
+    let pose = sim.pose();
+    sim.set_state(pose, Vector3::new(0.0, -0.6, 0.0)).unwrap();
     b.run_s(0.1);
     assert!(!b.rt.at_rest());
     assert_eq!(
@@ -343,7 +349,7 @@ fn reset_only_at_rest_then_homes_back() {
             reason: "the device is still moving; wait until it is at rest"
         })
     );
-    // Wait until it rests on the end stop.
+    // Wait until it rests.
     let mut waited = 0.0;
     while !b.rt.at_rest() {
         b.tick();
@@ -357,16 +363,18 @@ fn reset_only_at_rest_then_homes_back() {
     assert_eq!(states(&b.take_events()), [DeviceState::Idle]);
     let low = b.tick();
     assert!(
-        low.position[assiston::GH_Z] < -0.1,
-        "fell to the end stop: {}",
+        low.position[assiston::GH_Z] < -0.03,
+        "pushed down: {}",
         low.position[assiston::GH_Z]
     );
-    // Homing: at most 10 s, then the device is back home and accepts an exercise.
+    // Homing: at most 10 s, then the device is back home and accepts an exercise. The idle
+    // hold (2000 N/m) approaching from below stops where it no longer beats the 3RRP's
+    // friction (≈ 11 N, 000 Table 4.8): up to 5.7 mm short.
     b.run_s(10.5);
     let s = b.tick();
     assert_eq!(s.state, DeviceState::Idle);
     assert!(
-        s.position[assiston::GH_Z].abs() < 0.003,
+        s.position[assiston::GH_Z].abs() < 0.008,
         "{}",
         s.position[assiston::GH_Z]
     );
@@ -585,11 +593,15 @@ fn unpowered_plant_energy_does_not_grow() {
         prev = e;
     }
     assert!(prev < e0, "friction dissipates: {e0} -> {prev}");
+    // The 3RRP's Coulomb friction (≈ 11 N vertically, 000 Table 4.8) exceeds the 0.7 kg end
+    // effector's weight: the limp device comes to rest where friction stops it instead of
+    // falling onto its end stop (passively safe under power loss, 000 §1).
     assert!(
-        sim.pose().z_m < -0.1,
-        "it fell onto the end stop: {:?}",
-        sim.pose()
+        sim.velocity().norm() < 1e-6,
+        "it came to rest: {:?}",
+        sim.velocity()
     );
+    assert!(sim.pose().z_m > -0.1, "held up: {:?}", sim.pose());
 }
 
 #[test]

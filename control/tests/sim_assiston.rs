@@ -458,11 +458,13 @@ fn torque_steps_give_the_documented_accelerations() {
     });
     close(a, 2.0 / p.abduction.inertia_kgm2(), "abduction");
     close(a, 2.0 / 0.5, "abduction vs 0.5 kg·m²");
-    // Internal/external rotation: 0.05 kg·m², two motors.
+    // Internal/external rotation: 0.032 kg·m² (two motors; calibrated to the 0.85° RMS of
+    // 000 Fig. 5.3, see the plant's defaults).
     let a = accel(enabled(&[(assiston::IE_ROTATION, 1.0)]), &|s| {
         s.joint_velocity(assiston::IE_ROTATION)
     });
-    close(a, 1.0 / 0.05, "ie rotation");
+    close(a, 1.0 / p.ie_rotation.inertia_kgm2(), "ie rotation");
+    close(a, 1.0 / 0.0321, "ie rotation vs 0.032 kg·m²");
     // Elbow inside the backlash: only the motor side (50² × 1.4e-5 = 0.035 kg·m²) accelerates.
     let mut sim = AssistOnArmSim::with_device_params(p, 1);
     let mut f = started(&mut sim);
@@ -495,6 +497,20 @@ fn torque_steps_give_the_documented_accelerations() {
         &|s| s.velocity()[0],
     );
     close(a, 4.0 / 2.0, "3RRP x");
+    // Assembled (000 §4.3): the distal modules add their task inertia, 4.8 kg in x.
+    let assembled = no_gravity(AssistOnArmParams::assembled().frictionless());
+    let mut sim = AssistOnArmSim::with_device_params(assembled, 1);
+    let mut f = started(&mut sim);
+    sim.write(
+        0.0,
+        &enabled(&[
+            (assiston::Q1, tau[0]),
+            (assiston::Q2, tau[1]),
+            (assiston::Q3, tau[2]),
+        ]),
+    );
+    sim.read(H, &mut f);
+    close(sim.velocity()[0] / H, 4.0 / 4.8, "assembled 3RRP x");
     // A body's added inertia adds to the joint's: 0.5 + 0.5 kg·m².
     let mut body = TestBody::new();
     body.inertia[assiston::ABDUCTION] = 0.5;

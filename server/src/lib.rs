@@ -9,11 +9,14 @@
 #![recursion_limit = "256"]
 
 pub mod auth;
+pub mod characterization_report;
 pub mod configuration;
 pub mod db;
+pub mod demo;
 pub mod domain;
 pub mod error;
 pub mod json;
+pub mod patient_report;
 pub mod realtime;
 pub mod routes;
 pub mod startup;

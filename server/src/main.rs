@@ -1,8 +1,8 @@
-//! The `exoarm` command: `serve` (the default), `user add`.
+//! The `exoarm` command: `serve` (the default), `user add`, `demo seed`, `characterize`.
 
 use std::io::Read;
 use std::net::SocketAddr;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use clap::{Args, Parser, Subcommand};
@@ -33,6 +33,25 @@ enum Cmd {
     User {
         #[command(subcommand)]
         command: UserCmd,
+    },
+    /// Demo data: users, patients and weeks of simulated therapy sessions.
+    Demo {
+        #[command(subcommand)]
+        command: DemoCmd,
+    },
+    /// Run a digital-twin characterization experiment and print its JSON result, or `all`:
+    /// write the HTML report to `--out` and print the table.
+    Characterize {
+        /// Experiment name, or `all`.
+        #[arg(value_name = "EXPERIMENT|all", value_parser = experiment_names())]
+        experiment: String,
+        /// Where `all` writes the HTML report.
+        #[arg(long, default_value = "characterization.html")]
+        out: PathBuf,
+        /// Parameters as a JSON object (missing keys take the thesis's values); with `all`,
+        /// every experiment reads its own keys.
+        #[arg(long, value_name = "JSON")]
+        params: Option<String>,
     },
 }
 
@@ -66,6 +85,23 @@ enum UserCmd {
         /// Read the password from standard input (required: never on the command line).
         #[arg(long, required = true)]
         password_stdin: bool,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+enum DemoCmd {
+    /// Create a therapist and a clinician (passwords printed once) and three demo patients,
+    /// and store weeks of their sessions run through the headless simulator on a recovering
+    /// simulated patient: real telemetry and metrics, so reports show trends from data.
+    Seed {
+        #[arg(long, env = "EXOARM_DATABASE", default_value = Settings::DEFAULT_DATABASE)]
+        database: PathBuf,
+        /// Weeks of therapy, ending this week.
+        #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..=104))]
+        weeks: u32,
+        /// Sessions per week.
+        #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=7))]
+        sessions_per_week: u32,
     },
 }
 
@@ -131,6 +167,117 @@ async fn add_user(database: PathBuf, username: String, role: String) -> anyhow::
     Ok(())
 }
 
+async fn demo_seed(database: PathBuf, weeks: u32, sessions_per_week: u32) -> anyhow::Result<()> {
+    use exoarm_server::demo::{DemoPlan, seed};
+    use exoarm_server::patient_report::{self, Period, progress::Progress};
+    let pool = db::connect(&database).await?;
+    let plan = DemoPlan::ending_now(weeks, sessions_per_week);
+    let seeded = seed(&pool, &plan).await?;
+    for u in &seeded.users {
+        println!(
+            "created user `{}` ({}) with password: {}",
+            u.username,
+            u.role.as_str(),
+            u.password
+        );
+    }
+    println!("(shown once)");
+    for p in &seeded.patients {
+        println!(
+            "patient `{}` ({}, starting as {}): {} sessions, {} exercises, {} samples, {} safety events",
+            p.display_name, p.id, p.preset, p.sessions, p.exercises, p.samples, p.safety_events
+        );
+        let data = patient_report::load(&pool, &p.id, Period::default())
+            .await
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        let progress = Progress::compute(&data);
+        for s in progress.series.iter().filter(|s| s.primary) {
+            let wanted = matches!(
+                (s.metric.name, s.mode.as_str()),
+                ("range_of_motion", "active")
+                    | ("rms_error", "active")
+                    | ("sh_ratio", _)
+                    | ("mean_assistance", "active_assisted")
+                    | ("smoothness_sparc", "active")
+            );
+            let Some(t) = s.trend.as_ref().filter(|_| wanted) else {
+                continue;
+            };
+            let scale = if s.unit() == "rad" {
+                180.0 / std::f64::consts::PI
+            } else {
+                1.0
+            };
+            let unit = if s.unit() == "rad" { "°" } else { "" };
+            println!(
+                "  {:<17} {:<26} {:<16} first {:>7.3}{unit}  latest {:>7.3}{unit}  slope {:>+7.3}{unit}/week",
+                s.metric.name,
+                s.exercise_type,
+                s.mode,
+                t.first.1 * scale,
+                t.latest.1 * scale,
+                t.slope_per_week.unwrap_or(f64::NAN) * scale,
+            );
+        }
+    }
+    println!(
+        "seeded {} in {:.1} s",
+        database.display(),
+        seeded.wall_time_s
+    );
+    pool.close().await;
+    Ok(())
+}
+
+/// The accepted `characterize` arguments: the control crate's experiments and `all`.
+fn experiment_names() -> clap::builder::PossibleValuesParser {
+    use exoarm_control::characterization::EXPERIMENTS;
+    clap::builder::PossibleValuesParser::new(EXPERIMENTS.iter().copied().chain(["all"]))
+}
+
+/// Writes `text` to stdout; a closed pipe (`| head`) is not an error.
+fn print_stdout(text: &str) -> anyhow::Result<()> {
+    use std::io::Write;
+    match std::io::stdout().lock().write_all(text.as_bytes()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e.into()),
+        _ => Ok(()),
+    }
+}
+
+fn characterize(experiment: &str, out: &Path, params: Option<&str>) -> anyhow::Result<()> {
+    use exoarm_control::characterization::{self, EXPERIMENTS, ExperimentError};
+    use exoarm_server::characterization_report::{Report, render_html, render_text};
+    let params = match params {
+        None => serde_json::Map::new(),
+        Some(text) => match serde_json::from_str::<serde_json::Value>(text) {
+            Ok(serde_json::Value::Object(map)) => map,
+            Ok(_) => anyhow::bail!("--params: must be a JSON object"),
+            Err(e) => anyhow::bail!("--params: not valid JSON: {e}"),
+        },
+    };
+    if experiment == "all" {
+        let report = Report::compute(&params);
+        std::fs::write(out, render_html(&report))
+            .with_context(|| format!("writing {}", out.display()))?;
+        print_stdout(&render_text(&report))?;
+        eprintln!("wrote {}", out.display());
+        return Ok(());
+    }
+    if !EXPERIMENTS.contains(&experiment) {
+        anyhow::bail!(
+            "unknown experiment `{experiment}`; one of: {}, all",
+            EXPERIMENTS.join(", ")
+        );
+    }
+    match characterization::run(experiment, &params) {
+        Ok(result) => print_stdout(&format!("{}\n", serde_json::to_string_pretty(&result)?)),
+        Err(ExperimentError::Param(field, message)) => {
+            anyhow::bail!("--params: {field}: {message}")
+        }
+        Err(e @ ExperimentError::Unknown(_)) => anyhow::bail!("{experiment}: {e}"),
+    }
+}
+
 #[tokio::main]
 async fn main() -> anyhow::Result<()> {
     init_tracing();
@@ -147,5 +294,18 @@ async fn main() -> anyhow::Result<()> {
                     password_stdin: _,
                 },
         }) => add_user(database, username, role).await,
+        Some(Cmd::Demo {
+            command:
+                DemoCmd::Seed {
+                    database,
+                    weeks,
+                    sessions_per_week,
+                },
+        }) => demo_seed(database, weeks, sessions_per_week).await,
+        Some(Cmd::Characterize {
+            experiment,
+            out,
+            params,
+        }) => characterize(&experiment, &out, params.as_deref()),
     }
 }

@@ -75,6 +75,7 @@ impl Application {
             devices: Arc::new(Devices::new(devices)),
             recorder,
             shutdown: shutdown_rx,
+            characterization: Arc::default(),
         };
         let listener = TcpListener::bind(settings.bind)
             .await

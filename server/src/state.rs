@@ -3,6 +3,7 @@ use std::sync::Arc;
 use sqlx::SqlitePool;
 use tokio::sync::watch;
 
+use crate::characterization_report::ReportCache;
 use crate::realtime::Devices;
 use crate::telemetry::recorder::Recorder;
 
@@ -14,4 +15,6 @@ pub struct AppState {
     pub recorder: Recorder,
     /// Turns true when the server begins to shut down (WebSocket tasks end on it).
     pub shutdown: watch::Receiver<bool>,
+    /// The characterization report, computed on first request.
+    pub characterization: Arc<ReportCache>,
 }

@@ -76,6 +76,8 @@ async fn the_openapi_document_names_every_contract_path() {
         "/kinematics/oc5/inverse",
         "/simulations",
         "/simulations/{id}/telemetry.csv",
+        "/patients/{id}/progress",
+        "/patients/{id}/report",
     ] {
         assert!(doc["paths"].get(path).is_some(), "{path} is described");
     }

@@ -192,6 +192,47 @@ impl TestApp {
     pub async fn therapist(&self) -> Client {
         self.logged_in(Role::Therapist).await
     }
+
+    /// Stores `sessions` weekly demo sessions of demo patient `demo` (an index into
+    /// `exoarm_server::demo::PATIENTS`) for `patient_id`, through the same code path as
+    /// `exoarm demo seed` (headless simulator, the telemetry recorder), the first on
+    /// 2026-01-05. Returns what was stored.
+    pub async fn seed_demo_sessions(
+        &self,
+        patient_id: &str,
+        demo: usize,
+        sessions: u32,
+    ) -> exoarm_server::demo::SeededPatient {
+        use exoarm_server::demo::{DemoPlan, PATIENTS, seed_sessions};
+        use exoarm_server::telemetry::recorder::Recorder;
+        let username = format!("seeder-{}", rand_suffix());
+        self.create_user(&username, Role::Therapist).await;
+        let user = db::users::by_username(&self.pool, &username)
+            .await
+            .unwrap()
+            .expect("the seeding user exists");
+        let plan = DemoPlan {
+            weeks: sessions,
+            sessions_per_week: 1,
+            start: exoarm_server::time_fmt::parse_rfc3339("2026-01-05T00:00:00Z").unwrap(),
+            seed: 7,
+        };
+        let (recorder, writer) = Recorder::spawn(self.pool.clone());
+        let seeded = seed_sessions(
+            &self.pool,
+            &recorder,
+            patient_id,
+            &user.id,
+            &PATIENTS[demo],
+            &plan,
+            0,
+        )
+        .await
+        .expect("demo sessions are seeded");
+        drop(recorder);
+        writer.await.expect("the recorder finishes");
+        seeded
+    }
 }
 
 fn rand_suffix() -> String {
@@ -352,6 +393,21 @@ impl Client {
             );
             tokio::time::sleep(Duration::from_millis(50)).await;
         }
+    }
+
+    /// `GET /patients/{id}/report` with `query` (e.g. `format=pdf`).
+    pub async fn report(&self, patient_id: &str, query: &str) -> reqwest::Response {
+        self.get(&format!("/api/v1/patients/{patient_id}/report?{query}"))
+            .await
+    }
+
+    /// `GET /patients/{id}/progress` with `query`, asserting 200.
+    pub async fn progress(&self, patient_id: &str, query: &str) -> Value {
+        let r = self
+            .get(&format!("/api/v1/patients/{patient_id}/progress?{query}"))
+            .await;
+        assert_eq!(r.status(), StatusCode::OK);
+        body(r).await
     }
 
     pub async fn telemetry_csv(&self, session_id: &str, exercise_id: &str) -> reqwest::Response {

@@ -1,7 +1,8 @@
-// Device picker and device info (model, state, actuated vs measured DoFs).
+// Device picker and device info (model, state, actuated vs measured DoFs), plus the selected
+// device's details (geometry, limits, force channels) and exercise catalogue.
 import * as api from '../api.js';
 import { state, update, selectedDevice } from '../store.js';
-import { showMsg, fmtNum } from '../format.js';
+import { showMsg, h, dofLabel, fmtSi } from '../format.js';
 
 const $ = (id) => document.getElementById(id);
 
@@ -20,65 +21,88 @@ export async function loadDevices(ctx) {
     if (cur && !state.deviceStateLive) patch.deviceState = cur.state;
     update(patch);
     showMsg($('device-error'), '');
-    // Pick the only device automatically.
-    if (!state.deviceId && devices.length === 1) ctx.selectDevice(String(devices[0].id));
   } catch (e) {
     if (e.status !== 401) showMsg($('device-error'), `Could not load devices: ${e.message}`);
   }
 }
 
-/** Re-read one device (its state) after an action or a reconnect. */
+/** Re-read one device (its state and details) after an action or a reconnect. */
 export async function refreshDevice(id) {
   try {
     const d = await api.getDevice(id);
     if (!d || String(id) !== String(state.deviceId)) return;
     const devices = state.devices.map((x) => (String(x.id) === String(id) ? { ...x, ...d } : x));
-    update({ devices, deviceState: d.state ?? state.deviceState });
-  } catch { /* the banner/status shows the connection problem */ }
+    update({ devices, deviceDetail: d, deviceState: state.deviceStateLive ? state.deviceState : (d.state ?? state.deviceState) });
+  } catch { /* the status pill shows the connection problem */ }
+}
+
+/** The selected device's exercise catalogue (every type × mode with parameter specs). */
+export async function loadCatalog(id) {
+  try {
+    const c = await api.deviceExercises(id);
+    if (String(id) === String(state.deviceId)) update({ catalog: c });
+  } catch (e) {
+    if (e.status !== 401 && String(id) === String(state.deviceId)) showMsg($('device-error'), `Could not load the exercises of ${id}: ${e.message}`);
+  }
 }
 
 export function initDevices(ctx) {
-  $('device-select').addEventListener('change', (ev) => ctx.selectDevice(ev.target.value));
-  $('device-refresh').addEventListener('click', () => loadDevices(ctx));
+  $('device-list').addEventListener('click', (ev) => {
+    const b = ev.target.closest('button[data-device-id]');
+    if (b && !b.disabled) ctx.selectDevice(b.dataset.deviceId);
+  });
+  $('device-refresh').addEventListener('click', async () => {
+    await loadDevices(ctx);
+    if (state.deviceId) refreshDevice(state.deviceId);
+  });
 }
 
-function dofItem(d) {
-  const li = document.createElement('li');
-  const code = document.createElement('code');
-  code.textContent = d.name;
-  li.append(code);
-  const range = (typeof d.min === 'number' && typeof d.max === 'number') ? ` ${fmtNum(d.min)} … ${fmtNum(d.max)}` : '';
-  li.append(`${range} ${d.unit || ''}`.trimEnd());
-  li.dataset.dof = d.name;
-  return li;
-}
+const dofCount = (d) => {
+  const dofs = Array.isArray(d.dofs) ? d.dofs : [];
+  const a = dofs.filter((x) => x.kind === 'actuated').length;
+  return `${a} actuated, ${dofs.length - a} measured`;
+};
+
+let listKey = '';
+let dofKey = '';
 
 export function renderDevices(s) {
-  const sel = $('device-select');
-  const key = JSON.stringify(s.devices.map((d) => [d.id, d.model, d.state]));
-  if (sel.dataset.key !== key) {
-    sel.dataset.key = key;
-    sel.replaceChildren(new Option('— choose a device —', ''));
-    for (const d of s.devices) sel.add(new Option(`${modelName(d.model)} · ${d.id} (${d.state})`, String(d.id)));
+  const key = JSON.stringify([s.devices.map((d) => [d.id, d.model, d.state, d.session_id]), s.deviceId, s.session && s.session.id,
+    String(s.deviceId) && s.deviceState]);
+  if (key !== listKey) {
+    listKey = key;
+    // With a session open its device is the only one that matters.
+    const shown = s.session && s.canControl ? s.devices.filter((d) => String(d.id) === String(s.deviceId)) : s.devices;
+    $('device-list').replaceChildren(...shown.map((d) => {
+      const selected = String(d.id) === String(s.deviceId);
+      const st = selected && s.deviceState ? s.deviceState : d.state;
+      const busy = d.session_id && (!s.session || String(d.session_id) !== String(s.session.id));
+      return h('li', null, h('button', {
+        type: 'button', class: 'pick device-pick', 'aria-pressed': String(selected),
+        disabled: !!s.session && s.canControl && !selected, dataset: { deviceId: String(d.id), testid: 'device-item' },
+      },
+      h('strong', { text: `${modelName(d.model)} · ${d.id}` }),
+      h('span', { class: 'device-line' },
+        h('span', { class: 'state-chip', dataset: { state: st || 'unknown' }, text: st || 'unknown' }),
+        ` ${dofCount(d)}${busy ? ' · in use by another session' : ''}`)));
+    }));
   }
-  if (sel.value !== String(s.deviceId || '')) sel.value = String(s.deviceId || '');
-  sel.disabled = !!s.session; // the session's device is fixed
 
   const d = selectedDevice();
   $('device-info').hidden = !d;
   if (!d) return;
-  $('device-model').textContent = modelName(d.model);
-  $('device-model').dataset.model = d.model || '';
-  $('device-state-text').textContent = s.deviceState || d.state || 'unknown';
   const dofs = Array.isArray(d.dofs) ? d.dofs : [];
-  const dkey = JSON.stringify(dofs);
-  const det = $('device-dofs');
-  if (det.dataset.key !== dkey) {
-    det.dataset.key = dkey;
-    const act = dofs.filter((x) => x.kind === 'actuated');
-    const mea = dofs.filter((x) => x.kind !== 'actuated');
-    $('device-dofs-actuated').replaceChildren(...act.map(dofItem));
-    $('device-dofs-measured').replaceChildren(...mea.map(dofItem));
-    $('device-dofs-summary').textContent = `${act.length} actuated, ${mea.length} measured`;
+  const dk = JSON.stringify(dofs);
+  if (dk !== dofKey) {
+    dofKey = dk;
+    const rows = [...dofs].sort((a, b) => (a.kind === b.kind ? 0 : a.kind === 'actuated' ? -1 : 1)).map((x) => h('tr', { dataset: { dof: x.name, kind: x.kind } },
+      h('td', null, h('span', { text: dofLabel(x.name) }), h('code', { text: x.name })),
+      h('td', null, h('span', { class: `kind kind-${x.kind}`, text: x.kind === 'actuated' ? 'Actuated' : 'Measured' })),
+      h('td', { class: 'num', text: `${fmtSi(x.min, x.unit)} … ${fmtSi(x.max, x.unit)}` })));
+    $('dof-rows').replaceChildren(...rows);
+    $('dof-summary').textContent = dofCount(d);
   }
+  const det = $('device-info');
+  const open = !s.session;
+  if (det.dataset.auto !== String(open)) { det.dataset.auto = String(open); det.open = open; }
 }

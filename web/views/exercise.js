@@ -1,116 +1,276 @@
-// GH-mobilisation form (mm and Hz on screen, SI to the API), start / pause /
-// resume / stop, and following the exercise until its metrics are stored.
+// Exercise setup from the device's catalogue: type and mode pickers (only what the device runs),
+// a parameter form generated from the parameter specs (mm and degrees on screen, SI to the API),
+// the server's validation messages beside their fields; start / pause / resume / stop, and
+// following the exercise until its metrics are stored.
 import * as api from '../api.js';
 import { state, update, exerciseActive, selectedDevice } from '../store.js';
-import { mmToM, showMsg, fmtNum } from '../format.js';
+import {
+  showMsg, h, fmtNum, fmtClock, displayUnit, toDisplay, fromDisplay, paramLabel, optionLabel,
+  typeLabel, modeLabel,
+} from '../format.js';
 import { refreshSession, persist } from './session.js';
 
 const $ = (id) => document.getElementById(id);
+const LIMITS = ['repetitions', 'duration_s'];
 
-/** Human range of the scapular translations (device-facts, Table 4.1) — a hint; the server enforces it. */
-export const AMPLITUDE_MAX_MM = { elevation: 30, protraction: 25, circle: 25, figure_eight: 25 };
-export const FREQ_MIN_HZ = 0.05;
-export const FREQ_MAX_HZ = 1.0;
-const FIELDS = ['pattern', 'amplitude_mm', 'frequency_hz', 'mode', 'repetitions', 'duration_s'];
-/** API field (without "params.") → input key on screen. */
-const API_TO_INPUT = { amplitude_m: 'amplitude_mm', frequency_hz: 'frequency_hz', pattern: 'pattern',
-  mode: 'mode', repetitions: 'repetitions', duration_s: 'duration_s' };
-
+const values = {};           // parameter name → text on screen (kept across type / mode changes)
+let limitKind = 'repetitions';
+let specs = [];              // parameter specs of the selected type × mode
+let formKey = '';
 let submitting = false;
 let busyAction = false;
 let pollTimer = null;
 let pollsAfterEnd = 0;
+let ctxRef = null;
 
-function limitKind() {
-  return $('param-limit-duration').checked ? 'duration_s' : 'repetitions';
+// ---- catalogue ----
+
+/** Types with at least one available mode on the selected device: [{type, modes, unavailable}]. */
+export function availableTypes(catalog) {
+  if (!catalog || !Array.isArray(catalog.exercises)) return [];
+  return catalog.exercises.map((e) => ({
+    type: e.type,
+    modes: (e.modes || []).filter((m) => m.available),
+    unavailable: (e.modes || []).filter((m) => !m.available),
+  })).filter((e) => e.modes.length > 0);
 }
 
-function setFieldError(key, msg) {
-  const el = $(`error-${key}`);
-  const input = $(`param-${key}`);
-  showMsg(el, msg);
-  if (input) {
-    if (msg) input.setAttribute('aria-invalid', 'true');
-    else input.removeAttribute('aria-invalid');
+function currentEntry(s) {
+  const types = availableTypes(s.catalog);
+  const t = types.find((x) => x.type === s.setup.type) || types[0] || null;
+  const m = t ? (t.modes.find((x) => x.mode === s.setup.mode) || t.modes[0]) : null;
+  return { types, t, m };
+}
+
+// ---- which DoFs a type moves (the live and preview charts) ----
+const TYPE_DOFS = {
+  gh_mobilisation: ['gh_x_m', 'gh_z_m'],
+  scapular_stabilisation: ['gh_x_m', 'gh_z_m', 'flexion_rad'],
+  sh_rhythm: ['flexion_rad', 'abduction_rad', 'gh_z_m', 'gh_x_m'],
+  shoulder_flexion_extension: ['flexion_rad', 'shoulder_flexion_rad'],
+  shoulder_abduction_adduction: ['abduction_rad', 'shoulder_abduction_rad'],
+  internal_external_rotation: ['ie_rotation_rad'],
+  elbow_flexion_extension: ['elbow_rad'],
+  pronation_supination: ['pronation_rad'],
+};
+
+/**
+ * The controlled DoFs to chart: the metrics' `rms_error` keys (the server's controlled DoFs) when
+ * known (a dry run or a finished exercise), else the DoFs the type moves; at most 4.
+ */
+export function trackedDofs(type, params, dofNames, metrics) {
+  const has = (n) => dofNames.includes(n);
+  let list = (TYPE_DOFS[type] || []).filter(has);
+  if (type === 'sh_rhythm' && params) {
+    const drop = params.movement === 'abduction' ? ['flexion_rad'] : ['abduction_rad'];
+    list = list.filter((n) => !drop.includes(n));
   }
+  const rms = metrics && metrics.rms_error && typeof metrics.rms_error === 'object' ? Object.keys(metrics.rms_error).filter(has) : [];
+  if (rms.length) list = [...list.filter((n) => rms.includes(n)), ...rms.filter((n) => !list.includes(n))];
+  if (!list.length) list = dofNames.slice(0, 2);
+  return list.slice(0, 4);
+}
+
+// ---- form ----
+
+function fieldId(name) { return `param-${name}`; }
+
+function rangeHint(spec) {
+  const du = displayUnit(spec.unit);
+  const u = du.unit ? (du.unit === '°' ? '°' : ` ${du.unit}`) : '';
+  const parts = [];
+  if (typeof spec.minimum === 'number' && typeof spec.maximum === 'number' && spec.kind !== 'choice') {
+    parts.push(`${fmtNum(toDisplay(spec.minimum, spec.unit))}–${fmtNum(toDisplay(spec.maximum, spec.unit))}${u}`);
+  }
+  if (spec.default !== null && spec.default !== undefined) {
+    parts.push(`default ${typeof spec.default === 'number' ? fmtNum(toDisplay(spec.default, spec.unit)) + u : optionLabel(spec.default)}`);
+  }
+  return parts.join(' · ');
+}
+
+const suggest = (v) => (typeof v === 'number' ? String(Number(v.toPrecision(4))) : '');
+
+function buildField(spec, wide) {
+  const du = displayUnit(spec.unit);
+  const id = fieldId(spec.name);
+  const errId = `error-${spec.name}`;
+  const label = `${paramLabel(spec.name)}${du.unit ? ` (${du.unit})` : ''}`;
+  const hint = rangeHint(spec);
+  const wrap = h('div', { class: `field${wide ? ' span2' : ''}`, dataset: { param: spec.name } });
+  if (spec.kind === 'choice') {
+    const opts = Array.isArray(spec.options) ? spec.options : [];
+    if (values[spec.name] === undefined || !opts.includes(values[spec.name])) values[spec.name] = spec.default || opts[0] || '';
+    if (opts.length <= 4) {
+      wrap.classList.add('span2');
+      const lid = `${id}-label`;
+      wrap.append(h('span', { class: 'label', id: lid, text: label }));
+      const seg = h('div', { class: 'segmented', role: 'radiogroup', 'aria-labelledby': lid });
+      for (const o of opts) {
+        const input = h('input', { type: 'radio', name: id, value: o, dataset: { testid: `${id}-${o}` } });
+        input.checked = values[spec.name] === o;
+        input.addEventListener('change', () => { values[spec.name] = o; onFormChange(spec.name); });
+        seg.append(h('label', { class: 'seg' }, input, ` ${optionLabel(o)}`));
+      }
+      wrap.append(seg);
+    } else {
+      wrap.append(h('label', { for: id, text: label }));
+      const sel = h('select', { id, dataset: { testid: id }, 'aria-describedby': errId });
+      for (const o of opts) sel.add(new Option(optionLabel(o), o));
+      sel.value = values[spec.name];
+      sel.addEventListener('change', () => { values[spec.name] = sel.value; onFormChange(spec.name); });
+      wrap.append(sel);
+    }
+  } else {
+    if (values[spec.name] === undefined) values[spec.name] = spec.required ? suggest(toDisplay(spec.default, spec.unit)) : '';
+    wrap.append(h('label', { for: id }, label, hint ? h('span', { class: 'hint', text: hint }) : null));
+    const input = h('input', {
+      id, type: 'number', step: spec.kind === 'integer' ? '1' : 'any',
+      inputmode: spec.kind === 'integer' ? 'numeric' : 'decimal',
+      placeholder: spec.required ? 'required' : (spec.default !== null && spec.default !== undefined ? `default ${suggest(toDisplay(spec.default, spec.unit))}` : 'optional'),
+      dataset: { testid: id }, 'aria-describedby': errId,
+    });
+    input.value = values[spec.name];
+    input.addEventListener('input', () => { values[spec.name] = input.value; onFormChange(spec.name); });
+    wrap.append(input);
+  }
+  if (spec.description) wrap.append(h('p', { class: 'desc', text: spec.description }));
+  wrap.append(h('p', { id: errId, class: 'field-error', dataset: { errorFor: spec.name, testid: errId }, role: 'alert', hidden: true }));
+  return wrap;
+}
+
+function buildLimitField(bySpec) {
+  const wrap = h('div', { class: 'field span2', dataset: { param: 'limit' } });
+  wrap.append(h('span', { class: 'label', id: 'limit-label', text: 'End after' }));
+  const seg = h('div', { class: 'segmented', role: 'radiogroup', 'aria-labelledby': 'limit-label' });
+  for (const [k, text] of [['repetitions', 'Repetitions'], ['duration_s', 'Duration']]) {
+    if (!bySpec[k]) continue;
+    const input = h('input', { type: 'radio', name: 'limit', value: k, dataset: { testid: `param-limit-${k}` } });
+    input.checked = limitKind === k;
+    input.addEventListener('change', () => { limitKind = k; formKey = ''; onFormChange(k); update({}); });
+    seg.append(h('label', { class: 'seg' }, input, ` ${text}`));
+  }
+  wrap.append(seg);
+  const inner = h('div', { class: 'field-grid' });
+  const spec = bySpec[limitKind] || bySpec.repetitions || bySpec.duration_s;
+  if (spec) {
+    if (values[spec.name] === undefined || values[spec.name] === '') values[spec.name] = spec.name === 'repetitions' ? '10' : '60';
+    inner.append(buildField({ ...spec, required: true }, false));
+  }
+  wrap.append(inner);
+  return wrap;
+}
+
+function buildForm(m) {
+  specs = Array.isArray(m.parameters) ? m.parameters : [];
+  const bySpec = Object.fromEntries(specs.map((p) => [p.name, p]));
+  if (!bySpec[limitKind]) limitKind = bySpec.repetitions ? 'repetitions' : 'duration_s';
+  const main = [];
+  const more = [];
+  for (const p of specs) {
+    if (LIMITS.includes(p.name)) continue;
+    (p.required ? main : more).push(buildField(p, false));
+  }
+  if (bySpec.repetitions || bySpec.duration_s) main.push(buildLimitField(bySpec));
+  $('param-fields').replaceChildren(...main);
+  $('param-more-fields').replaceChildren(...more);
+  $('param-more').hidden = more.length === 0;
+  updateDerived();
+}
+
+function onFormChange(name) {
+  setFieldError(name, '');
+  showMsg($('exercise-error'), '');
+  updateDerived();
+  ctxRef?.onSetupChanged?.();
+}
+
+/** Put a message beside a parameter (or the type / mode pickers); false if it has no field. */
+export function setFieldError(name, msg) {
+  const el = document.querySelector(`#exercise-form [data-error-for="${CSS.escape(name)}"]`);
+  if (!el) return false;
+  showMsg(el, msg);
+  const input = $(fieldId(name));
+  if (input) {
+    if (msg) input.setAttribute('aria-invalid', 'true'); else input.removeAttribute('aria-invalid');
+  }
+  if (msg && $('param-more').contains(el)) $('param-more').open = true;
+  return true;
 }
 
 function clearErrors() {
-  for (const f of FIELDS) setFieldError(f, '');
+  for (const el of document.querySelectorAll('#exercise-form [data-error-for]')) showMsg(el, '');
+  for (const el of document.querySelectorAll('#exercise-form [aria-invalid]')) el.removeAttribute('aria-invalid');
   showMsg($('exercise-error'), '');
 }
 
-/** Parse a number input; '' → NaN. */
-const num = (id) => {
-  const v = $(id).value.trim();
-  return v === '' ? NaN : Number(v);
-};
-
-/** Client-side checks (a convenience: the server decides). Returns {body, errors}. */
+/** The form as an API body `{type, mode, params}` (SI) plus the client-side errors. */
 export function readForm() {
+  const { t, m } = currentEntry(state);
   const errors = {};
-  const pattern = $('param-pattern').value;
-  const mode = $('param-mode').value;
-  const amp = num('param-amplitude_mm');
-  const freq = num('param-frequency_hz');
-  // Ranges are the server's to enforce (its 422 message names the limit and why, and is
-  // shown beside the field); here only what cannot be sent at all is caught.
-  if (!AMPLITUDE_MAX_MM[pattern]) errors.pattern = 'Choose a pattern.';
-  if (!Number.isFinite(amp) || amp <= 0) errors.amplitude_mm = 'Enter an amplitude in mm (more than 0).';
-  if (!Number.isFinite(freq) || freq <= 0) errors.frequency_hz = 'Enter a frequency in Hz (more than 0).';
-  if (!['passive', 'active_assisted', 'active', 'resistive'].includes(mode)) errors.mode = 'Choose a mode.';
-  const params = { pattern, amplitude_m: mmToM(amp), frequency_hz: freq };
-  if (limitKind() === 'repetitions') {
-    const reps = num('param-repetitions');
-    if (!Number.isInteger(reps) || reps < 1) errors.repetitions = 'Repetitions must be a whole number, at least 1.';
-    params.repetitions = reps;
-  } else {
-    const dur = num('param-duration_s');
-    if (!Number.isFinite(dur) || dur <= 0) errors.duration_s = 'Duration must be more than 0 s.';
-    params.duration_s = dur;
+  const params = {};
+  if (!t || !m) return { body: null, errors: { type: 'Choose an exercise type.' } };
+  for (const spec of specs) {
+    if (LIMITS.includes(spec.name) && spec.name !== limitKind) continue;
+    const raw = String(values[spec.name] ?? '').trim();
+    const required = spec.required || spec.name === limitKind;
+    if (raw === '') { if (required) errors[spec.name] = 'Enter a value.'; continue; }
+    if (spec.kind === 'choice') { params[spec.name] = raw; continue; }
+    const v = Number(raw);
+    if (!Number.isFinite(v)) { errors[spec.name] = 'Enter a number.'; continue; }
+    if (spec.kind === 'integer' && !Number.isInteger(v)) { errors[spec.name] = 'Enter a whole number.'; continue; }
+    params[spec.name] = spec.kind === 'integer' ? v : fromDisplay(v, spec.unit);
   }
-  return { body: { type: 'gh_mobilisation', mode, params }, errors };
+  return { body: { type: t.type, mode: m.mode, params }, errors };
 }
 
-function updateLimitFields() {
-  const kind = limitKind();
-  $('field-repetitions').hidden = kind !== 'repetitions';
-  $('param-repetitions').disabled = kind !== 'repetitions';
-  $('field-duration_s').hidden = kind !== 'duration_s';
-  $('param-duration_s').disabled = kind !== 'duration_s';
-  setFieldError(kind === 'repetitions' ? 'duration_s' : 'repetitions', '');
+/** Expected length of a prescription on the exercise clock, s (pauses come on top). */
+export function expectedDuration(params, paramSpecs = specs) {
+  const f = params.frequency_hz ?? paramSpecs.find((p) => p.name === 'frequency_hz')?.default;
+  if (typeof params.duration_s === 'number') return params.duration_s;
+  if (typeof params.repetitions === 'number' && typeof f === 'number' && f > 0) return params.repetitions / f;
+  return NaN;
 }
 
-function updateHints() {
-  const pattern = $('param-pattern').value;
-  const max = AMPLITUDE_MAX_MM[pattern] ?? 25;
-  $('param-amplitude_mm').max = String(max);
-  $('amplitude-range').textContent = `up to ${max} mm`;
-  const f = num('param-frequency_hz');
+/** Repetitions at the natural end. */
+export function expectedRepetitions(params, paramSpecs = specs) {
+  const f = params.frequency_hz ?? paramSpecs.find((p) => p.name === 'frequency_hz')?.default;
+  if (typeof params.repetitions === 'number') return params.repetitions;
+  if (typeof params.duration_s === 'number' && typeof f === 'number') return Math.floor(params.duration_s * f + 1e-9);
+  return NaN;
+}
+
+function updateDerived() {
+  const { body } = readForm();
   let txt = '';
-  if (Number.isFinite(f) && f > 0) {
-    txt = `One cycle every ${fmtNum(1 / f)} s`;
-    const reps = num('param-repetitions');
-    if (limitKind() === 'repetitions' && Number.isInteger(reps) && reps > 0) txt += ` · about ${fmtNum(reps / f)} s for ${reps} repetitions`;
+  if (body) {
+    const d = expectedDuration(body.params);
+    const f = body.params.frequency_hz;
+    if (Number.isFinite(d)) {
+      txt = `About ${fmtClock(d)} (m:ss)`;
+      const n = expectedRepetitions(body.params);
+      if (Number.isFinite(n)) txt += ` · ${n} repetition${n === 1 ? '' : 's'}`;
+      if (typeof f === 'number' && f > 0) txt += ` · one cycle every ${fmtNum(1 / f)} s`;
+    }
   }
   $('exercise-derived').textContent = txt;
 }
 
-/** Put the server's 422 field errors beside their inputs; the rest (and `detail`) above Start. */
-function showServerErrors(e) {
+/** Put the server's 422 field errors beside their fields; the rest (and `detail`) above Start. */
+export function showServerErrors(e, prefix = '') {
   const general = [];
   let placed = 0;
   for (const fe of e.fieldErrors) {
-    const f = String(fe.field || '').replace(/^params\./, '');
-    const key = API_TO_INPUT[f] || (FIELDS.includes(f) ? f : null);
-    const input = key && $(`param-${key}`);
-    if (input && !input.disabled) { setFieldError(key, fe.message || 'Invalid value.'); placed += 1; }
+    let f = String(fe.field || '');
+    if (prefix && f.startsWith(prefix)) f = f.slice(prefix.length);
+    const name = f.replace(/^params\./, '');
+    if (setFieldError(name, fe.message || 'Invalid value.')) placed += 1;
     else general.push(fe.field ? `${fe.field}: ${fe.message}` : fe.message);
   }
-  if (!placed) general.unshift(e.message);
+  if (!placed && !general.length) general.push(e.message);
   showMsg($('exercise-error'), general.filter(Boolean).join(' · '));
-  const focusKey = FIELDS.find((k) => !$(`error-${k}`).hidden);
-  if (focusKey) setTimeout(() => $(`param-${focusKey}`).focus(), 0);
+  const first = document.querySelector('#exercise-form .field-error:not([hidden])');
+  const input = first && first.closest('.field')?.querySelector('input, select');
+  if (input) setTimeout(() => input.focus({ preventScroll: false }), 0);
 }
 
 // ---- following a running exercise ----
@@ -135,6 +295,7 @@ async function poll() {
   pollTimer = null;
   const ex = state.exercise;
   if (!state.session || !ex) return;
+  const wasActive = exerciseActive(ex);
   try {
     await refreshSession();
   } catch (e) {
@@ -144,6 +305,7 @@ async function poll() {
   if (!now) return;
   if (exerciseActive(now)) { schedulePoll(2000); return; }
   const hasMetrics = now.metrics && typeof now.metrics === 'object' && Object.keys(now.metrics).length > 0;
+  if (wasActive || hasMetrics) ctxRef?.onExerciseEnded?.(now, hasMetrics);
   if (!hasMetrics && pollsAfterEnd < 10) { pollsAfterEnd += 1; schedulePoll(1000); }
 }
 
@@ -154,17 +316,15 @@ export function onDeviceState(devState) {
   if (devState === 'running' || devState === 'paused' || devState === 'stopping') {
     if (ex.state !== devState) update({ exercise: { ...ex, state: devState } });
   } else {
-    // idle, estop or fault: the exercise has ended (or been aborted)
-    pollsAfterEnd = 0;
+    pollsAfterEnd = 0; // idle, estop or fault: the exercise has ended (or been aborted)
     schedulePoll(150);
   }
 }
 
-/** Telemetry `{"type":"exercise","exercise_id","state"}`: the exercise ended — show it and fetch the metrics. */
+/** Telemetry `{"type":"exercise","exercise_id","state"}`: the exercise ended — fetch the metrics. */
 export function onExerciseMessage(msg) {
   const ex = state.exercise;
   if (!ex || String(msg.exercise_id) !== String(ex.id) || typeof msg.state !== 'string') return;
-  if (ex.state !== msg.state) update({ exercise: { ...ex, state: msg.state } });
   pollsAfterEnd = 0;
   schedulePoll(150);
 }
@@ -194,37 +354,35 @@ async function action(name) {
 }
 
 export function initExercise(ctx) {
-  $('param-pattern').addEventListener('change', () => { updateHints(); setFieldError('amplitude_mm', ''); });
-  for (const id of ['param-limit-repetitions', 'param-limit-duration']) {
-    $(id).addEventListener('change', () => { updateLimitFields(); updateHints(); });
-  }
-  for (const k of FIELDS) {
-    const el = $(`param-${k}`);
-    el.addEventListener('input', () => { setFieldError(k, ''); updateHints(); });
-  }
-  updateLimitFields();
-  updateHints();
+  ctxRef = ctx;
+  $('type-picker').addEventListener('change', (ev) => {
+    update({ setup: { type: ev.target.value, mode: state.setup.mode }, dryRun: null });
+    clearErrors();
+    ctx.onSetupChanged?.();
+  });
+  $('mode-picker').addEventListener('click', (ev) => {
+    const b = ev.target.closest('button[data-value]');
+    if (b && !b.disabled) { update({ setup: { type: state.setup.type, mode: b.dataset.value }, dryRun: null }); clearErrors(); ctx.onSetupChanged?.(); }
+  });
 
   $('exercise-form').addEventListener('submit', async (ev) => {
     ev.preventDefault();
-    if (submitting || !state.session) return;
+    if (submitting || !state.session || !state.canControl) return;
     clearErrors();
     const { body, errors } = readForm();
     const keys = Object.keys(errors);
-    if (keys.length) {
-      for (const k of keys) setFieldError(k, errors[k]);
-      $(`param-${keys[0]}`).focus();
+    if (!body || keys.length) {
+      for (const k of keys) if (!setFieldError(k, errors[k])) showMsg($('exercise-error'), errors[k]);
       return;
     }
     submitting = true;
     update({});
     try {
       const ex = await api.startExercise(state.session.id, body);
-      update({ exercise: { type: body.type, mode: body.mode, params: body.params, state: 'running', ...ex } });
+      const exercise = { type: body.type, mode: body.mode, params: body.params, state: 'running', ...ex };
+      update({ exercise, summaryUnseen: false });
       persist();
-      ctx.onExerciseStarted?.();
-      // Keep the live plot and Pause / Stop in view (the form may have been scrolled to reach Start).
-      $('live-panel').scrollIntoView({ block: 'nearest' });
+      ctx.onExerciseStarted?.(exercise);
       watchExercise();
     } catch (e) {
       if (e.status === 422 || e.fieldErrors.length) showServerErrors(e);
@@ -240,21 +398,53 @@ export function initExercise(ctx) {
   $('exercise-stop').addEventListener('click', () => action('stop'));
 }
 
+function chip(value, text, checked, testid) {
+  return h('button', { type: 'button', class: 'chip', role: 'radio', 'aria-checked': String(checked), dataset: { value, testid } }, text);
+}
+
+let pickKey = '';
+
 export function renderExercise(s) {
   const dev = selectedDevice();
-  const supported = !dev || dev.model === 'assiston_arm';
-  const unsup = $('exercise-unsupported');
-  unsup.hidden = supported;
-  if (!supported) unsup.textContent = `GH mobilisation needs an AssistOn-Arm (assiston_arm). The selected device is ${dev.model}.`;
+  const { types, t, m } = currentEntry(s);
+  if (t && m && (s.setup.type !== t.type || s.setup.mode !== m.mode)) {
+    queueMicrotask(() => update({ setup: { type: t.type, mode: m.mode } }));
+  }
+  const note = $('exercise-note');
+  if (!dev) showMsg(note, 'Choose a device: the exercises offered are the ones it runs.');
+  else if (!s.catalog) showMsg(note, 'Loading the exercises this device runs…');
+  else if (!types.length) showMsg(note, `No exercise is available on ${dev.id}.`);
+  else showMsg(note, '');
+
+  const pk = JSON.stringify([s.catalog && s.catalog.device_id, t && t.type, m && m.mode]);
+  if (pk !== pickKey) {
+    pickKey = pk;
+    const sel = $('type-picker');
+    sel.replaceChildren(...types.map((x) => new Option(typeLabel(x.type), x.type)));
+    if (t) sel.value = t.type;
+    $('mode-picker').replaceChildren(...(t ? t.modes : []).map((x) => chip(x.mode, modeLabel(x.mode), m && x.mode === m.mode, `mode-${x.mode}`)));
+    const un = t ? t.unavailable : [];
+    $('mode-unavailable').hidden = un.length === 0;
+    $('mode-unavailable').textContent = un.length
+      ? `Not on this device: ${un.map((x) => modeLabel(x.mode)).join(', ')} — ${un[0].reason}` : '';
+  }
+  const fk = JSON.stringify([s.catalog && s.catalog.device_id, t && t.type, m && m.mode, limitKind]);
+  if (fk !== formKey) {
+    formKey = fk;
+    if (m) buildForm(m); else { specs = []; $('param-fields').replaceChildren(); $('param-more').hidden = true; }
+  }
+
   const ex = s.exercise;
   const active = exerciseActive(ex);
   const latched = s.deviceState === 'estop' || s.deviceState === 'fault';
   const live = s.conn.status === 'live'; // no motion without live feedback on screen
-  $('exercise-fieldset').disabled = !s.session || active || !supported || submitting;
+  $('exercise-fieldset').disabled = active || !m || submitting;
+  $('dry-run').disabled = !m || (s.dryRun && s.dryRun.status === 'running');
   const start = $('exercise-start');
-  start.disabled = !s.session || active || !supported || submitting || latched || !live || s.homing;
+  start.disabled = !s.session || active || !m || submitting || latched || !live || s.homing;
   start.textContent = submitting ? 'Starting…'
     : !s.session ? 'Start a session first'
+    : active ? 'An exercise is under way'
     : latched ? 'Reset the device first'
     : !live ? 'Waiting for live telemetry…'
     : s.homing ? 'Device returning to home pose…'

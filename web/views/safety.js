@@ -1,21 +1,22 @@
-// E-STOP (button + Escape key), the latched banner with a two-step Reset, and
-// safety-event banners from the telemetry stream.
+// E-STOP (button + Escape key), the latched banner with a deliberate two-step reset, and one
+// banner per safety event from the telemetry stream.
 import * as api from '../api.js';
 import { state, update } from '../store.js';
-import { showMsg, humanize } from '../format.js';
+import { showMsg, h, eventLabel } from '../format.js';
 import { refreshDevice } from './devices.js';
 
 const $ = (id) => document.getElementById(id);
 const CONFIRM_WINDOW_S = 5;
-const CONFIRM_GUARD_MS = 400; // a double tap on "Reset" must not confirm it
-
-const HOMING_REST_S = 1.0;      // at rest: no measured DoF moved more than HOMING_EPS over this long
-const HOMING_EPS = 2e-4;        // m or rad
-const HOMING_MAX_MS = 20000;    // give up waiting (the server still refuses a start while unsafe)
+const CONFIRM_GUARD_MS = 600; // a double tap on "Reset" must not confirm it
+const HOMING_MAX_MS = 30000;  // give up waiting (the server still refuses a start while unsafe)
+const MAX_EVENTS = 4;
 
 let confirmTimer = null;
+let guardTimer = null;
 let homingTimer = null;
-let restRef = null;             // {t_s, pos} of the sample the current "at rest" stretch started with
+let homingSeen = false;
+let homingT0 = null;    // device time of the first sample after the reset
+let idleSince = null;   // device time the samples went back to phase "idle"
 let armedAt = 0;
 let estopBusy = false;
 
@@ -49,6 +50,7 @@ export async function triggerEstop(ctx) {
 }
 
 function disarm() {
+  clearTimeout(guardTimer);
   clearInterval(confirmTimer);
   confirmTimer = null;
   $('reset-confirm-wrap').hidden = true;
@@ -59,6 +61,9 @@ function arm() {
   armedAt = performance.now();
   $('reset-button').hidden = true;
   $('reset-confirm-wrap').hidden = false;
+  $('reset-confirm-button').disabled = true; // enabled after the guard: no double-tap reset
+  clearTimeout(guardTimer);
+  guardTimer = setTimeout(() => { $('reset-confirm-button').disabled = false; }, CONFIRM_GUARD_MS);
   $('reset-countdown').textContent = String(CONFIRM_WINDOW_S);
   showMsg($('reset-error'), '');
   clearInterval(confirmTimer);
@@ -69,7 +74,7 @@ function arm() {
   }, 200);
 }
 
-async function confirmReset(ctx) {
+async function confirmReset() {
   if (performance.now() - armedAt < CONFIRM_GUARD_MS) return;
   if (performance.now() - armedAt > CONFIRM_WINDOW_S * 1000) { disarm(); return; }
   disarm();
@@ -90,10 +95,12 @@ async function confirmReset(ctx) {
 }
 
 // ---- homing after a reset ----
-// The API reports "idle" while the device drives back to its home pose and answers a start
-// with 409 until it is there; the telemetry shows the motion, so wait for it to settle.
+// The API reports "idle" while the device drives back to its home pose (the samples' phase is
+// "homing") and answers a start with 409 until it is there.
 export function startHoming() {
-  restRef = null;
+  homingSeen = false;
+  homingT0 = null;
+  idleSince = null;
   clearTimeout(homingTimer);
   homingTimer = setTimeout(endHoming, HOMING_MAX_MS);
   update({ homing: true });
@@ -102,35 +109,38 @@ export function startHoming() {
 export function endHoming() {
   clearTimeout(homingTimer);
   homingTimer = null;
-  restRef = null;
   if (state.homing) update({ homing: false });
 }
 
-/** Feed live samples: ends the homing phase once the measured positions have settled. */
+/**
+ * Feed live samples: homing ends 0.5 s (device time) after the samples leave phase "homing",
+ * or 1 s after the reset if they never enter it (the device was already at home).
+ */
 export function homingSamples(samples) {
   if (!state.homing) return;
   for (const smp of samples) {
-    if (!smp || !smp.pos || typeof smp.t_s !== 'number') continue;
-    if (!restRef) { restRef = smp; continue; }
-    let moved = false;
-    for (const [k, v] of Object.entries(smp.pos)) {
-      const r = restRef.pos[k];
-      if (typeof v === 'number' && typeof r === 'number' && Math.abs(v - r) > HOMING_EPS) { moved = true; break; }
-    }
-    if (moved || smp.t_s < restRef.t_s) restRef = smp;
-    else if (smp.t_s - restRef.t_s >= HOMING_REST_S) { endHoming(); return; }
+    if (!smp || typeof smp.t_s !== 'number' || (smp.state && smp.state !== 'idle')) continue;
+    if (homingT0 === null || smp.t_s < homingT0) homingT0 = smp.t_s;
+    if (smp.phase === 'homing') { homingSeen = true; idleSince = null; continue; }
+    if (smp.phase !== 'idle') { idleSince = null; continue; }
+    if (idleSince === null) idleSince = smp.t_s;
+    if ((homingSeen && smp.t_s - idleSince >= 0.5) || (!homingSeen && smp.t_s - homingT0 >= 1.0)) { endHoming(); return; }
   }
 }
 
-/** Show a safety event from the telemetry stream. */
+/** Show a safety event from the telemetry stream as a banner of its own. */
 export function showEvent(msg) {
-  // An e-stop already has its own (latched, red) banner; a second one would only cover the screen.
+  // An e-stop has its own latched, red banner; a second one would only cover the screen.
   if (msg.kind === 'estop') return;
-  $('event-kind').textContent = humanize(msg.kind || 'event');
-  $('event-detail').textContent = msg.detail || '';
-  $('event-time').textContent = new Date().toLocaleTimeString();
-  $('event-banner').dataset.kind = msg.kind || '';
-  $('event-banner').hidden = false;
+  const list = $('event-list');
+  const item = h('div', { class: 'banner warn', role: 'alert', dataset: { kind: msg.kind || '', testid: 'event-banner' } },
+    h('div', { class: 'banner-text' },
+      h('strong', { text: eventLabel(msg.kind) }), ' ',
+      h('span', { text: msg.detail || '' }), ' ',
+      h('span', { class: 'muted', text: new Date().toLocaleTimeString() })),
+    h('div', { class: 'banner-actions' }, h('button', { type: 'button', class: 'btn', dataset: { dismiss: '1' }, text: 'Dismiss' })));
+  list.prepend(item);
+  while (list.children.length > MAX_EVENTS) list.lastElementChild.remove();
 }
 
 export function initSafety(ctx) {
@@ -145,13 +155,17 @@ export function initSafety(ctx) {
   }, { capture: true });
   $('reset-button').addEventListener('click', arm);
   $('reset-cancel-button').addEventListener('click', disarm);
-  $('reset-confirm-button').addEventListener('click', () => confirmReset(ctx));
-  $('event-dismiss').addEventListener('click', () => { $('event-banner').hidden = true; });
+  $('reset-confirm-button').addEventListener('click', () => confirmReset());
+  $('event-list').addEventListener('click', (ev) => {
+    const b = ev.target.closest('button[data-dismiss]');
+    if (b) b.closest('.banner').remove();
+  });
 }
 
 export function renderSafety(s) {
   const btn = $('estop-button');
   btn.hidden = !s.canControl;
+  $('readonly-box').hidden = s.canControl;
   btn.disabled = !s.deviceId;
   btn.title = s.deviceId ? 'Emergency stop (Esc)' : 'Select a device first';
   btn.setAttribute('aria-label', s.deviceId ? 'Emergency stop, key Escape' : 'Emergency stop — select a device first');

@@ -1,9 +1,10 @@
-// Therapy session: start (patient + device), close, and keeping the session's
-// exercises (and their metrics) up to date.
+// Therapy session: start (patient + device), close, and keeping the session's exercises (and
+// their metrics) up to date. The open session survives a reload (sessionStorage).
 import * as api from '../api.js';
-import { state, update, exerciseActive, selectedPatient } from '../store.js';
-import { showMsg } from '../format.js';
+import { state, update, exerciseActive, sessionPatient, selectedDevice } from '../store.js';
+import { showMsg, h } from '../format.js';
 import { modelName } from './devices.js';
+import { rememberSession, loadHistory } from './patients.js';
 
 const $ = (id) => document.getElementById(id);
 const STORE_KEY = 'exoarm.current';
@@ -13,7 +14,7 @@ export function persist() {
   try {
     if (state.session) {
       sessionStorage.setItem(STORE_KEY, JSON.stringify({
-        sessionId: state.session.id, deviceId: state.deviceId, patientId: state.patientId,
+        sessionId: state.session.id, deviceId: state.deviceId, patientId: state.session.patient_id,
         exerciseId: state.exercise ? state.exercise.id : null,
       }));
     } else {
@@ -36,14 +37,34 @@ export async function restoreSession(ctx) {
     if (!s || (s.state && s.state !== 'open')) { forget(); return; }
     const exs = Array.isArray(s.exercises) ? s.exercises : [];
     const deviceId = String(s.device_id ?? saved.deviceId ?? '');
-    const patientId = String(s.patient_id ?? saved.patientId ?? '');
-    let exercise = exs.find((e) => String(e.id) === String(saved.exerciseId)) || exs[exs.length - 1] || null;
-    update({ session: s, patientId, results: { sessionId: s.id, exercises: exs }, exercise });
+    const exercise = exs.find((e) => String(e.id) === String(saved.exerciseId)) || exs[exs.length - 1] || null;
+    update({ session: s, patientId: String(s.patient_id ?? ''), results: { sessionId: s.id, exercises: exs, safety_events: s.safety_events || [] }, exercise });
     if (deviceId) ctx.selectDevice(deviceId, { force: true });
     if (exerciseActive(exercise)) ctx.watchExercise();
   } catch (e) {
     if (e.status === 404) forget();
   }
+}
+
+/**
+ * A read-only user (clinician) watching a device that is in a session sees that session: its
+ * running exercise live, its summary. `detail` is the device's GET /devices/{id}.
+ */
+let observed = '';
+export async function observeDeviceSession(detail, ctx) {
+  if (state.canControl || !detail) return;
+  const sid = detail.session_id && detail.session_id !== '(opening)' ? detail.session_id : '';
+  const key = `${sid}|${detail.exercise_id || ''}`;
+  if (key === observed) return;
+  observed = key;
+  if (!sid) return;
+  try {
+    const s = await api.getSession(sid);
+    const exs = Array.isArray(s.exercises) ? s.exercises : [];
+    const exercise = exs.find((e) => String(e.id) === String(detail.exercise_id)) || exs[exs.length - 1] || null;
+    update({ session: s, patientId: String(s.patient_id ?? state.patientId), exercise, results: { sessionId: s.id, exercises: exs, safety_events: s.safety_events || [] } });
+    if (exerciseActive(exercise)) ctx.watchExercise();
+  } catch { observed = ''; }
 }
 
 /** GET the session; update the current exercise and the results. Returns the session or null. */
@@ -53,7 +74,10 @@ export async function refreshSession() {
   const full = await api.getSession(cur.id);
   if (!state.session || String(state.session.id) !== String(cur.id)) return full;
   const exs = Array.isArray(full.exercises) ? full.exercises : [];
-  const patch = { session: { ...cur, ...full }, results: { sessionId: cur.id, exercises: exs } };
+  const patch = {
+    session: { ...cur, ...full },
+    results: { sessionId: cur.id, exercises: exs, safety_events: full.safety_events || [], state: full.state, started_at: full.started_at },
+  };
   if (state.exercise) {
     const e = exs.find((x) => String(x.id) === String(state.exercise.id));
     if (e) patch.exercise = { ...state.exercise, ...e };
@@ -70,18 +94,20 @@ export async function refreshSession() {
 export function initSession(ctx) {
   $('session-start').addEventListener('click', async () => {
     const err = $('session-error');
-    if (!state.patientId) { showMsg(err, 'Choose a patient first.'); return; }
+    if (!state.patientId) { showMsg(err, 'Choose a patient first (Patients screen).'); return; }
     if (!state.deviceId) { showMsg(err, 'Choose a device first.'); return; }
     const btn = $('session-start');
     btn.disabled = true;
     showMsg(err, '');
     try {
       const s = await api.createSession(state.patientId, state.deviceId);
-      update({ session: s, exercise: null, results: { sessionId: s.id, exercises: [] } });
+      update({ session: s, exercise: null, results: { sessionId: s.id, exercises: [], safety_events: [] } });
+      rememberSession(s);
       persist();
+      loadHistory(String(s.patient_id));
+      ctx.refreshDevices();
     } catch (e) {
-      // 409: device in use — the problem's detail says by what.
-      showMsg(err, e.message);
+      showMsg(err, e.message); // 409: device in use — the problem's detail says by what
     } finally {
       btn.disabled = false;
     }
@@ -94,9 +120,12 @@ export function initSession(ctx) {
     btn.disabled = true;
     showMsg(err, '');
     try {
+      const pid = state.session.patient_id;
       await api.closeSession(state.session.id);
-      update({ session: null, exercise: null });
+      update({ session: null, exercise: null, results: state.results ? { ...state.results, state: 'closed' } : null });
+      loadHistory(String(pid));
       persist();
+      ctx.refreshDevices();
     } catch (e) {
       showMsg(err, e.message);
     } finally {
@@ -107,19 +136,17 @@ export function initSession(ctx) {
 
 export function renderSession(s) {
   const st = $('session-status');
-  const dev = s.devices.find((d) => String(d.id) === String(s.deviceId));
-  const p = selectedPatient();
+  const dev = selectedDevice();
+  const p = sessionPatient();
   if (s.session) {
-    // Patient and device panels are hidden while the session is open: name them here.
-    const who = document.createElement('strong');
-    who.textContent = p ? p.display_name : 'patient';
-    const id = document.createElement('span');
-    id.className = 'session-id';
-    id.textContent = `session ${s.session.id}`;
-    st.replaceChildren(who, ` on ${dev ? modelName(dev.model) : 'device'} ${s.deviceId}`, id);
+    st.replaceChildren(h('strong', { text: p ? p.display_name : 'Patient' }),
+      ` on ${dev ? modelName(dev.model) : 'device'} ${s.deviceId}`,
+      h('span', { class: 'session-id', text: `session ${s.session.id} · open` }));
     st.dataset.sessionId = String(s.session.id);
   } else {
-    st.textContent = 'No session open. Choose a patient and a device, then start a session.';
+    st.replaceChildren(p ? h('strong', { text: p.display_name }) : 'No patient chosen',
+      ' — ', dev ? `${modelName(dev.model)} ${dev.id}` : 'choose a device below',
+      h('span', { class: 'session-id', text: 'No session open.' }));
     delete st.dataset.sessionId;
   }
   $('session-start').hidden = !!s.session;

@@ -1,7 +1,10 @@
 //! Simulated AssistOn-Arm: all 12 DoF live (000 Ch. 3, Ch. 4; device-facts.md).
 //!
 //! * **3RRP** (`gh_x`, `gh_z`, `flexion` and the arm angles `q1..q3`): task-space dynamics of
-//!   [`super::rrp3_plant`] (calibrated to 000 Table 4.7 at home).
+//!   [`super::rrp3_plant`]: inertia of 000 Table 4.7 at home (the 3RRP up to the
+//!   internal/external module), Coulomb friction of the arms and sliders fitted to the
+//!   assembled device's backdrivability (Table 4.8); the distal modules' task inertia
+//!   ([`AssistOnArmParams::distal_task_inertia`], §4.3) in the assembled configuration.
 //! * **Abduction** (`alpha_1`): 250 W DC, capstan 1:24, rigid; the polymer bearing shows
 //!   **stick–slip** (000 Ch. 5), modelled by [`super::drive::friction_step`] with a static
 //!   (breakaway) level above the kinetic one.
@@ -154,10 +157,25 @@ pub struct AssistOnArmParams {
     pub measured: [PassiveJointParams; 6],
     /// Gravity compensation and the device's weight distribution.
     pub gravity: GravityParams,
+    /// Task-space inertia the distal modules (internal/external rotation, elbow with the
+    /// Schmidt coupling, forearm–wrist, slider, gravity-compensation linkage) add to the 3RRP,
+    /// `(x kg, z kg, theta kg·m²)`, on top of [`Rrp3PlantParams`]'s 2 kg / 1.8 kg / 0.1 kg·m²
+    /// up to the internal/external module (000 Table 4.7); treated as constant and diagonal.
+    /// Their weight is carried by the springs ([`GravityParams`]). Default `[0; 3]` (the
+    /// runtime's nominal dynamics and its protective stop are designed for the 3RRP's own
+    /// inertia); [`ASSEMBLED_DISTAL_TASK_INERTIA`] is the identified value of the assembled
+    /// device ([`AssistOnArmParams::assembled`]).
+    pub distal_task_inertia: [f64; 3],
     /// Noise (1 σ) of the handle torque sensor, N·m (assumed: a miniature 6-axis sensor,
     /// e.g. ATI Nano17, resolves about 0.5 mN·m; 2 mN·m with cabling and vibration).
     pub handle_torque_noise_nm: f64,
 }
+
+/// Task inertia the distal modules add to the 3RRP of the assembled device, `(x kg, z kg,
+/// theta kg·m²)`: fitted to 000 §4.3 (with Table 4.7), "with the addition of internal/external
+/// rotation, elbow and wrist modules, maximum task space inertia ... reach 6.5 kg (vertical),
+/// 4.8 kg (horizontal) and 1.3 kg·m² (rotation)", less the 2 / 1.8 / 0.1 of the 3RRP alone.
+pub const ASSEMBLED_DISTAL_TASK_INERTIA: [f64; 3] = [4.8 - 2.0, 6.5 - 1.8, 1.3 - 0.1];
 
 /// DoF indices of the measured-only DoFs, the order of [`AssistOnArmParams::measured`].
 pub const MEASURED: [usize; 6] = [
@@ -220,8 +238,10 @@ impl Default for AssistOnArmParams {
             // 250 W DC (rotor 5.4e-5 kg·m², typical 250 W brushed DC, assumed), capstan 1:24,
             // 338 N·m peak (000 Table 4.6). Link inertia: 3RRP + all distal modules about the
             // vertical axis, assumed so that the total is the 0.5 kg·m² of the device
-            // description. Friction: breakaway = the 5.58 N·m backdrive torque of Table 4.8,
-            // kinetic 4.0 N·m (assumed: stick–slip of the polymer bearing, 000 Ch. 5).
+            // description. Friction: breakaway = the 5.58 N·m backdrive torque of Table 4.8;
+            // kinetic 4.6 N·m (was 4.0, assumed) fitted to the 5.18° RMS of the 60°, 1/6 Hz,
+            // 50 N·m/rad sine of 000 Fig. 5.1 (stick–slip of the polymer bearing): the
+            // `joint_sines` characterization gives 5.05° with it.
             abduction: RigidDriveParams {
                 motors: 1.0,
                 rotor_inertia_kgm2: 5.4e-5,
@@ -229,7 +249,7 @@ impl Default for AssistOnArmParams {
                 link_inertia_kgm2: 0.5 - 24.0 * 24.0 * 5.4e-5,
                 friction: FrictionParams {
                     static_nm: 5.58,
-                    kinetic_nm: 4.0,
+                    kinetic_nm: 4.6,
                     stribeck_rad_per_s: 0.02,
                     viscous_nm_s_per_rad: 0.2,
                 },
@@ -238,13 +258,17 @@ impl Default for AssistOnArmParams {
                 stop: rot_stop,
             },
             // 2 × 150 W DC (rotor 6.5e-6 kg·m² each, assumed), capstan 1:25, 100 N·m peak
-            // (000 Table 4.6). Total 0.05 kg·m² as the device description. Friction:
-            // breakaway 0.43 N·m (Table 4.8), kinetic 0.35 N·m (assumed).
+            // (000 Table 4.6). Link inertia 0.024 kg·m² (was 0.05 − rotors, assumed), total
+            // 0.032 kg·m²: fitted to the 0.85° RMS of the 90° (zero-to-peak), 1.33 Hz,
+            // 100 N·m/rad sine of 000 Fig. 5.3, which is inertia-dominated (`joint_sines`
+            // gives 0.86°); 0.05 kg·m² would give 1.6°. The device description's nominal 0.05
+            // (gain design only) is unchanged. Friction: breakaway 0.43 N·m (Table 4.8),
+            // kinetic 0.35 N·m (assumed).
             ie_rotation: RigidDriveParams {
                 motors: 2.0,
                 rotor_inertia_kgm2: 6.5e-6,
                 gear_ratio: 25.0,
-                link_inertia_kgm2: 0.05 - 2.0 * 25.0 * 25.0 * 6.5e-6,
+                link_inertia_kgm2: 0.024,
                 friction: FrictionParams {
                     static_nm: 0.43,
                     kinetic_nm: 0.35,
@@ -260,6 +284,10 @@ impl Default for AssistOnArmParams {
             // (assumed; total 0.05 as the device description). Breakaway 3.32 N·m in total
             // (Table 4.8) split 1.12 motor side / 2.2 joint side (assumed), kinetic 80 %.
             // Backlash 0.75° (assumed, 0.5–1°), cable stiffness 2000 N·m/rad (assumed).
+            // Checked against 000 Fig. 5.4 (60°, 0.5 Hz, 85 N·m/rad: 1.62° RMS): the
+            // `joint_sines` characterization gives 1.90° at the motor encoder (the sensor the
+            // thesis had), 2.3° at the joint side; left as is (a lower kinetic level matches
+            // the joint side but lets the severe-hemiparesis patient track without support).
             elbow: ElbowDriveParams {
                 rotor_inertia_kgm2: 1.4e-5,
                 gear_ratio: 50.0,
@@ -305,16 +333,28 @@ impl Default for AssistOnArmParams {
                 wrist,
             ],
             gravity: GravityParams::default(),
+            distal_task_inertia: [0.0; 3],
             handle_torque_noise_nm: 0.002,
         }
     }
 }
 
 impl AssistOnArmParams {
+    /// The default device with every module's inertia on the 3RRP
+    /// ([`ASSEMBLED_DISTAL_TASK_INERTIA`]): the configuration of 000 Table 4.8 and of the
+    /// Ch. 5 experiments ("all modules connected").
+    pub fn assembled() -> Self {
+        Self {
+            distal_task_inertia: ASSEMBLED_DISTAL_TASK_INERTIA,
+            ..Self::default()
+        }
+    }
+
     /// The same device without any friction or damping (cable, stops, joints, 3RRP): for
     /// energy-conservation checks.
     pub fn frictionless(mut self) -> Self {
         self.rrp3.coulomb_nm = 0.0;
+        self.rrp3.slider_coulomb_n = 0.0;
         self.rrp3.viscous_nm_s_per_rad = 0.0;
         self.rrp3.end_stop_damping_n_s_per_m = 0.0;
         self.rrp3.theta_stop_damping_nm_s_per_rad = 0.0;
@@ -443,9 +483,11 @@ impl AssistOnArmSim {
             };
         }
         let elbow_home = q[assiston::ELBOW];
+        let mut rrp = Rrp3Plant::new(params.rrp3);
+        rrp.added = Vector3::from(params.distal_task_inertia);
         Self {
             params,
-            rrp: Rrp3Plant::new(params.rrp3),
+            rrp,
             q,
             v: [0.0; MAX_DOFS],
             elbow_motor_rad: elbow_home,
@@ -475,14 +517,21 @@ impl AssistOnArmSim {
         let mut inertia = [0.0; MAX_DOFS];
         self.body.added_inertia(&self.positions().0, &mut inertia);
         self.body_inertia = inertia;
-        self.rrp.added = Vector3::new(
-            inertia[assiston::GH_X],
-            inertia[assiston::GH_Z],
-            inertia[assiston::FLEXION],
-        );
+        self.rrp.added = self.task_added(&inertia);
         let pose = self.pose();
         // Keeps the task velocity with the new inertia; the pose was valid before.
         let _ = self.rrp.set_state(pose, v);
+    }
+
+    /// Diagonal task inertia added to the 3RRP: the body's on `(gh_x, gh_z, flexion)` plus the
+    /// distal modules'.
+    fn task_added(&self, body_inertia: &[f64; MAX_DOFS]) -> Vector3<f64> {
+        let d = self.params.distal_task_inertia;
+        Vector3::new(
+            body_inertia[assiston::GH_X] + d[0],
+            body_inertia[assiston::GH_Z] + d[1],
+            body_inertia[assiston::FLEXION] + d[2],
+        )
     }
 
     /// 3RRP plant parameters.
@@ -574,9 +623,10 @@ impl AssistOnArmSim {
         ]
     }
 
-    /// 3RRP task inertia of the device at `x` (without a body).
+    /// 3RRP task inertia of the device at `x` (without a body; with the distal modules).
     pub fn mass_matrix(&self, x: &Vector3<f64>) -> Result<nalgebra::Matrix3<f64>, KinematicsError> {
-        self.rrp.mass_matrix(x)
+        let d = self.params.distal_task_inertia;
+        Ok(self.rrp.mass_matrix(x)? + nalgebra::Matrix3::from_diagonal(&Vector3::from(d)))
     }
 
     /// Inertia of joint-level DoF `index` without a body (kg·m² or kg; the elbow's joint
@@ -667,11 +717,7 @@ impl AssistOnArmSim {
                 *a = 0.0;
             }
         }
-        let added = Vector3::new(
-            inertia[assiston::GH_X],
-            inertia[assiston::GH_Z],
-            inertia[assiston::FLEXION],
-        );
+        let added = self.task_added(&inertia);
         let tv = self.rrp.velocity_with(&j_inv, &added);
         let qd = j_inv * tv;
         for k in 0..3 {

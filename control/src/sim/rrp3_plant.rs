@@ -6,8 +6,14 @@
 //! * inertia `M(X) = M_platform + J⁻ᵀ I_joint J⁻¹` with `I_joint = N² I_rotor + I_link` per arm;
 //!   the platform terms are chosen so that `M(home) = diag(2 kg, 1.8 kg, 0.1 kg·m²)`, the task
 //!   inertia measured up to the internal/external module (000 Table 4.7);
-//! * joint torques (motor, after saturation at the peak torque, and friction: viscous + smooth
-//!   Coulomb) map to task forces by `J⁻ᵀ`; gravity acts on the moving end effector along −z;
+//! * joint torques (motor, after saturation at the peak torque, and viscous friction) map to task
+//!   forces by `J⁻ᵀ`; gravity acts on the moving end effector along −z;
+//! * **Coulomb friction** on the three arm joints and on the three prismatic joints (the RP
+//!   pairs sliding along the prongs), treated implicitly as bounded impulses solved by
+//!   projected Gauss–Seidel each substep: the mechanism truly sticks while the load stays below
+//!   the breakaway force its six friction elements can resist through the kinematics (000
+//!   Table 4.8: a DoF "can be moved with" a definite force), instead of creeping under any load
+//!   as a smoothed `tanh` law does;
 //! * mechanical end stops (stiff spring–dampers) a little outside the workspace disc and the
 //!   ±150° rotation range;
 //! * Hamilton's equations in momentum form, `ṗ = F + ½ vᵀ(∂M/∂X)v`, so the configuration-dependent
@@ -21,7 +27,6 @@
 use nalgebra::{Matrix3, Vector3};
 
 use super::drive::saturate;
-use super::friction;
 use crate::kinematics::KinematicsError;
 use crate::kinematics::rrp3::{self, Rrp3Geometry, Rrp3Joints, TaskPose};
 
@@ -43,11 +48,23 @@ pub struct Rrp3PlantParams {
     pub link_inertia_kgm2: f64,
     /// Joint-side viscous friction per arm, N·m·s/rad (assumed 0.05).
     pub viscous_nm_s_per_rad: f64,
-    /// Joint-side Coulomb friction per arm, N·m. 0.35 N·m reproduces the backdrive forces of
-    /// 000 Table 4.7 to within ~30 %: about 3.0 N (x), 3.5 N (z), 1.05 N·m (theta) at home.
+    /// Joint-side Coulomb friction per arm (capstans, arm bearings), N·m.
     pub coulomb_nm: f64,
-    /// Velocity below which Coulomb friction fades linearly (tanh), rad/s (0.05).
-    pub coulomb_smoothing_rad_per_s: f64,
+    /// Coulomb friction of each prismatic joint (the RP pair sliding along its prong), N.
+    ///
+    /// Calibration (000 Table 4.8, whole assembly, "under passive gravity compensation"): at
+    /// home an arm joint moves `|n_i · u| / l` rad per metre of end-effector travel along `u`
+    /// and `1` rad per radian of rotation, a slider `|d_i · u|` m per metre and not at all under
+    /// rotation. The breakaway forces are therefore `F_x = (√3/l) c + 2 f`,
+    /// `F_z = (2/l) c + √3 f`, `T_theta = 3 c`. Rotation fixes `c = 2.56 / 3 = 0.853 N·m`;
+    /// horizontal then fixes `f = (10.67 − 8.66 c) / 2 = 1.64 N`, and vertical follows:
+    /// 11.4 N against the measured 10.02 N (+13 %: with identical arms and sliders the
+    /// mechanism's symmetry ties `F_z` to `F_x` and `T_theta`). Without slider friction
+    /// `F_x / T_theta` would be fixed at `√3/(3 l) = 2.9 m⁻¹`; every table of 000 (4.5, 4.7,
+    /// 4.8) shows 3.6–4.7 m⁻¹. The 3RRP alone (Table 4.7: 4.3 N, 3.4 N, 0.923 N·m) is lighter
+    /// loaded and about 2.5× less; these defaults describe the assembled device the Ch. 5
+    /// experiments used.
+    pub slider_coulomb_n: f64,
     /// Mass of the end effector that gravity pulls along −z, kg (assumed 0.7).
     pub gravity_mass_kg: f64,
     /// Joint-side torque at which the drives saturate, N·m (peak 638 N·m / 3).
@@ -96,8 +113,10 @@ impl Default for Rrp3PlantParams {
             gear_ratio,
             link_inertia_kgm2,
             viscous_nm_s_per_rad: 0.05,
-            coulomb_nm: 0.35,
-            coulomb_smoothing_rad_per_s: 0.05,
+            // Fitted to 000 Table 4.8 (see the field docs): rotation 2.56 N·m = 3 c.
+            coulomb_nm: 2.56 / 3.0,
+            // Fitted to 000 Table 4.8: horizontal 10.67 N = (√3/l) c + 2 f.
+            slider_coulomb_n: 1.64,
             gravity_mass_kg: 0.7,
             peak_torque_nm: 638.0 / 3.0,
             counts_per_rev: 4.0 * 2000.0 * gear_ratio,
@@ -131,6 +150,29 @@ pub(crate) struct Rrp3Plant {
     /// Diagonal inertia the body added in the last substep (kg, kg, kg·m²).
     pub(crate) added: Vector3<f64>,
     pub(crate) applied_torque_nm: [f64; 3],
+    /// Coulomb impulses of the last substep (arms N·m·s, sliders N·s): warm start.
+    friction_impulse: [f64; 6],
+}
+
+/// Projected Gauss–Seidel sweeps per substep for the Coulomb impulses (warm-started, they
+/// converge in a few; the cap bounds the cost of a stick–slip transition). 12 sweeps to a
+/// relative change of 1e-6 keep every characterization figure within 0.1 % of 30 sweeps to
+/// 1e-9, at about 25 % less headless-simulation time.
+const FRICTION_ITERATIONS: usize = 12;
+
+/// `∂s_i/∂X` of slider `i` at pose `x` (kinematics.md §1: `s_i = √(l² − K_i²) − S·d_i`,
+/// `K_i = S·n_i`, `∂n_i/∂θ = d_i`, `∂d_i/∂θ = −n_i`).
+fn slider_gradient(geometry: &Rrp3Geometry, x: &Vector3<f64>, i: usize) -> Vector3<f64> {
+    let l = geometry.arm_lengths_m[i];
+    let a = x[2] + rrp3::PRONG_ANGLES_RAD[i];
+    let (sin_a, cos_a) = a.sin_cos();
+    let (nx, nz) = (sin_a, -cos_a);
+    let (dx, dz) = (cos_a, sin_a);
+    let k = x[0] * nx + x[1] * nz;
+    let along = (l * l - k * k).max(1e-12).sqrt();
+    let sd = x[0] * dx + x[1] * dz;
+    let r = k / along;
+    Vector3::new(-r * nx - dx, -r * nz - dz, -r * sd + k)
 }
 
 impl Rrp3Plant {
@@ -141,6 +183,7 @@ impl Rrp3Plant {
             momentum: Vector3::zeros(),
             added: Vector3::zeros(),
             applied_torque_nm: [0.0; 3],
+            friction_impulse: [0.0; 6],
         }
     }
 
@@ -234,18 +277,12 @@ impl Rrp3Plant {
         let v = m_inv * self.momentum;
         let q_dot = j_inv * v;
 
-        // Joint torques: motor (enabled, saturated at peak) + friction.
+        // Joint torques: motor (enabled, saturated at peak) + viscous friction.
         let mut tau = Vector3::zeros();
         for i in 0..3 {
             let motor = saturate(motor_nm[i], enabled, p.peak_torque_nm);
             self.applied_torque_nm[i] = motor;
-            tau[i] = motor
-                + friction(
-                    q_dot[i],
-                    p.viscous_nm_s_per_rad,
-                    p.coulomb_nm,
-                    p.coulomb_smoothing_rad_per_s,
-                );
+            tau[i] = motor - p.viscous_nm_s_per_rad * q_dot[i];
         }
         let mut force = j_inv.transpose() * tau + external;
         force[1] -= p.gravity_mass_kg * GRAVITY_M_PER_S2;
@@ -262,10 +299,84 @@ impl Rrp3Plant {
             force[k] += 0.5 * v.dot(&(dm * v));
         }
 
-        self.momentum += force * h;
-        let v_next = m_inv * self.momentum;
+        let free = m_inv * (self.momentum + force * h);
+        let v_next = self.coulomb_impulses(&x, j_inv, &m_inv, free, h);
+        self.momentum = m * v_next;
         self.pose = x + v_next * h;
         Ok(())
+    }
+
+    /// Rows `g_k` with `u_k = g_k · v` the velocity of friction element `k` at pose `x`: the
+    /// three arm joints (rows of `J⁻¹`, rad/s) and the three sliders (`∂s_i/∂X`, m/s).
+    fn friction_rows(&self, x: &Vector3<f64>, j_inv: &Matrix3<f64>) -> [Vector3<f64>; 6] {
+        let mut rows = [Vector3::zeros(); 6];
+        for i in 0..3 {
+            rows[i] = j_inv.row(i).transpose();
+            rows[3 + i] = slider_gradient(&self.params.geometry, x, i);
+        }
+        rows
+    }
+
+    /// Coulomb friction as impulses bounded by `h · level` on each element, solved by projected
+    /// Gauss–Seidel from the friction-free velocity `free` (warm-started with the last
+    /// substep's impulses): the velocity closest to `free` in the kinetic-energy metric that
+    /// the bounded impulses can reach. Every projection removes kinetic energy, so friction
+    /// never adds any; a load below breakaway leaves the mechanism exactly at rest.
+    fn coulomb_impulses(
+        &mut self,
+        x: &Vector3<f64>,
+        j_inv: &Matrix3<f64>,
+        m_inv: &Matrix3<f64>,
+        free: Vector3<f64>,
+        h: f64,
+    ) -> Vector3<f64> {
+        let p = self.params;
+        let levels = [
+            p.coulomb_nm,
+            p.coulomb_nm,
+            p.coulomb_nm,
+            p.slider_coulomb_n,
+            p.slider_coulomb_n,
+            p.slider_coulomb_n,
+        ];
+        if levels.iter().all(|c| *c <= 0.0) {
+            self.friction_impulse = [0.0; 6];
+            return free;
+        }
+        let rows = self.friction_rows(x, j_inv);
+        let mut lambda = [0.0; 6];
+        let mut mg = [Vector3::zeros(); 6];
+        let mut w = [0.0; 6];
+        let mut v = free;
+        for k in 0..6 {
+            mg[k] = m_inv * rows[k];
+            w[k] = rows[k].dot(&mg[k]);
+            let bound = h * levels[k].max(0.0);
+            lambda[k] = self.friction_impulse[k].clamp(-bound, bound);
+            v += mg[k] * lambda[k];
+        }
+        for _ in 0..FRICTION_ITERATIONS {
+            let mut change: f64 = 0.0;
+            for k in 0..6 {
+                if w[k] <= 0.0 || levels[k] <= 0.0 {
+                    continue;
+                }
+                let bound = h * levels[k];
+                let u = rows[k].dot(&v);
+                let next = (lambda[k] - u / w[k]).clamp(-bound, bound);
+                let d = next - lambda[k];
+                if d != 0.0 {
+                    v += mg[k] * d;
+                    lambda[k] = next;
+                    change = change.max(d.abs() / bound);
+                }
+            }
+            if change < 1e-6 {
+                break;
+            }
+        }
+        self.friction_impulse = lambda;
+        v
     }
 
     fn end_stop_force(&self, x: &Vector3<f64>, v: &Vector3<f64>) -> Vector3<f64> {

@@ -20,3 +20,15 @@ pub async fn for_session(pool: &SqlitePool, session_id: &str) -> sqlx::Result<Ve
     .fetch_all(pool)
     .await
 }
+
+/// Every safety event recorded in the patient's sessions, in order.
+pub async fn for_patient(pool: &SqlitePool, patient_id: &str) -> sqlx::Result<Vec<SafetyEventRow>> {
+    sqlx::query_as(
+        "SELECT ev.device_id, ev.session_id, ev.exercise_id, ev.kind, ev.detail, ev.at \
+         FROM safety_events ev JOIN sessions s ON s.id = ev.session_id \
+         WHERE s.patient_id = ? ORDER BY ev.id",
+    )
+    .bind(patient_id.to_owned())
+    .fetch_all(pool)
+    .await
+}

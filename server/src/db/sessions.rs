@@ -40,6 +40,27 @@ pub async fn insert(
     device_model: &str,
     created_by: &str,
 ) -> sqlx::Result<SessionRow> {
+    insert_at(
+        pool,
+        patient_id,
+        device_id,
+        device_model,
+        created_by,
+        &now_rfc3339(),
+    )
+    .await
+}
+
+/// [`insert`] with the start time given (demo data recorded as if in the past), on any
+/// executor (a pool or a transaction).
+pub async fn insert_at(
+    pool: impl sqlx::SqliteExecutor<'_>,
+    patient_id: &str,
+    device_id: &str,
+    device_model: &str,
+    created_by: &str,
+    started_at: &str,
+) -> sqlx::Result<SessionRow> {
     let row = SessionRow {
         id: new_id("ses"),
         patient_id: patient_id.to_owned(),
@@ -47,7 +68,7 @@ pub async fn insert(
         device_model: device_model.to_owned(),
         state: "open".into(),
         created_by: created_by.to_owned(),
-        started_at: now_rfc3339(),
+        started_at: started_at.to_owned(),
         ended_at: None,
     };
     sqlx::query(
@@ -90,10 +111,19 @@ pub async fn list_for_patient(
 }
 
 pub async fn close(pool: &SqlitePool, id: &str) -> sqlx::Result<()> {
+    close_at(pool, id, &now_rfc3339()).await
+}
+
+/// [`close`] with the end time given, on any executor.
+pub async fn close_at(
+    pool: impl sqlx::SqliteExecutor<'_>,
+    id: &str,
+    ended_at: &str,
+) -> sqlx::Result<()> {
     sqlx::query(
         "UPDATE sessions SET state = 'closed', ended_at = ? WHERE id = ? AND state = 'open'",
     )
-    .bind(now_rfc3339())
+    .bind(ended_at.to_owned())
     .bind(id.to_owned())
     .execute(pool)
     .await?;
@@ -134,41 +164,47 @@ pub struct NewExercise<'a> {
 }
 
 pub async fn insert_exercise(pool: &SqlitePool, e: NewExercise<'_>) -> sqlx::Result<ExerciseRow> {
-    let mut tx = pool.begin().await?;
-    let seq: i64 =
-        sqlx::query_scalar("SELECT COALESCE(MAX(seq), 0) + 1 FROM exercises WHERE session_id = ?")
-            .bind(e.session_id.to_owned())
-            .fetch_one(&mut *tx)
-            .await?;
-    let row = ExerciseRow {
+    insert_exercise_at(pool, e, &now_rfc3339()).await
+}
+
+/// [`insert_exercise`] with the start time given, on any executor.
+pub async fn insert_exercise_at(
+    pool: impl sqlx::SqliteExecutor<'_>,
+    e: NewExercise<'_>,
+    started_at: &str,
+) -> sqlx::Result<ExerciseRow> {
+    let mut row = ExerciseRow {
         id: new_id("exr"),
         session_id: e.session_id.to_owned(),
-        seq,
+        seq: 0,
         kind: e.kind.to_owned(),
         mode: e.mode.to_owned(),
         params: e.params.to_string(),
         state: "running".into(),
         channels: e.channels.to_string(),
-        started_at: now_rfc3339(),
+        started_at: started_at.to_owned(),
         ended_at: None,
         metrics: None,
     };
-    sqlx::query(
+    // One statement: the next sequence number is read and written under the same write lock
+    // (a read-then-write transaction fails with SQLITE_BUSY when the telemetry writer commits
+    // in between, in WAL mode).
+    row.seq = sqlx::query_scalar(
         "INSERT INTO exercises (id, session_id, seq, type, mode, params, state, channels, started_at) \
-         VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+         VALUES (?, ?, (SELECT COALESCE(MAX(seq), 0) + 1 FROM exercises WHERE session_id = ?), ?, ?, ?, ?, ?, ?) \
+         RETURNING seq",
     )
     .bind(row.id.clone())
     .bind(row.session_id.clone())
-    .bind(row.seq)
+    .bind(row.session_id.clone())
     .bind(row.kind.clone())
     .bind(row.mode.clone())
     .bind(row.params.clone())
     .bind(row.state.clone())
     .bind(row.channels.clone())
     .bind(row.started_at.clone())
-    .execute(&mut *tx)
+    .fetch_one(pool)
     .await?;
-    tx.commit().await?;
     Ok(row)
 }
 
@@ -208,4 +244,20 @@ pub async fn set_exercise_state(pool: &SqlitePool, id: &str, state: &str) -> sql
     .execute(pool)
     .await?;
     Ok(())
+}
+
+/// Every exercise of the patient's sessions, in session then sequence order (one query for a
+/// report).
+pub async fn exercises_for_patient(
+    pool: &SqlitePool,
+    patient_id: &str,
+) -> sqlx::Result<Vec<ExerciseRow>> {
+    sqlx::query_as(
+        "SELECT e.id, e.session_id, e.seq, e.type, e.mode, e.params, e.state, e.channels, \
+         e.started_at, e.ended_at, e.metrics FROM exercises e JOIN sessions s ON s.id = e.session_id \
+         WHERE s.patient_id = ? ORDER BY s.started_at, s.id, e.seq",
+    )
+    .bind(patient_id.to_owned())
+    .fetch_all(pool)
+    .await
 }

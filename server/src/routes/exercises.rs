@@ -124,18 +124,7 @@ async fn start(
     };
 
     let dofs: Vec<usize> = plan.recorded_dofs().to_vec();
-    let layout = ChannelLayout {
-        dofs: dofs
-            .iter()
-            .map(|&i| device.description.dofs[i].name.to_owned())
-            .collect(),
-        forces: device
-            .description
-            .force_channels
-            .iter()
-            .map(|c| c.name.to_owned())
-            .collect(),
-    };
+    let layout = ChannelLayout::for_plan(&device.description, &plan);
     let params_value = Value::Object(params.clone());
     let row = match db::sessions::insert_exercise(
         &state.pool,

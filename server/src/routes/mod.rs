@@ -4,6 +4,7 @@
 //! and described by `GET /api/v1/openapi.json` ([`openapi`]).
 
 mod auth;
+mod characterization;
 mod devices;
 mod exercise_catalog;
 mod exercises;
@@ -11,6 +12,7 @@ mod health;
 mod kinematics;
 pub mod openapi;
 mod patients;
+pub mod reports;
 mod sessions;
 mod simulations;
 mod telemetry;
@@ -37,11 +39,13 @@ pub fn router(state: AppState) -> Router {
         .merge(auth::router())
         .merge(devices::router())
         .merge(patients::router())
+        .merge(reports::router())
         .merge(sessions::router())
         .merge(exercises::router())
         .merge(telemetry::router())
         .merge(kinematics::router())
         .merge(simulations::router())
+        .merge(characterization::router())
         .merge(openapi::router());
     let header = |name: HeaderName, value: &'static str| {
         SetResponseHeaderLayer::if_not_present(name, HeaderValue::from_static(value))

@@ -5,6 +5,7 @@
 
 use axum::routing::get;
 use axum::{Json, Router};
+use exoarm_control::characterization::EXPERIMENTS;
 use exoarm_control::exercise::ExerciseType;
 use serde_json::{Value, json};
 
@@ -197,6 +198,177 @@ fn kinematics_paths() -> Vec<(&'static str, Value)> {
     ]
 }
 
+/// The `/characterization/*` operations (digital-twin experiments and their report).
+fn characterization_paths() -> Vec<(&'static str, Value)> {
+    let mut run = op(
+        "Run a digital-twin characterization experiment on the simulated device: results table \
+         (thesis figure, twin figure, ratio, improved controller) and raw data",
+        Some(json!({"type": "object", "additionalProperties": true,
+            "description": "Parameters of the experiment (SI units, the unit in each name); missing keys take the thesis's set-up. An empty body means all defaults."})),
+        200,
+        r("CharacterizationResult"),
+        &[400, 401, 404, 422],
+    );
+    run["requestBody"]["required"] = json!(false);
+    run["parameters"] = json!([{"name": "experiment", "in": "path", "required": true,
+        "schema": {"enum": EXPERIMENTS}}]);
+    let report = json!({
+        "summary": "Every experiment with its defaults: a printable HTML page with inline SVG plots, or CSV (one line per table row). An experiment that fails is shown with its error.",
+        "parameters": [{"name": "format", "in": "query", "required": false, "schema": {"enum": ["html", "csv"], "default": "html"}}],
+        "responses": {
+            "200": {"description": "The report", "content": {
+                "text/html": {"schema": {"type": "string"}},
+                "text/csv": {"schema": {"type": "string", "description": "header experiment,name,unit,thesis,twin,ratio,improved"}}}},
+            "401": {"description": "Not authenticated"},
+            "422": {"description": "Unknown format"}}
+    });
+    vec![
+        ("/characterization/{experiment}", json!({"post": run})),
+        ("/characterization/report", json!({"get": report})),
+    ]
+}
+
+/// `from` / `to` query parameters of the progress and report endpoints.
+fn period_params() -> Vec<Value> {
+    ["from", "to"]
+        .iter()
+        .map(|name| {
+            json!({"name": name, "in": "query", "required": false,
+                "description": "RFC 3339 timestamp or date YYYY-MM-DD (a `to` date includes its whole day); sessions starting in [from, to]",
+                "schema": {"type": "string"}})
+        })
+        .collect()
+}
+
+/// `/patients/{id}/progress` and `/patients/{id}/report` (issue 7).
+fn report_paths() -> Vec<(&'static str, Value)> {
+    let id = json!({"name": "id", "in": "path", "required": true, "schema": {"type": "string"}});
+    let mut progress_params = vec![id.clone()];
+    progress_params.extend(period_params());
+    let mut progress = op(
+        "A patient's progress: every stored exercise metric as a time series across sessions (one series per exercise type, mode, metric and DoF) with trends (first, latest, change, least-squares slope per week, best), range of motion against the human normative range and the prescribed movement, SH ratio against the 2:1 norm, assist-as-needed support over time. Any role.",
+        None,
+        200,
+        r("Progress"),
+        &[401, 404, 422],
+    );
+    progress["parameters"] = Value::Array(progress_params);
+    let mut report_params = vec![
+        id,
+        json!({"name": "format", "in": "query", "required": false, "schema": {"enum": ["html", "pdf", "csv", "fhir"], "default": "html"}}),
+    ];
+    report_params.extend(period_params());
+    let problem = json!({"application/problem+json": {"schema": r("Problem")}});
+    let report = json!({
+        "summary": "The clinician report from the same data as the progress: printable A4 HTML with inline SVG charts (default), the same content as PDF, CSV (one row per exercise with its metrics), or a FHIR R4 Bundle (type collection) of Observations (one per metric value per exercise, UCUM units). A patient without sessions gets an empty report. Any role.",
+        "parameters": report_params,
+        "responses": {
+            "200": {"description": "The report", "content": {
+                "text/html": {"schema": {"type": "string"}},
+                "application/pdf": {"schema": {"type": "string", "format": "binary"}},
+                "text/csv": {"schema": {"type": "string", "description": "columns session_id, session_started_at, device_id, device_model, exercise_id, seq, type, mode, state, started_at, ended_at, samples, the whole-exercise metrics (SI, unit in the name), safety_event_kinds, then <metric>.<dof> for range_of_motion, rms_error, max_abs_error, smoothness_sparc and prescribed_range"}},
+                "application/fhir+json": {"schema": r("FhirBundle")}}},
+            "401": {"description": "Not authenticated", "content": problem.clone()},
+            "404": {"description": "Unknown patient", "content": problem.clone()},
+            "422": {"description": "Unknown format or bad period", "content": problem}}
+    });
+    vec![
+        ("/patients/{id}/progress", json!({"get": progress})),
+        ("/patients/{id}/report", json!({"get": report})),
+    ]
+}
+
+fn report_schemas() -> Vec<(&'static str, Value)> {
+    let s = json!({"type": "string"});
+    let n = json!({"type": "number"});
+    let nn = json!({"type": ["number", "null"]});
+    let point =
+        json!({"type": "object", "required": ["at", "value"], "properties": {"at": s, "value": n}});
+    vec![
+        ("TrendPoint", point),
+        (
+            "Trend",
+            json!({"type": "object", "required": ["n", "first", "latest", "change", "slope_per_week", "best"], "properties": {
+                "n": {"type": "integer"}, "first": r("TrendPoint"), "latest": r("TrendPoint"),
+                "change": {"type": "number", "description": "latest − first"},
+                "slope_per_week": {"type": ["number", "null"], "description": "least-squares slope of value on time, per week (null below two distinct times)"},
+                "best": {"oneOf": [r("TrendPoint"), {"type": "null"}], "description": "best point for the direction (null for neutral metrics)"}}}),
+        ),
+        (
+            "ProgressSeries",
+            json!({"type": "object", "required": ["exercise_type", "mode", "metric", "dof", "unit", "primary", "direction", "points", "trend"], "properties": {
+                "exercise_type": s, "mode": s,
+                "metric": {"enum": crate::patient_report::catalogue::METRICS.iter().map(|m| m.name).collect::<Vec<_>>()},
+                "dof": {"type": ["string", "null"], "description": "the DoF of a per-DoF metric (range_of_motion, rms_error, max_abs_error, smoothness_sparc)"},
+                "unit": {"type": "string", "description": "SI unit of the values: rad, m, s, N, J, 1 (ratio) or count"},
+                "primary": {"type": "boolean", "description": "the DoF is one the exercise moves (its primary DoFs), or the metric is not per DoF"},
+                "direction": {"enum": ["higher", "lower", "target", null], "description": "which way is better; target: closest to `target`"},
+                "target": n,
+                "points": {"type": "array", "items": {"type": "object", "required": ["at", "session_id", "exercise_id", "value"], "properties": {
+                    "at": s, "session_id": s, "exercise_id": s, "value": n,
+                    "prescribed": {"type": "number", "description": "range_of_motion only: the range of the exercise's reference on that DoF"}}}},
+                "trend": {"oneOf": [r("Trend"), {"type": "null"}]}}}),
+        ),
+        (
+            "Progress",
+            json!({"type": "object", "required": ["patient", "period", "dose", "sessions", "series", "range_of_motion", "sh_ratio", "assistance", "safety_events"], "properties": {
+                "patient": {"type": "object", "properties": {"id": s, "display_name": s, "affected_side": s}},
+                "period": {"type": "object", "properties": {"from": {"type": ["string", "null"]}, "to": {"type": ["string", "null"]},
+                    "first_session_at": {"type": ["string", "null"]}, "last_session_at": {"type": ["string", "null"]}}},
+                "generated_at": s,
+                "dose": {"type": "object", "required": ["sessions", "exercises", "exercise_minutes", "repetitions"], "properties": {
+                    "sessions": {"type": "integer"}, "exercises": {"type": "integer"}, "exercise_minutes": n, "repetitions": {"type": "integer"}}},
+                "sessions": {"type": "array", "items": {"type": "object"}},
+                "series": {"type": "array", "items": r("ProgressSeries")},
+                "range_of_motion": {"type": "array", "items": {"type": "object", "required": ["exercise_type", "mode", "dof", "unit", "first", "latest"], "properties": {
+                    "exercise_type": s, "mode": s, "dof": s, "unit": s, "first": n, "latest": n, "best": nn, "slope_per_week": nn,
+                    "normative": {"type": ["object", "null"], "description": "human range of the movement (device-facts Tables 4.1/4.2), DoF coordinates, SI", "properties": {
+                        "movement": s, "min": n, "max": n, "range": n, "source": s}},
+                    "latest_of_normative": nn, "latest_prescribed": nn, "latest_of_prescribed": nn}}},
+                "sh_ratio": {"type": "object", "properties": {"norm": n, "series": {"type": "array", "items": {"type": "object", "properties": {
+                    "exercise_type": s, "mode": s, "points": {"type": "array"}, "first_deviation": nn, "latest_deviation": nn,
+                    "trend": {"oneOf": [r("Trend"), {"type": "null"}]}}}}}},
+                "assistance": {"type": "object", "properties": {
+                    "points": {"type": "array", "items": {"type": "object", "properties": {"at": s, "session_id": s, "exercise_id": s, "exercise_type": s, "mode": s, "mean": nn, "final": nn}}},
+                    "trends": {"type": "array"}}},
+                "safety_events": {"type": "object", "properties": {"total": {"type": "integer"}, "by_kind": {"type": "object", "additionalProperties": {"type": "integer"}}}}}}),
+        ),
+        (
+            "FhirBundle",
+            json!({"type": "object", "required": ["resourceType", "type", "entry"], "description": "FHIR R4 Bundle: the Patient, then one Observation per metric value per exercise (status final, category therapy, code LOINC or https://exoarm.dev/fhir/CodeSystem/exercise-metric, valueQuantity in UCUM: deg, mm, s, N, J, 1, {count}; bodySite = the DoF)",
+                "properties": {"resourceType": {"const": "Bundle"}, "type": {"const": "collection"}, "timestamp": s, "entry": {"type": "array", "items": {"type": "object", "properties": {"fullUrl": s, "resource": {"type": "object"}}}}}}),
+        ),
+    ]
+}
+
+fn characterization_schemas() -> Vec<(&'static str, Value)> {
+    let s = json!({"type": "string"});
+    let num = json!({"type": "number"});
+    let nums = json!({"type": "array", "items": {"type": "number"}});
+    vec![
+        (
+            "CharacterizationRow",
+            json!({"type": "object", "required": ["name", "unit", "thesis", "twin", "ratio"], "properties": {
+            "name": s, "unit": s,
+            "thesis": {"type": ["number", "null"], "description": "the published figure (null where the thesis has none, e.g. a rerun with other parameters)"},
+            "twin": num, "ratio": {"type": ["number", "null"], "description": "twin / thesis"},
+            "improved": {"type": "number", "description": "our best controller's figure on the same twin, where the experiment has one"}}}),
+        ),
+        (
+            "CharacterizationResult",
+            json!({"type": "object", "required": ["experiment", "rows", "data"], "properties": {
+            "experiment": {"enum": EXPERIMENTS},
+            "rows": {"type": "array", "items": r("CharacterizationRow")},
+            "data": {"type": "object", "required": ["params", "plots"], "properties": {
+                "params": {"type": "object", "description": "the parameters used, defaults filled in"},
+                "plots": {"type": "array", "items": {"type": "object", "required": ["title", "kind", "series"], "properties": {
+                    "title": s, "kind": {"enum": ["line", "xy", "scatter"]},
+                    "series": {"type": "array", "items": {"type": "object", "required": ["name", "x_unit", "y_unit", "x", "y"], "properties": {
+                        "name": s, "x_unit": s, "y_unit": s, "x": nums, "y": nums}}}}}}}}}}),
+        ),
+    ]
+}
+
 pub fn document() -> Value {
     let authed = [401];
     let obj = json!({"type": "object"});
@@ -287,6 +459,16 @@ pub fn document() -> Value {
         paths.extend(
             kinematics_paths()
                 .into_iter()
+                .chain(characterization_paths())
+                .chain(report_paths())
+                .map(|(k, v)| (k.to_owned(), v)),
+        );
+    }
+    if let Some(schemas) = doc["components"]["schemas"].as_object_mut() {
+        schemas.extend(
+            characterization_schemas()
+                .into_iter()
+                .chain(report_schemas())
                 .map(|(k, v)| (k.to_owned(), v)),
         );
     }

@@ -15,7 +15,6 @@ use axum::{Json, Router};
 use exoarm_control::device::{DeviceDescription, DeviceModel};
 use exoarm_control::exercise::plan_exercise;
 use exoarm_control::patient::PatientParams;
-use exoarm_control::runtime::Sample;
 use exoarm_control::sim::simulated_patient_hardware;
 use exoarm_control::simulation::run_exercise;
 use serde_json::{Map, Value, json};
@@ -27,7 +26,7 @@ use crate::domain::new_id;
 use crate::error::{ApiError, ApiResult, FieldProblem};
 use crate::json::{Fields, JsonObject, JsonParams, merge_overrides};
 use crate::state::AppState;
-use crate::telemetry::codec;
+use crate::telemetry::codec::Chunker;
 use crate::telemetry::csv::{self, ChannelLayout};
 use crate::telemetry::pump::CHUNK_SAMPLES;
 
@@ -158,33 +157,23 @@ async fn create(
         _ => return Err(ApiError::Validation(problems)),
     };
 
-    let dofs: Vec<usize> = plan.recorded_dofs().to_vec();
-    let layout = ChannelLayout {
-        dofs: dofs
-            .iter()
-            .map(|&i| description.dofs[i].name.to_owned())
-            .collect(),
-        forces: description
-            .force_channels
-            .iter()
-            .map(|c| c.name.to_owned())
-            .collect(),
-    };
-    let n_forces = layout.forces.len();
+    let layout = ChannelLayout::for_plan(&description, &plan);
+    let mut chunker = Chunker::new(
+        plan.recorded_dofs().to_vec(),
+        layout.forces.len(),
+        CHUNK_SAMPLES,
+    );
     let started = Instant::now();
     let run = tokio::task::spawn_blocking(move || {
         let mut chunks: Vec<(i64, Vec<u8>)> = Vec::new();
-        let mut buffer: Vec<Sample> = Vec::with_capacity(CHUNK_SAMPLES);
         let hardware = simulated_patient_hardware(&description, patient, seed as u64);
         let result = run_exercise(description, hardware, plan, &mut |s| {
-            buffer.push(*s);
-            if buffer.len() == CHUNK_SAMPLES {
-                chunks.push((buffer.len() as i64, codec::encode(&buffer, &dofs, n_forces)));
-                buffer.clear();
+            if let Some(c) = chunker.push(s) {
+                chunks.push((c.n_samples, c.data));
             }
         });
-        if !buffer.is_empty() {
-            chunks.push((buffer.len() as i64, codec::encode(&buffer, &dofs, n_forces)));
+        if let Some(c) = chunker.flush() {
+            chunks.push((c.n_samples, c.data));
         }
         result.map(|r| (r, chunks))
     })

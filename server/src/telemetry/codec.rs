@@ -66,6 +66,57 @@ pub fn encode(samples: &[Sample], dofs: &[usize], n_forces: usize) -> Vec<u8> {
     out
 }
 
+/// One encoded chunk and what `telemetry_chunks` stores beside it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EncodedChunk {
+    /// Exercise time of its first sample, s.
+    pub t0_s: f64,
+    pub n_samples: i64,
+    pub data: Vec<u8>,
+}
+
+/// Cuts a stream of samples into encoded chunks of `size` samples (the last one shorter), as
+/// the pump stores a live exercise; headless runs use it to store theirs the same way.
+#[derive(Debug)]
+pub struct Chunker {
+    dofs: Vec<usize>,
+    n_forces: usize,
+    size: usize,
+    buffer: Vec<Sample>,
+}
+
+impl Chunker {
+    pub fn new(dofs: Vec<usize>, n_forces: usize, size: usize) -> Self {
+        let size = size.max(1);
+        Self {
+            dofs,
+            n_forces,
+            size,
+            buffer: Vec::with_capacity(size),
+        }
+    }
+
+    /// Adds a sample; returns a chunk once `size` samples have gathered.
+    pub fn push(&mut self, sample: &Sample) -> Option<EncodedChunk> {
+        self.buffer.push(*sample);
+        (self.buffer.len() >= self.size)
+            .then(|| self.flush())
+            .flatten()
+    }
+
+    /// The samples gathered so far as a chunk (`None` if there are none).
+    pub fn flush(&mut self) -> Option<EncodedChunk> {
+        let first = self.buffer.first()?;
+        let chunk = EncodedChunk {
+            t0_s: first.exercise_t_s,
+            n_samples: self.buffer.len() as i64,
+            data: encode(&self.buffer, &self.dofs, self.n_forces),
+        };
+        self.buffer.clear();
+        Some(chunk)
+    }
+}
+
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum DecodeError {
     #[error("telemetry chunk version {0} is not known")]

@@ -15,6 +15,26 @@ pub struct ChannelLayout {
 }
 
 impl ChannelLayout {
+    /// The layout a plan records on `description`: its recorded DoFs (by name, in the plan's
+    /// order) and every force channel of the device.
+    pub fn for_plan(
+        description: &exoarm_control::device::DeviceDescription,
+        plan: &exoarm_control::exercise::ExercisePlan,
+    ) -> Self {
+        Self {
+            dofs: plan
+                .recorded_dofs()
+                .iter()
+                .map(|&i| description.dofs[i].name.to_owned())
+                .collect(),
+            forces: description
+                .force_channels
+                .iter()
+                .map(|c| c.name.to_owned())
+                .collect(),
+        }
+    }
+
     pub fn header(&self) -> String {
         let mut h = String::from("t_s");
         for d in &self.dofs {

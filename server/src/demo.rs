@@ -1,0 +1,550 @@
+//! `exoarm demo seed`: demo users, patients and weeks of therapy sessions produced by the
+//! headless simulator, stored exactly as live sessions are (session and exercise rows, the
+//! telemetry chunks and the metrics through the same [`Recorder`], safety events with their
+//! exercise), so that progress and reports show trends computed from data.
+//!
+//! **Recovery model.** Each demo patient starts from a preset of the simulated patient
+//! (`exoarm_control::patient::PatientParams::preset`) and moves towards the healthy one as
+//! the weeks pass: at recovery `r` (0 = the preset, 1 = healthy) every parameter below is
+//! `preset + r · (healthy − preset)` — voluntary `strength_fraction`, `gravity_compensation`,
+//! reaction delay and motor noise, the spasticity gains and threshold, passive tissue
+//! stiffness, the girdle's `sh_ratio` (towards 2) and capsular stiffness (less subluxation).
+//! `r` follows a saturating curve, `R · (1 − e^(−2u)) / (1 − e^(−2))` with `u` = 0 at the
+//! first session and 1 at the last, `R` the patient's final recovery. The prescription stays
+//! the same throughout, so what changes in the data is the patient.
+//!
+//! Every session runs the same three short exercises on the AssistOn-Arm: the SH-rhythm
+//! diagnostic (the device imposes shoulder flexion, the GH centre follows the patient's
+//! rhythm: SH ratio, GH translation), active shoulder flexion (the device transparent: active
+//! range of motion) and assist-as-needed shoulder flexion (support level).
+
+use std::time::Instant;
+
+use anyhow::Context;
+use exoarm_control::device::{DeviceDescription, DeviceModel};
+use exoarm_control::exercise::{ExerciseType, Mode, plan_exercise};
+use exoarm_control::patient::{JointValues, PatientParams};
+use exoarm_control::sim::simulated_patient_hardware;
+use exoarm_control::simulation::run_exercise;
+use serde_json::{Map, Value, json};
+use sqlx::SqlitePool;
+use time::{Duration, OffsetDateTime};
+
+use crate::SimDevicesSpec;
+use crate::db::{self, sessions::NewExercise};
+use crate::domain::{AffectedSide, DisplayName, NewPatient, Password, Role, Username};
+use crate::json::JsonParams;
+use crate::telemetry::codec::{Chunker, EncodedChunk};
+use crate::telemetry::csv::ChannelLayout;
+use crate::telemetry::pump::CHUNK_SAMPLES;
+use crate::telemetry::recorder::{Recorder, WriteJob};
+use crate::time_fmt::format_rfc3339;
+
+/// A demo patient and how far they recover.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DemoPatient {
+    pub display_name: &'static str,
+    pub affected_side: AffectedSide,
+    /// Preset of the simulated patient at the first session.
+    pub preset: &'static str,
+    /// Recovery reached at the last session, 0..1.
+    pub recovery: f64,
+}
+
+/// The three demo patients.
+pub const PATIENTS: [DemoPatient; 3] = [
+    DemoPatient {
+        display_name: "Ayla Demir (demo)",
+        affected_side: AffectedSide::Right,
+        preset: "severe_hemiparesis",
+        recovery: 0.7,
+    },
+    DemoPatient {
+        display_name: "Jonas Weber (demo)",
+        affected_side: AffectedSide::Left,
+        preset: "mild_hemiparesis",
+        recovery: 0.9,
+    },
+    DemoPatient {
+        display_name: "Maria Rossi (demo)",
+        affected_side: AffectedSide::Right,
+        preset: "spastic",
+        recovery: 0.6,
+    },
+];
+
+/// How much therapy to simulate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DemoPlan {
+    pub weeks: u32,
+    pub sessions_per_week: u32,
+    /// Midnight (UTC) of the first day of the first week.
+    pub start: OffsetDateTime,
+    /// Seed of the first simulation (each exercise gets its own).
+    pub seed: u64,
+}
+
+impl DemoPlan {
+    /// `weeks` weeks of `sessions_per_week` sessions ending this week.
+    pub fn ending_now(weeks: u32, sessions_per_week: u32) -> Self {
+        let today = OffsetDateTime::now_utc().date().midnight().assume_utc();
+        Self {
+            weeks,
+            sessions_per_week,
+            start: today - Duration::weeks(i64::from(weeks.max(1))) + Duration::days(1),
+            seed: 1,
+        }
+    }
+
+    pub fn sessions(&self) -> u32 {
+        self.weeks * self.sessions_per_week
+    }
+}
+
+impl Default for DemoPlan {
+    /// Eight weeks, two sessions a week.
+    fn default() -> Self {
+        Self::ending_now(8, 2)
+    }
+}
+
+fn lerp(a: f64, b: f64, r: f64) -> f64 {
+    a + (b - a) * r
+}
+
+fn lerp_joints(a: JointValues, b: JointValues, r: f64) -> JointValues {
+    let (a, b) = (a.to_array(), b.to_array());
+    JointValues::from_array(std::array::from_fn(|i| lerp(a[i], b[i], r)))
+}
+
+/// The patient `start` after recovery `r` (see the module docs).
+pub fn recovered(start: &PatientParams, r: f64) -> PatientParams {
+    let r = r.clamp(0.0, 1.0);
+    let h = PatientParams::default();
+    let mut p = *start;
+    p.voluntary.strength_fraction = lerp(
+        start.voluntary.strength_fraction,
+        h.voluntary.strength_fraction,
+        r,
+    );
+    p.voluntary.gravity_compensation = lerp(
+        start.voluntary.gravity_compensation,
+        h.voluntary.gravity_compensation,
+        r,
+    );
+    p.voluntary.reaction_delay_s = lerp(
+        start.voluntary.reaction_delay_s,
+        h.voluntary.reaction_delay_s,
+        r,
+    );
+    p.voluntary.motor_noise_fraction = lerp(
+        start.voluntary.motor_noise_fraction,
+        h.voluntary.motor_noise_fraction,
+        r,
+    );
+    p.spasticity.gain_nm_s_per_rad = lerp_joints(
+        start.spasticity.gain_nm_s_per_rad,
+        h.spasticity.gain_nm_s_per_rad,
+        r,
+    );
+    p.spasticity.threshold_rad_per_s = lerp(
+        start.spasticity.threshold_rad_per_s,
+        h.spasticity.threshold_rad_per_s,
+        r,
+    );
+    p.tissue.stiffness_nm_per_rad = lerp_joints(
+        start.tissue.stiffness_nm_per_rad,
+        h.tissue.stiffness_nm_per_rad,
+        r,
+    );
+    p.girdle.sh_ratio = lerp(start.girdle.sh_ratio, h.girdle.sh_ratio, r);
+    p.girdle.vertical_stiffness_n_per_m = lerp(
+        start.girdle.vertical_stiffness_n_per_m,
+        h.girdle.vertical_stiffness_n_per_m,
+        r,
+    );
+    p.girdle.horizontal_stiffness_n_per_m = lerp(
+        start.girdle.horizontal_stiffness_n_per_m,
+        h.girdle.horizontal_stiffness_n_per_m,
+        r,
+    );
+    p
+}
+
+/// Recovery at progress `u` (0 = first session, 1 = last) for a final recovery `final_r`.
+pub fn recovery_at(final_r: f64, u: f64) -> f64 {
+    let k: f64 = 2.0;
+    final_r * (1.0 - (-k * u.clamp(0.0, 1.0)).exp()) / (1.0 - (-k).exp())
+}
+
+/// The exercises of every demo session: type, mode and parameters (as a client sends them).
+pub fn session_exercises() -> Vec<(ExerciseType, Mode, Map<String, Value>)> {
+    let object = |v: Value| v.as_object().cloned().unwrap_or_default();
+    vec![
+        (
+            ExerciseType::ShRhythm,
+            Mode::Passive,
+            object(
+                json!({"movement": "flexion", "form": "diagnostic", "amplitude_rad": 1.6,
+                "frequency_hz": 0.18, "repetitions": 3}),
+            ),
+        ),
+        (
+            ExerciseType::ShoulderFlexionExtension,
+            Mode::Active,
+            object(
+                json!({"center_rad": 0.6, "amplitude_rad": 0.4, "frequency_hz": 0.4, "repetitions": 2}),
+            ),
+        ),
+        (
+            ExerciseType::ShoulderFlexionExtension,
+            Mode::ActiveAssisted,
+            object(
+                json!({"center_rad": 0.6, "amplitude_rad": 0.4, "frequency_hz": 0.4, "repetitions": 3,
+                "forgetting_factor": 0.8}),
+            ),
+        ),
+    ]
+}
+
+/// Rest between exercises (and before the first, after the last) in a demo session, s.
+const REST_S: f64 = 60.0;
+
+/// What seeding one patient stored.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SeededPatient {
+    pub id: String,
+    pub display_name: String,
+    pub preset: String,
+    pub sessions: u32,
+    pub exercises: u32,
+    pub samples: u64,
+    pub safety_events: u32,
+}
+
+/// One simulated exercise, ready to store.
+struct Simulated {
+    metrics: Value,
+    state: &'static str,
+    chunks: Vec<EncodedChunk>,
+    events: Vec<(f64, String, String)>,
+    duration_s: f64,
+    samples: u64,
+}
+
+fn simulate(
+    description: DeviceDescription,
+    kind: ExerciseType,
+    mode: Mode,
+    params: &Map<String, Value>,
+    patient: PatientParams,
+    seed: u64,
+) -> anyhow::Result<Simulated> {
+    let plan = plan_exercise(&description, kind, mode, &JsonParams(params)).map_err(|e| {
+        anyhow::anyhow!(
+            "demo prescription {} {}: {e:?}",
+            kind.as_str(),
+            mode.as_str()
+        )
+    })?;
+    let layout = ChannelLayout::for_plan(&description, &plan);
+    let mut chunker = Chunker::new(
+        plan.recorded_dofs().to_vec(),
+        layout.forces.len(),
+        CHUNK_SAMPLES,
+    );
+    let mut chunks = Vec::new();
+    let hardware = simulated_patient_hardware(&description, patient, seed);
+    let result = run_exercise(description, hardware, plan, &mut |s| {
+        chunks.extend(chunker.push(s));
+    })?;
+    chunks.extend(chunker.flush());
+    Ok(Simulated {
+        metrics: serde_json::to_value(&result.metrics)?,
+        state: result.outcome.map_or("stopped", |o| o.as_str()),
+        chunks,
+        events: result
+            .events
+            .iter()
+            .map(|e| (e.t_s, e.kind.as_str().to_owned(), e.detail.to_owned()))
+            .collect(),
+        duration_s: result.sim_time_s,
+        samples: result.samples,
+    })
+}
+
+fn at(t: OffsetDateTime) -> String {
+    format_rfc3339(t)
+}
+
+/// Seeds `patient` (already stored as `patient_id`) with `plan`'s sessions, simulated on the
+/// blocking pool and written through `recorder`. `index` staggers the patients' session times
+/// and seeds.
+pub async fn seed_sessions(
+    pool: &SqlitePool,
+    recorder: &Recorder,
+    patient_id: &str,
+    created_by: &str,
+    patient: &DemoPatient,
+    plan: &DemoPlan,
+    index: u32,
+) -> anyhow::Result<SeededPatient> {
+    let model = DeviceModel::AssistOnArm;
+    let description = DeviceDescription::for_model(model);
+    let device_id = SimDevicesSpec::default()
+        .device_ids()
+        .into_iter()
+        .find(|(_, m)| *m == model)
+        .map_or_else(|| "assiston-arm-1".to_owned(), |(id, _)| id);
+    let start = PatientParams::preset(patient.preset)
+        .with_context(|| format!("unknown preset {}", patient.preset))?;
+    let exercises = session_exercises();
+    let total = plan.sessions().max(1);
+    let mut seeded = SeededPatient {
+        id: patient_id.to_owned(),
+        display_name: patient.display_name.to_owned(),
+        preset: patient.preset.to_owned(),
+        sessions: 0,
+        exercises: 0,
+        samples: 0,
+        safety_events: 0,
+    };
+    let spacing_days = (7 / plan.sessions_per_week.max(1)).max(1);
+    for k in 0..plan.sessions() {
+        let (week, nth) = (
+            k / plan.sessions_per_week.max(1),
+            k % plan.sessions_per_week.max(1),
+        );
+        let u = if total > 1 {
+            f64::from(k) / f64::from(total - 1)
+        } else {
+            1.0
+        };
+        let params = recovered(&start, recovery_at(patient.recovery, u));
+        let session_start = plan.start
+            + Duration::weeks(i64::from(week))
+            + Duration::days(i64::from(nth * spacing_days))
+            + Duration::hours(9 + i64::from(index));
+        // The whole session on the blocking pool, then its rows in one transaction (one
+        // commit per session), then its telemetry and outcomes through the recorder.
+        let (d, list) = (description.clone(), exercises.clone());
+        let seed = plan.seed + u64::from(index) * 100_000 + u64::from(k) * 10;
+        let simulated = tokio::task::spawn_blocking(move || {
+            list.iter()
+                .enumerate()
+                .map(|(j, (kind, mode, p))| {
+                    let layout = plan_exercise(&d, *kind, *mode, &JsonParams(p))
+                        .map(|plan| ChannelLayout::for_plan(&d, &plan))
+                        .map_err(|e| anyhow::anyhow!("demo prescription: {e:?}"))?;
+                    let sim = simulate(d.clone(), *kind, *mode, p, params, seed + j as u64)?;
+                    Ok((layout, sim))
+                })
+                .collect::<anyhow::Result<Vec<_>>>()
+        })
+        .await??;
+
+        let mut tx = pool.begin().await?;
+        let session = db::sessions::insert_at(
+            &mut *tx,
+            patient_id,
+            &device_id,
+            model.as_str(),
+            created_by,
+            &at(session_start),
+        )
+        .await?;
+        let mut clock = session_start + Duration::seconds_f64(REST_S);
+        let mut stored = Vec::new();
+        for ((kind, mode, exercise_params), (layout, sim)) in exercises.iter().zip(simulated) {
+            let params_value = Value::Object(exercise_params.clone());
+            let row = db::sessions::insert_exercise_at(
+                &mut *tx,
+                NewExercise {
+                    session_id: &session.id,
+                    kind: kind.as_str(),
+                    mode: mode.as_str(),
+                    params: &params_value,
+                    channels: &serde_json::to_value(&layout)?,
+                },
+                &at(clock),
+            )
+            .await?;
+            let started = clock;
+            clock += Duration::seconds_f64(sim.duration_s + REST_S);
+            stored.push((row.id, started, sim));
+        }
+        db::sessions::close_at(&mut *tx, &session.id, &at(clock)).await?;
+        tx.commit().await?;
+
+        for (exercise_id, started, sim) in stored {
+            for (chunk_seq, c) in sim.chunks.into_iter().enumerate() {
+                recorder.send(WriteJob::Chunk {
+                    exercise_id: exercise_id.clone(),
+                    chunk_seq: chunk_seq as i64,
+                    t0_s: c.t0_s,
+                    n_samples: c.n_samples,
+                    data: c.data,
+                });
+            }
+            for (t_s, kind, detail) in &sim.events {
+                recorder.send(WriteJob::SafetyEvent {
+                    device_id: device_id.clone(),
+                    session_id: Some(session.id.clone()),
+                    exercise_id: Some(exercise_id.clone()),
+                    kind: kind.clone(),
+                    detail: detail.clone(),
+                    at: at(started + Duration::seconds_f64(t_s.max(0.0))),
+                });
+            }
+            recorder.send(WriteJob::ExerciseEnded {
+                exercise_id,
+                state: sim.state,
+                ended_at: at(started + Duration::seconds_f64(sim.duration_s)),
+                metrics: sim.metrics,
+            });
+            seeded.exercises += 1;
+            seeded.samples += sim.samples;
+            seeded.safety_events += sim.events.len() as u32;
+        }
+        seeded.sessions += 1;
+    }
+    Ok(seeded)
+}
+
+/// A demo account and its password (printed once by the CLI).
+#[derive(Debug, Clone, PartialEq)]
+pub struct DemoUser {
+    pub username: String,
+    pub role: Role,
+    pub password: String,
+}
+
+/// What `seed` stored.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DemoSeed {
+    pub users: Vec<DemoUser>,
+    pub patients: Vec<SeededPatient>,
+    pub wall_time_s: f64,
+}
+
+/// Creates the demo users (a therapist and a clinician), the demo patients and their sessions.
+/// Refuses a database that already has either user.
+pub async fn seed(pool: &SqlitePool, plan: &DemoPlan) -> anyhow::Result<DemoSeed> {
+    let started = Instant::now();
+    let mut users = Vec::new();
+    for (name, role) in [
+        ("therapist", Role::Therapist),
+        ("clinician", Role::Clinician),
+    ] {
+        if db::users::by_username(pool, name).await?.is_some() {
+            anyhow::bail!(
+                "the database already has a user `{name}`: demo seed fills a fresh database"
+            );
+        }
+        let password = crate::auth::password::generate();
+        db::users::create(
+            pool,
+            &Username::parse(name).map_err(anyhow::Error::msg)?,
+            role,
+            &Password::parse(&password).map_err(anyhow::Error::msg)?,
+        )
+        .await?;
+        users.push(DemoUser {
+            username: name.to_owned(),
+            role,
+            password,
+        });
+    }
+    let therapist = db::users::by_username(pool, "therapist")
+        .await?
+        .context("the demo therapist was just created")?;
+
+    let (recorder, writer) = Recorder::spawn(pool.clone());
+    let mut tasks = tokio::task::JoinSet::new();
+    for (index, patient) in PATIENTS.iter().enumerate() {
+        let new = NewPatient {
+            display_name: DisplayName::parse(patient.display_name).map_err(anyhow::Error::msg)?,
+            affected_side: patient.affected_side,
+            birth_year: Some(1950 + 7 * index as i64),
+            sex: None,
+            height_m: None,
+            mass_kg: None,
+            upper_arm_length_m: None,
+            forearm_length_m: None,
+            notes: Some(format!(
+                "Demo patient: simulated, starting as `{}`, recovering over the weeks (exoarm demo seed).",
+                patient.preset
+            )),
+        };
+        let row = db::patients::insert(pool, &new, &therapist.id).await?;
+        let (pool, recorder, therapist_id, patient, plan) = (
+            pool.clone(),
+            recorder.clone(),
+            therapist.id.clone(),
+            *patient,
+            *plan,
+        );
+        tasks.spawn(async move {
+            seed_sessions(
+                &pool,
+                &recorder,
+                &row.id,
+                &therapist_id,
+                &patient,
+                &plan,
+                index as u32,
+            )
+            .await
+        });
+    }
+    let mut patients = Vec::new();
+    while let Some(done) = tasks.join_next().await {
+        patients.push(done??);
+    }
+    drop(recorder);
+    writer.await?;
+    patients.sort_by_key(|p| {
+        PATIENTS
+            .iter()
+            .position(|d| d.display_name == p.display_name)
+    });
+    Ok(DemoSeed {
+        users,
+        patients,
+        wall_time_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn recovery_moves_the_preset_towards_healthy() {
+        let severe = PatientParams::preset("severe_hemiparesis").unwrap();
+        assert_eq!(recovered(&severe, 0.0), severe);
+        let healthy = recovered(&severe, 1.0);
+        assert_eq!(healthy.voluntary.strength_fraction, 1.0);
+        assert_eq!(healthy.girdle.sh_ratio, 2.0);
+        assert_eq!(healthy.spasticity.gain_nm_s_per_rad.elbow, 0.0);
+        let half = recovered(&severe, 0.5);
+        assert!(half.voluntary.strength_fraction > severe.voluntary.strength_fraction);
+        assert!(half.girdle.sh_ratio > severe.girdle.sh_ratio && half.girdle.sh_ratio < 2.0);
+        assert!(half.validate().is_ok());
+        assert_eq!(recovery_at(0.7, 0.0), 0.0);
+        assert!((recovery_at(0.7, 1.0) - 0.7).abs() < 1e-12);
+        assert!(recovery_at(0.7, 0.5) > 0.35, "saturating: fast early gains");
+    }
+
+    #[test]
+    fn every_demo_prescription_is_valid() {
+        let d = DeviceDescription::for_model(DeviceModel::AssistOnArm);
+        for (kind, mode, params) in session_exercises() {
+            assert!(
+                plan_exercise(&d, kind, mode, &JsonParams(&params)).is_ok(),
+                "{}",
+                kind.as_str()
+            );
+        }
+    }
+}

@@ -1,0 +1,449 @@
+//! Time series of every metric across sessions, with trends: the `GET /patients/{id}/progress`
+//! JSON, and what the report's tables and charts show.
+//!
+//! One series per exercise type, mode, metric and DoF (`dof` is `null` for metrics of the whole
+//! exercise): the modes stay apart because the same movement means something else with and
+//! without the device's help (active range of motion against assisted range of motion). Each
+//! point is one exercise, at its start. Values are SI, the unit in `unit`.
+//!
+//! Trend: `first` and `latest` point, `change` = latest − first, `slope_per_week` = the
+//! least-squares slope of value on time in weeks (`null` below two distinct times), `best` =
+//! the best point for the metric's `direction` (`higher`, `lower`, or `target`: closest to the
+//! metric's `target`; `null` for neutral metrics).
+
+use std::collections::BTreeMap;
+
+use serde_json::{Value, json};
+use time::OffsetDateTime;
+
+use super::catalogue::{Direction, METRICS, Metric, SH_RATIO_NORM, normative};
+use super::{ExerciseRecord, ReportData, SessionRecord, rfc3339};
+
+/// One value of a series: one exercise.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Point {
+    pub at: OffsetDateTime,
+    pub session_id: String,
+    pub exercise_id: String,
+    pub value: f64,
+    /// For range of motion: the movement the exercise prescribed on that DoF (same unit).
+    pub prescribed: Option<f64>,
+}
+
+/// Derived trend of a series (see the module docs).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trend {
+    pub n: usize,
+    pub first: (OffsetDateTime, f64),
+    pub latest: (OffsetDateTime, f64),
+    pub change: f64,
+    pub slope_per_week: Option<f64>,
+    pub best: Option<(OffsetDateTime, f64)>,
+}
+
+impl Trend {
+    /// The trend of `points` (in time order) for `direction`; `None` without points.
+    pub fn of(points: &[Point], direction: Direction) -> Option<Trend> {
+        let first = points.first()?;
+        let latest = points.last()?;
+        let weeks = |p: &Point| (p.at - first.at).as_seconds_f64() / (7.0 * 86_400.0);
+        let n = points.len() as f64;
+        let mean_t = points.iter().map(weeks).sum::<f64>() / n;
+        let mean_v = points.iter().map(|p| p.value).sum::<f64>() / n;
+        let (mut stt, mut stv) = (0.0, 0.0);
+        for p in points {
+            let dt = weeks(p) - mean_t;
+            stt += dt * dt;
+            stv += dt * (p.value - mean_v);
+        }
+        // Below a second of spread the times are one instant.
+        let slope_per_week =
+            (points.len() >= 2 && stt > (1.0 / 604_800.0f64).powi(2) * n).then(|| stv / stt);
+        let best = match direction {
+            Direction::Neutral => None,
+            d => points
+                .iter()
+                .fold(None::<&Point>, |best, p| match best {
+                    Some(b) if !d.better(p.value, b.value) => Some(b),
+                    _ => Some(p),
+                })
+                .map(|p| (p.at, p.value)),
+        };
+        Some(Trend {
+            n: points.len(),
+            first: (first.at, first.value),
+            latest: (latest.at, latest.value),
+            change: latest.value - first.value,
+            slope_per_week,
+            best,
+        })
+    }
+
+    pub fn to_json(&self) -> Value {
+        let point = |(at, value): (OffsetDateTime, f64)| json!({"at": rfc3339(at), "value": value});
+        json!({
+            "n": self.n,
+            "first": point(self.first),
+            "latest": point(self.latest),
+            "change": self.change,
+            "slope_per_week": self.slope_per_week,
+            "best": self.best.map(point),
+        })
+    }
+}
+
+/// One metric of one exercise type and mode (and DoF) over time.
+#[derive(Debug, Clone)]
+pub struct Series {
+    pub exercise_type: String,
+    pub mode: String,
+    pub metric: &'static Metric,
+    pub dof: Option<String>,
+    /// Whether `dof` is one the exercise type moves (its primary DoFs), or the metric is
+    /// not per DoF.
+    pub primary: bool,
+    pub points: Vec<Point>,
+    pub trend: Option<Trend>,
+}
+
+impl Series {
+    pub fn unit(&self) -> &'static str {
+        self.metric.unit_for(self.dof.as_deref())
+    }
+
+    pub fn to_json(&self) -> Value {
+        let mut v = json!({
+            "exercise_type": self.exercise_type,
+            "mode": self.mode,
+            "metric": self.metric.name,
+            "dof": self.dof,
+            "unit": self.unit(),
+            "primary": self.primary,
+            "direction": self.metric.direction.as_str(),
+            "points": self.points.iter().map(|p| {
+                let mut o = json!({"at": rfc3339(p.at), "session_id": p.session_id, "exercise_id": p.exercise_id, "value": p.value});
+                if let Some(r) = p.prescribed {
+                    o["prescribed"] = json!(r);
+                }
+                o
+            }).collect::<Vec<_>>(),
+            "trend": self.trend.as_ref().map(Trend::to_json),
+        });
+        if let Direction::Target(t) = self.metric.direction {
+            v["target"] = json!(t);
+        }
+        v
+    }
+}
+
+/// Therapy dose in the period.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Dose {
+    pub sessions: usize,
+    pub exercises: usize,
+    /// Exercise time (sum of the exercises' durations), minutes.
+    pub exercise_minutes: f64,
+    pub repetitions: u64,
+}
+
+/// Range of motion of one exercise type, mode and moved DoF against the norms.
+#[derive(Debug, Clone)]
+pub struct RomSummary {
+    pub exercise_type: String,
+    pub mode: String,
+    pub dof: String,
+    pub trend: Trend,
+    /// Prescribed movement of the latest exercise (the range of its reference), SI.
+    pub latest_prescribed: Option<f64>,
+}
+
+impl RomSummary {
+    /// Latest range as a share of the human normative range (`None` without a norm).
+    pub fn latest_of_normative(&self) -> Option<f64> {
+        normative(&self.dof).map(|n| self.trend.latest.1 / n.range())
+    }
+
+    pub fn latest_of_prescribed(&self) -> Option<f64> {
+        self.latest_prescribed
+            .filter(|p| *p > 0.0)
+            .map(|p| self.trend.latest.1 / p)
+    }
+}
+
+/// What `GET /progress` returns and the report shows.
+#[derive(Debug, Clone)]
+pub struct Progress {
+    pub dose: Dose,
+    pub series: Vec<Series>,
+    pub safety_by_kind: BTreeMap<String, u64>,
+    pub safety_total: u64,
+}
+
+type Key = (String, String, &'static str, Option<String>);
+
+impl Progress {
+    pub fn compute(data: &ReportData) -> Progress {
+        let mut dose = Dose {
+            sessions: data.sessions.len(),
+            ..Dose::default()
+        };
+        let mut grouped: BTreeMap<Key, (bool, Vec<Point>)> = BTreeMap::new();
+        // Primary DoFs seen per exercise type and mode (the union over its prescriptions).
+        for (session, exercise) in data.exercises() {
+            dose.exercises += 1;
+            dose.exercise_minutes += exercise.duration_s() / 60.0;
+            dose.repetitions += exercise.repetitions();
+            for metric in &METRICS {
+                for (dof, value) in metric.values(&exercise.metrics) {
+                    let key = (
+                        exercise.row.kind.clone(),
+                        exercise.row.mode.clone(),
+                        metric.name,
+                        dof.map(str::to_owned),
+                    );
+                    let primary = dof.is_none_or(|d| exercise.primary_dofs.contains(&d));
+                    let prescribed = (metric.name == "range_of_motion")
+                        .then(|| dof.and_then(|d| exercise.prescribed_range.get(d).copied()))
+                        .flatten();
+                    let entry = grouped.entry(key).or_insert((false, Vec::new()));
+                    entry.0 |= primary;
+                    entry.1.push(point(session, exercise, value, prescribed));
+                }
+            }
+        }
+        let mut series: Vec<Series> = grouped
+            .into_iter()
+            .map(
+                |((exercise_type, mode, name, dof), (primary, mut points))| {
+                    points.sort_by_key(|p| p.at);
+                    let metric = METRICS
+                        .iter()
+                        .find(|m| m.name == name)
+                        .unwrap_or(&METRICS[0]);
+                    let trend = Trend::of(&points, metric.direction);
+                    Series {
+                        exercise_type,
+                        mode,
+                        metric,
+                        dof,
+                        primary,
+                        points,
+                        trend,
+                    }
+                },
+            )
+            .collect();
+        // Report order: by metric as catalogued, then type, mode, DoF.
+        let rank = |m: &Metric| METRICS.iter().position(|x| x.name == m.name).unwrap_or(0);
+        series.sort_by(|a, b| {
+            (rank(a.metric), &a.exercise_type, &a.mode, &a.dof).cmp(&(
+                rank(b.metric),
+                &b.exercise_type,
+                &b.mode,
+                &b.dof,
+            ))
+        });
+        let mut safety_by_kind = BTreeMap::new();
+        let mut safety_total = 0;
+        for s in &data.sessions {
+            for ev in &s.safety_events {
+                *safety_by_kind.entry(ev.kind.clone()).or_insert(0) += 1;
+                safety_total += 1;
+            }
+        }
+        Progress {
+            dose,
+            series,
+            safety_by_kind,
+            safety_total,
+        }
+    }
+
+    /// The series of `metric` (primary DoFs only, where per DoF).
+    pub fn of<'a>(&'a self, metric: &'a str) -> impl Iterator<Item = &'a Series> + 'a {
+        self.series
+            .iter()
+            .filter(move |s| s.metric.name == metric && s.primary && !s.points.is_empty())
+    }
+
+    /// Range of motion of every moved DoF.
+    pub fn range_of_motion(&self) -> Vec<RomSummary> {
+        self.of("range_of_motion")
+            .filter_map(|s| {
+                Some(RomSummary {
+                    exercise_type: s.exercise_type.clone(),
+                    mode: s.mode.clone(),
+                    dof: s.dof.clone()?,
+                    trend: s.trend.clone()?,
+                    latest_prescribed: s.points.last().and_then(|p| p.prescribed),
+                })
+            })
+            .collect()
+    }
+
+    /// The progress JSON (see the OpenAPI `Progress` schema).
+    pub fn to_json(&self, data: &ReportData) -> Value {
+        let p = &data.patient;
+        let rom: Vec<Value> = self
+            .range_of_motion()
+            .iter()
+            .map(|r| {
+                let norm = normative(&r.dof);
+                json!({
+                    "exercise_type": r.exercise_type,
+                    "mode": r.mode,
+                    "dof": r.dof,
+                    "unit": super::catalogue::dof_unit(&r.dof),
+                    "first": r.trend.first.1,
+                    "latest": r.trend.latest.1,
+                    "best": r.trend.best.map(|b| b.1),
+                    "slope_per_week": r.trend.slope_per_week,
+                    "normative": norm.map(|n| json!({"movement": n.movement, "min": n.min, "max": n.max, "range": n.range(),
+                        "source": super::catalogue::NORMATIVE_SOURCE})),
+                    "latest_of_normative": r.latest_of_normative(),
+                    "latest_prescribed": r.latest_prescribed,
+                    "latest_of_prescribed": r.latest_of_prescribed(),
+                })
+            })
+            .collect();
+        let sh: Vec<Value> = self
+            .of("sh_ratio")
+            .map(|s| {
+                let t = s.trend.as_ref();
+                json!({
+                    "exercise_type": s.exercise_type,
+                    "mode": s.mode,
+                    "points": s.points.iter().map(|p| json!({"at": rfc3339(p.at), "exercise_id": p.exercise_id, "value": p.value})).collect::<Vec<_>>(),
+                    "first_deviation": t.map(|t| t.first.1 - SH_RATIO_NORM),
+                    "latest_deviation": t.map(|t| t.latest.1 - SH_RATIO_NORM),
+                    "trend": t.map(Trend::to_json),
+                })
+            })
+            .collect();
+        let assistance: Vec<Value> = data
+            .exercises()
+            .filter(|(_, e)| {
+                e.metrics["mean_assistance"].is_number() && e.row.mode == "active_assisted"
+            })
+            .map(|(s, e)| {
+                json!({
+                    "at": rfc3339(e.started), "session_id": s.row.id, "exercise_id": e.row.id,
+                    "exercise_type": e.row.kind, "mode": e.row.mode,
+                    "mean": e.metrics["mean_assistance"], "final": e.metrics["final_assistance"],
+                })
+            })
+            .collect();
+        let assistance_trend: Vec<Value> = self
+            .of("mean_assistance")
+            .filter(|s| s.mode == "active_assisted")
+            .map(|s| json!({"exercise_type": s.exercise_type, "mode": s.mode, "trend": s.trend.as_ref().map(Trend::to_json)}))
+            .collect();
+        json!({
+            "patient": {"id": p.id, "display_name": p.display_name, "affected_side": p.affected_side},
+            "period": {
+                "from": data.period.from.map(rfc3339),
+                "to": data.period.to.map(rfc3339),
+                "first_session_at": data.sessions.first().map(|s| rfc3339(s.started)),
+                "last_session_at": data.sessions.last().map(|s| rfc3339(s.started)),
+            },
+            "generated_at": data.generated_at,
+            "dose": {
+                "sessions": self.dose.sessions,
+                "exercises": self.dose.exercises,
+                "exercise_minutes": self.dose.exercise_minutes,
+                "repetitions": self.dose.repetitions,
+            },
+            "sessions": data.sessions.iter().map(session_json).collect::<Vec<_>>(),
+            "series": self.series.iter().map(Series::to_json).collect::<Vec<_>>(),
+            "range_of_motion": rom,
+            "sh_ratio": {"norm": SH_RATIO_NORM, "series": sh},
+            "assistance": {"points": assistance, "trends": assistance_trend},
+            "safety_events": {"total": self.safety_total, "by_kind": self.safety_by_kind},
+        })
+    }
+}
+
+fn point(
+    session: &SessionRecord,
+    exercise: &ExerciseRecord,
+    value: f64,
+    prescribed: Option<f64>,
+) -> Point {
+    Point {
+        at: exercise.started,
+        session_id: session.row.id.clone(),
+        exercise_id: exercise.row.id.clone(),
+        value,
+        prescribed,
+    }
+}
+
+fn session_json(s: &SessionRecord) -> Value {
+    let minutes: f64 = s.exercises.iter().map(|e| e.duration_s()).sum::<f64>() / 60.0;
+    json!({
+        "id": s.row.id,
+        "started_at": s.row.started_at,
+        "ended_at": s.row.ended_at,
+        "state": s.row.state,
+        "device_id": s.row.device_id,
+        "device_model": s.row.device_model,
+        "exercises": s.exercises.iter().map(|e| json!({"id": e.row.id, "type": e.row.kind, "mode": e.row.mode, "state": e.row.state, "started_at": e.row.started_at})).collect::<Vec<_>>(),
+        "exercise_minutes": minutes,
+        "repetitions": s.exercises.iter().map(ExerciseRecord::repetitions).sum::<u64>(),
+        "safety_events": s.safety_events.len(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn p(day: i64, value: f64) -> Point {
+        Point {
+            at: OffsetDateTime::UNIX_EPOCH + time::Duration::days(day),
+            session_id: String::new(),
+            exercise_id: String::new(),
+            value,
+            prescribed: None,
+        }
+    }
+
+    #[test]
+    fn trends_fit_a_line_per_week_and_pick_the_best_by_direction() {
+        // 0.1 per week exactly, one outlier-free line over three weeks.
+        let pts = [p(0, 1.0), p(7, 1.1), p(14, 1.2), p(21, 1.3)];
+        let t = Trend::of(&pts, Direction::Higher).unwrap();
+        assert_eq!(t.n, 4);
+        assert!((t.slope_per_week.unwrap() - 0.1).abs() < 1e-12);
+        assert!((t.change - 0.3).abs() < 1e-12);
+        assert_eq!(t.best.unwrap().1, 1.3);
+        assert_eq!(
+            Trend::of(&pts, Direction::Lower).unwrap().best.unwrap().1,
+            1.0
+        );
+        let sh = [p(0, 1.2), p(3, 2.3), p(6, 1.9)];
+        assert_eq!(
+            Trend::of(&sh, Direction::Target(2.0))
+                .unwrap()
+                .best
+                .unwrap()
+                .1,
+            1.9
+        );
+        assert!(Trend::of(&sh, Direction::Neutral).unwrap().best.is_none());
+        // One point, or one instant: no slope.
+        assert!(
+            Trend::of(&[p(0, 1.0)], Direction::Higher)
+                .unwrap()
+                .slope_per_week
+                .is_none()
+        );
+        assert!(
+            Trend::of(&[p(2, 1.0), p(2, 2.0)], Direction::Higher)
+                .unwrap()
+                .slope_per_week
+                .is_none()
+        );
+        assert!(Trend::of(&[], Direction::Higher).is_none());
+    }
+}
