@@ -655,7 +655,7 @@ impl DeviceDescription {
                         rest_speed_rad_per_s: 0.05,
                     },
                     dynamics: NominalDynamics {
-                        rrp3_task_inertia: Some([2.0, 1.8, 0.1]),
+                        rrp3_task_inertia: Some([4.8, 6.5, 1.3]),
                         rrp3_gravity_load_n: Some(0.7 * 9.81),
                         joint_inertia_kgm2,
                     },

@@ -438,7 +438,8 @@ fn same_seed_same_run() {
 /// One substep from rest under a torque step: `v = a h` with `a` from the documented inertia.
 #[test]
 fn torque_steps_give_the_documented_accelerations() {
-    let p = no_gravity(AssistOnArmParams::default().frictionless());
+    // The 3RRP alone (Table 4.7's set-up); the assembled inertia is checked below.
+    let p = no_gravity(AssistOnArmParams::rrp3_alone().frictionless());
     let accel = |cmd: ActuatorCommand, read: &dyn Fn(&AssistOnArmSim) -> f64| {
         let mut sim = AssistOnArmSim::with_device_params(p, 1);
         let mut f = started(&mut sim);

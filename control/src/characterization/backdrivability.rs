@@ -198,7 +198,7 @@ pub fn run(params: &ExperimentParams) -> Result<ExperimentResult, ExperimentErro
     let mut device = if assembled {
         AssistOnArmParams::assembled()
     } else {
-        AssistOnArmParams::default()
+        AssistOnArmParams::rrp3_alone()
     };
     device.gravity.springs = springs;
 

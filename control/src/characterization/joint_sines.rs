@@ -303,7 +303,7 @@ pub fn run(params: &ExperimentParams) -> Result<ExperimentResult, ExperimentErro
     let device = if rig::flag(params, "assembled", true)? {
         AssistOnArmParams::assembled()
     } else {
-        AssistOnArmParams::default()
+        AssistOnArmParams::rrp3_alone()
     };
     let seed = number(params, "seed", 1.0, (0.0, 1e9))? as u64;
     let description = DeviceDescription::for_model(DeviceModel::AssistOnArm);

@@ -120,7 +120,7 @@ pub fn run(params: &ExperimentParams) -> Result<ExperimentResult, ExperimentErro
     let device = if assembled {
         AssistOnArmParams::assembled()
     } else {
-        AssistOnArmParams::default()
+        AssistOnArmParams::rrp3_alone()
     };
     let gains = rig::runtime_task_gains(k, k_rot);
 
@@ -211,7 +211,7 @@ fn inertia_rows(seed: u64) -> Vec<Row> {
     let cases: [(&str, AssistOnArmParams, [f64; 3]); 2] = [
         (
             "3RRP alone (Table 4.7)",
-            AssistOnArmParams::default(),
+            AssistOnArmParams::rrp3_alone(),
             [2.0, 1.8, 0.1],
         ),
         (

@@ -19,7 +19,8 @@
 //! with the thesis's stated controller, and no friction or inertia consistent with those
 //! tables can give 2.1 mm. A damper acting on the measured velocity rather than on the
 //! velocity error — a phase lag of `D v / K` — is the one mechanism that can: with the
-//! runtime's damping it gives 3.2 mm (reported as an extra row), with `ζ ≈ 0.5` about 2 mm.
+//! runtime's damping (ζ = 0.8 on the assembled device's nominal inertia) it gives 5.3 mm
+//! (reported as an extra row), with `ζ ≈ 0.3` about 2 mm.
 //! The thesis states neither its damping nor its form, so the twin keeps the runtime's law.
 //!
 //! **Improved controller** (same stiffness and damping, i.e. the same rendered impedance):
@@ -209,7 +210,7 @@ pub fn run(params: &ExperimentParams) -> Result<ExperimentResult, ExperimentErro
     let device = if rig::flag(params, "assembled", true)? {
         AssistOnArmParams::assembled()
     } else {
-        AssistOnArmParams::default()
+        AssistOnArmParams::rrp3_alone()
     };
     let geometry = device.rrp3.geometry;
     let radius = number(params, "radius_m", 0.075, (0.001, 0.2))?;

@@ -168,10 +168,11 @@ mod tests {
         let d = DeviceDescription::for_model(DeviceModel::AssistOnArm);
         let g = idle(&d);
         assert_eq!(g.task.stiffness_n_per_m, [IDLE_STIFFNESS_N_PER_M; 2]);
-        // ζ = 0.8, m = 2 kg: d = 1.6 √(2000·2) = 101.2 N·s/m.
+        // ζ = 0.8, m = 4.8 kg (the assembled device, horizontal): d = 1.6 √(2000·4.8)
+        // = 156.8 N·s/m.
         approx::assert_abs_diff_eq!(
             g.task.damping_n_s_per_m[0],
-            1.6 * 4000f64.sqrt(),
+            1.6 * (2000.0f64 * 4.8).sqrt(),
             epsilon = 1e-9
         );
         assert!(g.joint_stiffness_nm_per_rad[assiston::ELBOW] > 0.0);

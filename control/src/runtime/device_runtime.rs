@@ -45,9 +45,11 @@ pub const STALE_SENSOR_TICKS: u32 = 50;
 /// (short, so a transparent or resistive exercise is caught at once; long enough that the
 /// torque does not step).
 pub const PROTECTIVE_CATCH_S: f64 = 0.02;
-/// Protective stop: the catch holds the GH translations at least this stiffly, N/m (the
-/// idle hold's 2000 N/m yields 10 mm to the patient's own girdle after a shove; typical
-/// 5000–20 000).
+/// Protective stop: the catch holds the GH translations with this stiffness, N/m — raised
+/// to it from a softer exercise (the idle hold's 2000 N/m yields 10 mm to the patient's own
+/// girdle after a shove) and lowered to it from a stiffer one (20 N/mm with the assembled
+/// device's 4.8–6.5 kg rings against the velocity filter and takes 224 ms to settle instead
+/// of 184 ms). Typical 5000–15 000.
 pub const PROTECTIVE_STIFFNESS_N_PER_M: f64 = 10_000.0;
 /// Protective stop: the hold leads the position by at most this much on a translation, m.
 pub const PROTECTIVE_MAX_LEAD_M: f64 = 0.005;
@@ -936,6 +938,9 @@ impl<H: Hardware> DeviceRuntime<H> {
             &floor,
         );
         catch.task.gravity_feedforward_n = self.idle_gains.task.gravity_feedforward_n;
+        for k in catch.task.stiffness_n_per_m.iter_mut() {
+            *k = k.min(PROTECTIVE_STIFFNESS_N_PER_M);
+        }
         self.end_exercise(ExerciseOutcome::Aborted, events);
         let mut arm_inertia = [0.0; MAX_DOFS];
         arm_added_inertia(

@@ -161,10 +161,10 @@ pub struct AssistOnArmParams {
     /// Schmidt coupling, forearm–wrist, slider, gravity-compensation linkage) add to the 3RRP,
     /// `(x kg, z kg, theta kg·m²)`, on top of [`Rrp3PlantParams`]'s 2 kg / 1.8 kg / 0.1 kg·m²
     /// up to the internal/external module (000 Table 4.7); treated as constant and diagonal.
-    /// Their weight is carried by the springs ([`GravityParams`]). Default `[0; 3]` (the
-    /// runtime's nominal dynamics and its protective stop are designed for the 3RRP's own
-    /// inertia); [`ASSEMBLED_DISTAL_TASK_INERTIA`] is the identified value of the assembled
-    /// device ([`AssistOnArmParams::assembled`]).
+    /// Their weight is carried by the springs ([`GravityParams`]). Default
+    /// [`ASSEMBLED_DISTAL_TASK_INERTIA`], the identified value of the assembled device (the
+    /// runtime's nominal dynamics in `device.rs` use the same figures);
+    /// [`AssistOnArmParams::rrp3_alone`] has none.
     pub distal_task_inertia: [f64; 3],
     /// Noise (1 σ) of the handle torque sensor, N·m (assumed: a miniature 6-axis sensor,
     /// e.g. ATI Nano17, resolves about 0.5 mN·m; 2 mN·m with cabling and vibration).
@@ -333,19 +333,27 @@ impl Default for AssistOnArmParams {
                 wrist,
             ],
             gravity: GravityParams::default(),
-            distal_task_inertia: [0.0; 3],
+            distal_task_inertia: ASSEMBLED_DISTAL_TASK_INERTIA,
             handle_torque_noise_nm: 0.002,
         }
     }
 }
 
 impl AssistOnArmParams {
-    /// The default device with every module's inertia on the 3RRP
-    /// ([`ASSEMBLED_DISTAL_TASK_INERTIA`]): the configuration of 000 Table 4.8 and of the
-    /// Ch. 5 experiments ("all modules connected").
+    /// The device with every module's inertia on the 3RRP ([`ASSEMBLED_DISTAL_TASK_INERTIA`]):
+    /// the configuration of 000 Table 4.8 and of the Ch. 5 experiments ("all modules
+    /// connected") — and the default.
     pub fn assembled() -> Self {
         Self {
             distal_task_inertia: ASSEMBLED_DISTAL_TASK_INERTIA,
+            ..Self::default()
+        }
+    }
+
+    /// The 3RRP with nothing distal on it (000 Table 4.7's set-up).
+    pub fn rrp3_alone() -> Self {
+        Self {
+            distal_task_inertia: [0.0; 3],
             ..Self::default()
         }
     }
