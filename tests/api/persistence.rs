@@ -22,10 +22,16 @@ async fn sessions_and_telemetry_survive_a_restart() {
         .await
         .unwrap();
     let rows_before = before.lines().count() - 1;
+    // Every sample the loop produced is stored (the loop's own count, in the metrics); a
+    // loaded machine may run fewer than 1000 ticks a second, never far fewer.
+    let session_json = client.session(&session).await;
+    let samples = session_json["exercises"][0]["metrics"]["samples"]
+        .as_u64()
+        .unwrap() as usize;
+    assert_eq!(rows_before, samples, "session {session_json}");
     assert!(
-        rows_before > 3900,
-        "{rows_before} rows; session {}",
-        client.session(&session).await
+        rows_before > 2000,
+        "{rows_before} rows; session {session_json}"
     );
 
     let app = app.restart().await;
@@ -43,7 +49,7 @@ async fn sessions_and_telemetry_survive_a_restart() {
     let ex = &s["exercises"][0];
     assert_eq!(ex["id"], eid.as_str());
     assert_eq!(ex["state"], "completed");
-    assert!(ex["metrics"]["samples"].as_u64().unwrap() > 3900);
+    assert_eq!(ex["metrics"]["samples"].as_u64().unwrap() as usize, samples);
     let r = client.telemetry_csv(&session, &eid).await;
     assert_eq!(r.status(), StatusCode::OK);
     let after = r.text().await.unwrap();
