@@ -29,6 +29,7 @@ async fn websocket_frames_arrive_in_sequence_and_the_gh_centre_tracks_its_refere
     let mut last_seq = 0u64;
     let mut tracked: Vec<(f64, f64)> = Vec::new();
     let mut messages = 0;
+    let mut assisted = 0;
     let deadline = tokio::time::Instant::now() + Duration::from_secs(4);
     while tokio::time::Instant::now() < deadline {
         ws.send_json(&serde_json::json!({"type": "heartbeat"}))
@@ -45,6 +46,11 @@ async fn websocket_frames_arrive_in_sequence_and_the_gh_centre_tracks_its_refere
             if let (Some(r), Some(p)) = (s["ref"]["gh_x_m"].as_f64(), s["pos"]["gh_x_m"].as_f64()) {
                 tracked.push((r, p));
             }
+            // A passive exercise gives full support; without an exercise there is none.
+            if s["phase"] == "steady" {
+                assert_eq!(s["assistance"].as_f64(), Some(1.0), "{s}");
+                assisted += 1;
+            }
         }
     }
     // At most about 20 messages a second, 50 samples a second.
@@ -60,6 +66,10 @@ async fn websocket_frames_arrive_in_sequence_and_the_gh_centre_tracks_its_refere
     let rms =
         (tracked.iter().map(|(r, p)| (r - p).powi(2)).sum::<f64>() / tracked.len() as f64).sqrt();
     assert!(rms < 0.003, "RMS tracking error {rms} m");
+    assert!(
+        assisted > 0,
+        "no steady-phase sample carried the support level"
+    );
 }
 
 #[tokio::test]

@@ -263,11 +263,14 @@ function renderValues(forceNow) {
   text('live-left', inExercise && typeof s.exercise_t_s === 'number' && Number.isFinite(dur) ? fmtClock(dur - s.exercise_t_s) : '—');
   text('live-force', s && typeof s.forceN === 'number' ? `${s.forceN.toFixed(1)} N` : '—');
   const m = ex && !active && ex.metrics ? ex.metrics : null;
-  const assist = m && typeof m.final_assistance === 'number'
-    ? `${Math.round(m.final_assistance * 100)} % (end)`
-    : (active ? 'at the end ¹' : '—');
+  const liveAssist = inExercise && typeof s.assistance === 'number';
+  const assist = liveAssist
+    ? `${Math.round(s.assistance * 100)} %`
+    : m && typeof m.final_assistance === 'number'
+      ? `${Math.round(m.final_assistance * 100)} % (end)`
+      : (active ? 'at the end ¹' : '—');
   text('live-assist', assist);
-  $('live-assist-note').hidden = !active;
+  $('live-assist-note').hidden = !active || liveAssist;
 }
 
 function catalogSpecs(ex) {

@@ -91,11 +91,17 @@ fn write_sample(out: &mut String, device: &DeviceHandle, s: &Sample) {
     );
     let _ = write!(
         out,
-        ",\"phase\":\"{}\",\"rep\":{},\"state\":\"{}\"}}",
+        ",\"phase\":\"{}\",\"rep\":{},\"state\":\"{}\"",
         s.phase.as_str(),
         s.rep,
         s.state.as_str()
     );
+    // The running exercise's support level (0..1); null without an exercise.
+    if s.assistance.is_finite() {
+        let _ = write!(out, ",\"assistance\":{}}}", s.assistance);
+    } else {
+        out.push_str(",\"assistance\":null}");
+    }
 }
 
 fn telemetry_message(seq: u64, device: &DeviceHandle, samples: &[Sample]) -> String {
