@@ -1,5 +1,5 @@
-//! One full AssistOn-Arm tick on the all-DoF simulator (runtime + 1 ms of physics, no body),
-//! the all-DoF simulator alone, and 1 ms of the 5-DoF Lagrange plant.
+//! The all-DoF AssistOn-Arm simulator alone, 1 ms of the 5-DoF Lagrange plant, and whole
+//! headless runs with a patient. (The runtime + plant tick is `benches/tick.rs`.)
 //!
 //! `cargo bench -p exoarm-control --bench sim -- --quick`
 
@@ -7,44 +7,14 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use exoarm_control::device::{DeviceDescription, DeviceModel, assiston};
-use exoarm_control::exercise::ParamValue::{Number as N, Text as T};
+use exoarm_control::exercise::ParamValue::Number as N;
 use exoarm_control::exercise::{ExerciseType, Mode, ParamList, plan_exercise};
 use exoarm_control::hardware::{ActuatorCommand, Hardware, SensorFrame};
 use exoarm_control::patient::PatientParams;
 use exoarm_control::sim::{AssistOnArmSim, Oc5Sim, simulated_patient_hardware};
 use exoarm_control::simulation::run_exercise;
-use exoarm_control::{Command, DeviceRuntime};
 
 fn bench(c: &mut Criterion) {
-    let description = DeviceDescription::for_model(DeviceModel::AssistOnArm);
-    let plan = plan_exercise(
-        &description,
-        ExerciseType::GhMobilisation,
-        Mode::Passive,
-        &ParamList(&[
-            ("pattern", T("circle")),
-            ("amplitude_m", N(0.02)),
-            ("frequency_hz", N(0.5)),
-            ("repetitions", N(200.0)),
-        ]),
-    )
-    .unwrap();
-    let mut rt = DeviceRuntime::new(description, AssistOnArmSim::new(1));
-    rt.tick(0.0, &mut |_| {});
-    rt.command(1, Command::Start { token: 1, plan }, &mut |_| {});
-    let mut t = 0.0;
-    c.bench_function(
-        "assiston_full_tick (runtime + 1 ms of all-DoF physics, NoBody)",
-        |b| {
-            b.iter(|| {
-                t += 1e-3;
-                black_box(rt.tick(t, &mut |e| {
-                    black_box(e);
-                }))
-            })
-        },
-    );
-
     let mut sim = AssistOnArmSim::new(1);
     let mut frame = SensorFrame::default();
     let mut cmd = ActuatorCommand {
