@@ -84,11 +84,17 @@ export const me = async (opts = { allow401: true }) => {
 export const listPatients = () => request('GET', '/patients');
 export const getPatient = (id) => request('GET', `/patients/${enc(id)}`);
 export const createPatient = (p) => request('POST', '/patients', p);
+/** Partial update (PATCH): absent fields are kept, null clears, `prescription` replaces the whole object. */
+export const updatePatient = (id, p) => request('PATCH', `/patients/${enc(id)}`, p);
+/** The patient's sessions, newest first, with exercise count, types and minutes. */
+export const patientSessions = (id) => request('GET', `/patients/${enc(id)}/sessions`);
 
 // ---- devices ----
 export const listDevices = () => request('GET', '/devices');
 export const getDevice = (id) => request('GET', `/devices/${enc(id)}`);
-export const deviceExercises = (id) => request('GET', `/devices/${enc(id)}/exercises`);
+/** The device's exercise catalogue; with a patient, joint ranges narrowed to their prescription. */
+export const deviceExercises = (id, patientId) =>
+  request('GET', `/devices/${enc(id)}/exercises${patientId ? `?patient_id=${enc(patientId)}` : ''}`);
 export const estop = (id) => request('POST', `/devices/${enc(id)}/estop`, undefined, { timeoutMs: 4000 });
 export const resetDevice = (id) => request('POST', `/devices/${enc(id)}/reset`);
 export const rrp3Workspace = (geometry, gridN = 41) =>

@@ -79,7 +79,21 @@ pub struct ForceChannelSpec {
     pub name: &'static str,
     /// `"n"` or `"nm"`.
     pub unit: &'static str,
+    /// Magnitude at which the channel saturates, in `unit`: a reading there no longer says
+    /// what the true value is (the supervisor stops). Motor channels: the drive's peak torque.
+    pub full_scale: f64,
 }
+
+/// Full scale of the 3RRP end-effector F/T sensor's forces, N. 000 gives its precision
+/// (0.1 N), not its range; assumed twice the 3RRP's continuous translational force (135 N)
+/// so that no drivable force saturates it, well above the 60 N interaction limit.
+pub const RRP3_FT_FULL_SCALE_N: f64 = 270.0;
+/// Full scale of the same sensor's torque about y, N·m: twice the 3RRP's continuous
+/// rotational torque (36.4 N·m), by the same assumption.
+pub const RRP3_FT_FULL_SCALE_NM: f64 = 72.8;
+/// Full scale of the handle torque sensor, N·m (assumed: the healthy wrist produces up to
+/// about 10 N·m in flexion; 000 gives the precision, 2.65 mN·m, only).
+pub const HANDLE_FULL_SCALE_NM: f64 = 12.0;
 
 /// Every kinematic parameter in use (serialised under `"geometry"` of `GET /devices/{id}`).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -384,40 +398,49 @@ static ASSISTON_FORCES: [ForceChannelSpec; 9] = [
     ForceChannelSpec {
         name: "ee_fx_n",
         unit: "n",
+        full_scale: RRP3_FT_FULL_SCALE_N,
     },
     ForceChannelSpec {
         name: "ee_fz_n",
         unit: "n",
+        full_scale: RRP3_FT_FULL_SCALE_N,
     },
     ForceChannelSpec {
         name: "ee_ty_nm",
         unit: "nm",
+        full_scale: RRP3_FT_FULL_SCALE_NM,
     },
     ForceChannelSpec {
         name: "motor_q1_nm",
         unit: "nm",
+        full_scale: 638.0 / 3.0,
     },
     ForceChannelSpec {
         name: "motor_q2_nm",
         unit: "nm",
+        full_scale: 638.0 / 3.0,
     },
     ForceChannelSpec {
         name: "motor_q3_nm",
         unit: "nm",
+        full_scale: 638.0 / 3.0,
     },
     // Torque sensor in the handle (000 §3: force/torque sensing at the 3RRP end effector and
     // the handle): what the hand applies about the forearm–wrist module's axes.
     ForceChannelSpec {
         name: "handle_pronation_nm",
         unit: "nm",
+        full_scale: HANDLE_FULL_SCALE_NM,
     },
     ForceChannelSpec {
         name: "handle_wrist_flexion_nm",
         unit: "nm",
+        full_scale: HANDLE_FULL_SCALE_NM,
     },
     ForceChannelSpec {
         name: "handle_wrist_deviation_nm",
         unit: "nm",
+        full_scale: HANDLE_FULL_SCALE_NM,
     },
 ];
 
@@ -550,22 +573,27 @@ static OC5_FORCES: [ForceChannelSpec; 5] = [
     ForceChannelSpec {
         name: "motor_shoulder_flexion_nm",
         unit: "nm",
+        full_scale: 60.0,
     },
     ForceChannelSpec {
         name: "motor_shoulder_abduction_nm",
         unit: "nm",
+        full_scale: 60.0,
     },
     ForceChannelSpec {
         name: "motor_ie_rotation_nm",
         unit: "nm",
+        full_scale: 60.0,
     },
     ForceChannelSpec {
         name: "motor_elbow_nm",
         unit: "nm",
+        full_scale: 60.0,
     },
     ForceChannelSpec {
         name: "motor_pronation_nm",
         unit: "nm",
+        full_scale: 60.0,
     },
 ];
 

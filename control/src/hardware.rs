@@ -21,6 +21,13 @@ pub struct SensorFrame {
     pub force: [f64; MAX_FORCES],
     /// False if the backend knows the frame is bad (bus error, stale data).
     pub valid: bool,
+    /// Counter of fresh sensor frames, if the backend has one (a fieldbus frame counter):
+    /// the same value twice means the data did not refresh. `None`: not reported.
+    pub sequence: Option<u64>,
+    /// How many actuator commands the drives have acknowledged (applied) so far, if the
+    /// backend reports it: falling behind the commands written means a drive is not
+    /// responding. `None`: not reported.
+    pub actuator_writes: Option<u64>,
 }
 
 impl Default for SensorFrame {
@@ -29,6 +36,8 @@ impl Default for SensorFrame {
             position: [0.0; MAX_CHANNELS],
             force: [0.0; MAX_FORCES],
             valid: false,
+            sequence: None,
+            actuator_writes: None,
         }
     }
 }

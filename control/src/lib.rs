@@ -7,6 +7,8 @@
 // Numeric code indexes several fixed-size arrays with one loop variable (arm i of q, s, tips,
 // channels); iterator chains would obscure the equations.
 #![allow(clippy::needless_range_loop)]
+// The workspace denies unsafe code; the control core forbids it outright (no module may allow it).
+#![forbid(unsafe_code)]
 
 pub mod characterization;
 pub mod clock;

@@ -251,3 +251,104 @@ fn a_therapist_can_lower_the_interaction_force_limit_but_not_raise_it() {
         assert_eq!(errors[0].field, "params.max_interaction_force_n");
     }
 }
+
+/// Ticks until the state leaves `Running`; the number of ticks taken.
+fn ticks_until_stopped(
+    rt: &mut DeviceRuntime<Faulty>,
+    t: &mut f64,
+    events: &mut Vec<Event>,
+    max: usize,
+) -> usize {
+    for n in 1..=max {
+        run(rt, t, 1, 1e-3, events);
+        if rt.state() != DeviceState::Running {
+            return n;
+        }
+    }
+    panic!("still running after {max} ticks");
+}
+
+#[test]
+fn heartbeats_every_200_ms_keep_an_exercise_running() {
+    let mut rt = runtime();
+    let (mut t, mut events) = (0.0, Vec::new());
+    run(&mut rt, &mut t, 300, 1e-3, &mut events);
+    start_circle(&mut rt, t);
+    for _ in 0..15 {
+        rt.command(0, Command::Heartbeat, &mut |e| events.push(e));
+        run(&mut rt, &mut t, 200, 1e-3, &mut events);
+    }
+    assert_eq!(rt.state(), DeviceState::Running, "3 s of beats: {events:?}");
+    assert!(!safety(&events).contains(&SafetyKind::Deadman));
+}
+
+#[test]
+fn a_lapsed_heartbeat_ends_the_exercise_in_a_protective_stop_within_two_ticks_of_the_deadline() {
+    use exoarm_control::runtime::DEADMAN_TIMEOUT_S;
+    let mut rt = runtime();
+    let (mut t, mut events) = (0.0, Vec::new());
+    run(&mut rt, &mut t, 300, 1e-3, &mut events);
+    start_circle(&mut rt, t);
+    run(&mut rt, &mut t, 100, 1e-3, &mut events);
+    rt.command(0, Command::Heartbeat, &mut |e| events.push(e));
+    // The beat counts from the last tick's time; the deadline is 500 ms after it.
+    let ticks = ticks_until_stopped(&mut rt, &mut t, &mut events, 1000);
+    let deadline_ticks = (DEADMAN_TIMEOUT_S / 1e-3).round() as usize;
+    assert!(
+        (deadline_ticks..=deadline_ticks + 2).contains(&ticks),
+        "stopped after {ticks} ticks, deadline {deadline_ticks}"
+    );
+    assert_eq!(
+        rt.state(),
+        DeviceState::Stopping,
+        "a controlled protective stop"
+    );
+    assert!(safety(&events).contains(&SafetyKind::Deadman), "{events:?}");
+    assert!(
+        events
+            .iter()
+            .any(|e| matches!(e, Event::ExerciseEnded { token: 9, .. }))
+    );
+    // It never resumes by itself: the stop ends limp in Fault; beats change nothing.
+    for _ in 0..10 {
+        rt.command(0, Command::Heartbeat, &mut |e| events.push(e));
+        run(&mut rt, &mut t, 200, 1e-3, &mut events);
+    }
+    assert_eq!(rt.state(), DeviceState::Fault);
+}
+
+#[test]
+fn without_any_heartbeat_the_deadman_is_not_armed() {
+    // Clients that never send heartbeats (REST-only automation) are not stopped by it.
+    let mut rt = runtime();
+    let (mut t, mut events) = (0.0, Vec::new());
+    run(&mut rt, &mut t, 300, 1e-3, &mut events);
+    start_circle(&mut rt, t);
+    run(&mut rt, &mut t, 2000, 1e-3, &mut events);
+    assert_eq!(rt.state(), DeviceState::Running);
+    assert!(!safety(&events).contains(&SafetyKind::Deadman));
+}
+
+#[test]
+fn a_new_exercise_starts_with_the_deadman_disarmed() {
+    let mut rt = runtime();
+    let (mut t, mut events) = (0.0, Vec::new());
+    run(&mut rt, &mut t, 300, 1e-3, &mut events);
+    start_circle(&mut rt, t);
+    rt.command(0, Command::Heartbeat, &mut |e| events.push(e));
+    run(&mut rt, &mut t, 100, 1e-3, &mut events);
+    rt.command(0, Command::Stop, &mut |e| events.push(e));
+    // The return home is watched by the deadman too: the client keeps beating.
+    for _ in 0..20 {
+        rt.command(0, Command::Heartbeat, &mut |e| events.push(e));
+        run(&mut rt, &mut t, 200, 1e-3, &mut events);
+    }
+    assert_eq!(rt.state(), DeviceState::Idle, "{events:?}");
+    start_circle(&mut rt, t);
+    run(&mut rt, &mut t, 1500, 1e-3, &mut events);
+    assert_eq!(rt.state(), DeviceState::Running);
+    assert!(
+        !safety(&events).contains(&SafetyKind::Deadman),
+        "{events:?}"
+    );
+}

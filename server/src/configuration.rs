@@ -18,6 +18,11 @@ pub struct Settings {
     pub sim_devices: SimDevicesSpec,
     /// The simulated patient strapped into each simulated device (or none).
     pub sim_patient: SimPatient,
+    /// Origins besides the server's own that may send state-changing requests and open
+    /// telemetry WebSockets (e.g. a dashboard served from another host).
+    pub allowed_origins: Vec<crate::origin::Origin>,
+    /// Real-time scheduling of the loop threads (off by default).
+    pub realtime: crate::realtime::RealtimeSettings,
 }
 
 impl Settings {

@@ -10,19 +10,45 @@
 //! reaction delay and motor noise, the spasticity gains and threshold, passive tissue
 //! stiffness, the girdle's `sh_ratio` (towards 2) and capsular stiffness (less subluxation).
 //! `r` follows a saturating curve, `R · (1 − e^(−2u)) / (1 − e^(−2))` with `u` = 0 at the
-//! first session and 1 at the last, `R` the patient's final recovery. The prescription stays
-//! the same throughout, so what changes in the data is the patient.
+//! first session and 1 at the last, `R` the patient's final recovery. The exercises stay the
+//! same throughout, so what changes in the data is the patient — and the support level the
+//! therapist carries over (below).
+//!
+//! **Prescription.** Each demo patient has the range-of-motion limits a therapist would set
+//! after a stroke ([`DemoPatient::prescription`], stored in the patient record): shoulder
+//! flexion kept at or below 90–130° (less for the more impaired shoulders, which sublux and
+//! hurt overhead) and elbow extension stopped short of straight (the spastic elbow flexors
+//! catch at end of range). Every seeded exercise keeps within it, as the server requires
+//! (`exoarm_control::exercise::check_prescription`; [`seed_sessions`] refuses otherwise).
 //!
 //! Every session runs the same three short exercises on the AssistOn-Arm: the SH-rhythm
 //! diagnostic (the device imposes shoulder flexion, the GH centre follows the patient's
 //! rhythm: SH ratio, GH translation), active shoulder flexion (the device transparent: active
 //! range of motion) and assist-as-needed shoulder flexion (support level).
+//!
+//! **Assist-as-needed.** Like a therapist with a real device, the demo starts each session's
+//! assist-as-needed exercise at the support level the previous session ended with
+//! (`initial_assistance`, two decimals; 1 at the first session), so the support adapts across
+//! sessions, not only over one session's few repetitions. The exercise is slow (0.2 Hz,
+//! 4 repetitions) and its tolerance (`error_tolerance` 0.3 of the amplitude) sits just above
+//! the tracking error a recovered simulated patient keeps by their own effort (RMS ≈ 0.29 of
+//! the amplitude at 40 % support, 0.35 at 20 %; the severe patient before recovery: 0.49 and
+//! 0.80, and 0.23 at full support). With the former 3 repetitions at 0.4 Hz, tolerance 0.2
+//! and every session restarting at full support, the level only moved twice per session and
+//! even the healthy simulated patient's error (≈ 0.30 of the amplitude at full support: the
+//! 180 ms reaction delay and the device's inertia, not strength) exceeded the tolerance, so the
+//! support stayed near 0.9 however far the patient recovered. In this patient model the error at
+//! a given support level stops improving beyond recovery ≈ 0.3 (the lag of the delayed
+//! voluntary intent dominates), so the support falls while the patient recovers and then levels
+//! off near 0.25–0.3; the same severe patient without recovery levels off near 0.65.
 
 use std::time::Instant;
 
 use anyhow::Context;
 use exoarm_control::device::{DeviceDescription, DeviceModel};
-use exoarm_control::exercise::{ExerciseType, Mode, plan_exercise};
+use exoarm_control::exercise::{
+    ExerciseType, Mode, Prescription, check_prescription, plan_exercise,
+};
 use exoarm_control::patient::{JointValues, PatientParams};
 use exoarm_control::sim::simulated_patient_hardware;
 use exoarm_control::simulation::run_exercise;
@@ -32,7 +58,10 @@ use time::{Duration, OffsetDateTime};
 
 use crate::SimDevicesSpec;
 use crate::db::{self, sessions::NewExercise};
-use crate::domain::{AffectedSide, DisplayName, NewPatient, Password, Role, Username};
+use crate::domain::{
+    AffectedSide, DisplayName, NewPatient, Password, PatientPatch, PrescriptionLimits, Role,
+    Username,
+};
 use crate::json::JsonParams;
 use crate::telemetry::codec::{Chunker, EncodedChunk};
 use crate::telemetry::csv::ChannelLayout;
@@ -49,6 +78,37 @@ pub struct DemoPatient {
     pub preset: &'static str,
     /// Recovery reached at the last session, 0..1.
     pub recovery: f64,
+    /// The therapist's range-of-motion limits: `(movement, min°, max°)`, anatomical degrees
+    /// (shoulder flexion 0° = arm hanging, elbow 0° = extended).
+    pub prescription: &'static [(&'static str, f64, f64)],
+}
+
+impl DemoPatient {
+    /// The prescription in the patient record's JSON form (anatomical rad).
+    pub fn prescription_json(&self) -> Value {
+        Value::Object(
+            self.prescription
+                .iter()
+                .map(|(m, lo, hi)| {
+                    (
+                        (*m).to_owned(),
+                        json!({"min_rad": lo.to_radians(), "max_rad": hi.to_radians()}),
+                    )
+                })
+                .collect(),
+        )
+    }
+
+    /// The prescription as the patient record holds it (validated as a `PATCH` is).
+    pub fn prescription_record(&self) -> anyhow::Result<PrescriptionLimits> {
+        PrescriptionLimits::from_stored(Some(&self.prescription_json().to_string()))
+            .map_err(anyhow::Error::msg)
+    }
+
+    /// The prescription as the server enforces it.
+    pub fn prescription_limits(&self) -> anyhow::Result<Prescription> {
+        Ok(*self.prescription_record()?.prescription())
+    }
 }
 
 /// The three demo patients.
@@ -58,18 +118,30 @@ pub const PATIENTS: [DemoPatient; 3] = [
         affected_side: AffectedSide::Right,
         preset: "severe_hemiparesis",
         recovery: 0.7,
+        prescription: &[
+            ("shoulder_flexion_extension", -10.0, 100.0),
+            ("elbow_flexion_extension", 20.0, 120.0),
+        ],
     },
     DemoPatient {
         display_name: "Jonas Weber (demo)",
         affected_side: AffectedSide::Left,
         preset: "mild_hemiparesis",
         recovery: 0.9,
+        prescription: &[
+            ("shoulder_flexion_extension", -20.0, 130.0),
+            ("elbow_flexion_extension", 10.0, 135.0),
+        ],
     },
     DemoPatient {
         display_name: "Maria Rossi (demo)",
         affected_side: AffectedSide::Right,
         preset: "spastic",
         recovery: 0.6,
+        prescription: &[
+            ("shoulder_flexion_extension", -5.0, 95.0),
+            ("elbow_flexion_extension", 30.0, 115.0),
+        ],
     },
 ];
 
@@ -200,11 +272,31 @@ pub fn session_exercises() -> Vec<(ExerciseType, Mode, Map<String, Value>)> {
             ExerciseType::ShoulderFlexionExtension,
             Mode::ActiveAssisted,
             object(
-                json!({"center_rad": 0.6, "amplitude_rad": 0.4, "frequency_hz": 0.4, "repetitions": 3,
-                "forgetting_factor": 0.8}),
+                json!({"center_rad": 0.6, "amplitude_rad": 0.4, "frequency_hz": 0.2, "repetitions": 4,
+                "forgetting_factor": 0.9, "adaptation_gain": 2.0, "error_tolerance": 0.3}),
             ),
         ),
     ]
+}
+
+/// The exercises of one session given the support level the previous session's
+/// assist-as-needed exercise ended with (`None` at the first session: full support).
+pub fn session_exercises_after(
+    support: Option<f64>,
+) -> Vec<(ExerciseType, Mode, Map<String, Value>)> {
+    let mut list = session_exercises();
+    if let Some(level) = support.filter(|l| l.is_finite()) {
+        for (_, mode, params) in &mut list {
+            if *mode == Mode::ActiveAssisted {
+                // As a therapist would type it: two decimals.
+                params.insert(
+                    "initial_assistance".into(),
+                    json!((level * 100.0).round() / 100.0),
+                );
+            }
+        }
+    }
+    list
 }
 
 /// Rest between exercises (and before the first, after the last) in a demo session, s.
@@ -298,8 +390,10 @@ pub async fn seed_sessions(
         .map_or_else(|| "assiston-arm-1".to_owned(), |(id, _)| id);
     let start = PatientParams::preset(patient.preset)
         .with_context(|| format!("unknown preset {}", patient.preset))?;
-    let exercises = session_exercises();
+    let prescription = patient.prescription_limits()?;
     let total = plan.sessions().max(1);
+    // The support level the last assist-as-needed exercise ended with (carried over).
+    let mut support: Option<f64> = None;
     let mut seeded = SeededPatient {
         id: patient_id.to_owned(),
         display_name: patient.display_name.to_owned(),
@@ -327,15 +421,23 @@ pub async fn seed_sessions(
             + Duration::hours(9 + i64::from(index));
         // The whole session on the blocking pool, then its rows in one transaction (one
         // commit per session), then its telemetry and outcomes through the recorder.
+        let exercises = session_exercises_after(support);
         let (d, list) = (description.clone(), exercises.clone());
         let seed = plan.seed + u64::from(index) * 100_000 + u64::from(k) * 10;
         let simulated = tokio::task::spawn_blocking(move || {
             list.iter()
                 .enumerate()
                 .map(|(j, (kind, mode, p))| {
-                    let layout = plan_exercise(&d, *kind, *mode, &JsonParams(p))
-                        .map(|plan| ChannelLayout::for_plan(&d, &plan))
+                    let plan = plan_exercise(&d, *kind, *mode, &JsonParams(p))
                         .map_err(|e| anyhow::anyhow!("demo prescription: {e:?}"))?;
+                    // What the server refuses, the demo does not store either.
+                    check_prescription(&plan, &prescription).map_err(|e| {
+                        anyhow::anyhow!(
+                            "demo exercise {} leaves the prescription: {e:?}",
+                            kind.as_str()
+                        )
+                    })?;
+                    let layout = ChannelLayout::for_plan(&d, &plan);
                     let sim = simulate(d.clone(), *kind, *mode, p, params, seed + j as u64)?;
                     Ok((layout, sim))
                 })
@@ -353,6 +455,14 @@ pub async fn seed_sessions(
             &at(session_start),
         )
         .await?;
+        if let Some(level) = exercises
+            .iter()
+            .zip(&simulated)
+            .filter(|((_, mode, _), _)| *mode == Mode::ActiveAssisted)
+            .find_map(|(_, (_, sim))| sim.metrics["final_assistance"].as_f64())
+        {
+            support = Some(level);
+        }
         let mut clock = session_start + Duration::seconds_f64(REST_S);
         let mut stored = Vec::new();
         for ((kind, mode, exercise_params), (layout, sim)) in exercises.iter().zip(simulated) {
@@ -409,6 +519,23 @@ pub async fn seed_sessions(
         seeded.sessions += 1;
     }
     Ok(seeded)
+}
+
+/// Stores `patient`'s prescription in the record of `patient_id` (the `PATCH /patients/{id}`
+/// code path).
+pub async fn set_prescription(
+    pool: &SqlitePool,
+    patient_id: &str,
+    patient: &DemoPatient,
+) -> anyhow::Result<()> {
+    let patch = PatientPatch {
+        prescription: Some(patient.prescription_record()?),
+        ..PatientPatch::default()
+    };
+    db::patients::update(pool, patient_id, &patch)
+        .await?
+        .with_context(|| format!("demo patient {patient_id} was just created"))?;
+    Ok(())
 }
 
 /// A demo account and its password (printed once by the CLI).
@@ -477,6 +604,7 @@ pub async fn seed(pool: &SqlitePool, plan: &DemoPlan) -> anyhow::Result<DemoSeed
             )),
         };
         let row = db::patients::insert(pool, &new, &therapist.id).await?;
+        set_prescription(pool, &row.id, patient).await?;
         let (pool, recorder, therapist_id, patient, plan) = (
             pool.clone(),
             recorder.clone(),
@@ -545,6 +673,48 @@ mod tests {
                 "{}",
                 kind.as_str()
             );
+        }
+    }
+
+    #[test]
+    fn every_demo_exercise_keeps_within_each_demo_patients_prescription() {
+        let d = DeviceDescription::for_model(DeviceModel::AssistOnArm);
+        for patient in &PATIENTS {
+            let p = patient.prescription_limits().expect("a valid prescription");
+            assert_eq!(p.iter().count(), patient.prescription.len());
+            for support in [None, Some(0.2), Some(0.537)] {
+                for (kind, mode, params) in session_exercises_after(support) {
+                    let plan = plan_exercise(&d, kind, mode, &JsonParams(&params)).unwrap();
+                    assert!(
+                        check_prescription(&plan, &p).is_ok(),
+                        "{} {} leaves {}'s prescription",
+                        kind.as_str(),
+                        mode.as_str(),
+                        patient.display_name
+                    );
+                    // Not at the edge: the shoulder movement has room to the prescribed limit.
+                    let (movement, lo, hi) = plan.movement_range().unwrap();
+                    let (min, max) = p.limit(movement).unwrap();
+                    assert!(lo >= min && hi <= max - 3f64.to_radians());
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_support_level_is_carried_over_as_the_next_initial_level() {
+        let first = session_exercises_after(None);
+        let next = session_exercises_after(Some(0.4567));
+        for ((_, mode, a), (_, _, b)) in first.iter().zip(&next) {
+            if *mode == Mode::ActiveAssisted {
+                assert!(
+                    a.get("initial_assistance").is_none(),
+                    "full support at first"
+                );
+                assert_eq!(b["initial_assistance"], 0.46);
+            } else {
+                assert_eq!(a, b);
+            }
         }
     }
 }

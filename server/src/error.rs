@@ -36,6 +36,15 @@ pub enum ApiError {
     /// 400: the body is not JSON, or not of the expected shape at all.
     #[error("{0}")]
     MalformedBody(String),
+    /// 413: the body is larger than the server accepts.
+    #[error("{0}")]
+    PayloadTooLarge(String),
+    /// 415: a body that is not `application/json` where JSON is expected.
+    #[error("{0}")]
+    UnsupportedMediaType(String),
+    /// 426: a WebSocket endpoint called without a WebSocket handshake (`Upgrade: websocket`).
+    #[error("{0}")]
+    UpgradeRequired(String),
     /// 401
     #[error("authentication required")]
     Unauthenticated,
@@ -48,6 +57,9 @@ pub enum ApiError {
         role: &'static str,
         action: &'static str,
     },
+    /// 403: a state-changing request or a WebSocket handshake from another site.
+    #[error("cross-origin request refused: {0}")]
+    CrossOrigin(String),
     /// 404
     #[error("no {what} with id `{id}`")]
     NotFound { what: &'static str, id: String },
@@ -60,6 +72,9 @@ pub enum ApiError {
     /// 422 without a particular field (unreachable, unsafe).
     #[error("{0}")]
     Unprocessable(String),
+    /// 429: too many failed logins for this account or from this client address.
+    #[error("too many failed logins; try again in {retry_after_s} s")]
+    TooManyRequests { retry_after_s: u64 },
     /// 503: the device loop did not answer in time.
     #[error("{0}")]
     Unavailable(String),
@@ -89,11 +104,15 @@ impl ApiError {
     pub fn status(&self) -> StatusCode {
         match self {
             Self::MalformedBody(_) => StatusCode::BAD_REQUEST,
+            Self::PayloadTooLarge(_) => StatusCode::PAYLOAD_TOO_LARGE,
+            Self::UnsupportedMediaType(_) => StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            Self::UpgradeRequired(_) => StatusCode::UPGRADE_REQUIRED,
             Self::Unauthenticated | Self::BadCredentials => StatusCode::UNAUTHORIZED,
-            Self::Forbidden { .. } => StatusCode::FORBIDDEN,
+            Self::Forbidden { .. } | Self::CrossOrigin(_) => StatusCode::FORBIDDEN,
             Self::NotFound { .. } => StatusCode::NOT_FOUND,
             Self::Conflict(_) => StatusCode::CONFLICT,
             Self::Validation(_) | Self::Unprocessable(_) => StatusCode::UNPROCESSABLE_ENTITY,
+            Self::TooManyRequests { .. } => StatusCode::TOO_MANY_REQUESTS,
             Self::Unavailable(_) => StatusCode::SERVICE_UNAVAILABLE,
             Self::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
         }
@@ -102,13 +121,18 @@ impl ApiError {
     fn slug(&self) -> &'static str {
         match self {
             Self::MalformedBody(_) => "malformed-body",
+            Self::PayloadTooLarge(_) => "payload-too-large",
+            Self::UnsupportedMediaType(_) => "unsupported-media-type",
+            Self::UpgradeRequired(_) => "upgrade-required",
             Self::Unauthenticated => "unauthenticated",
             Self::BadCredentials => "bad-credentials",
             Self::Forbidden { .. } => "forbidden",
+            Self::CrossOrigin(_) => "cross-origin",
             Self::NotFound { .. } => "not-found",
             Self::Conflict(_) => "conflict",
             Self::Validation(_) => "validation",
             Self::Unprocessable(_) => "unprocessable",
+            Self::TooManyRequests { .. } => "too-many-requests",
             Self::Unavailable(_) => "unavailable",
             Self::Internal(_) => "internal",
         }
@@ -157,8 +181,81 @@ impl IntoResponse for ApiError {
             header::CONTENT_TYPE,
             HeaderValue::from_static("application/problem+json"),
         );
+        if let Self::TooManyRequests { retry_after_s } = self {
+            response
+                .headers_mut()
+                .insert(header::RETRY_AFTER, HeaderValue::from(retry_after_s));
+        }
+        if let Self::UpgradeRequired(_) = self {
+            // RFC 9110 §15.5.22: a 426 names the protocol to switch to.
+            let headers = response.headers_mut();
+            headers.insert(header::UPGRADE, HeaderValue::from_static("websocket"));
+            headers.insert(header::CONNECTION, HeaderValue::from_static("Upgrade"));
+            headers.insert(
+                header::SEC_WEBSOCKET_VERSION,
+                HeaderValue::from_static("13"),
+            );
+        }
         response
     }
+}
+
+/// Most bodies this middleware sees are short texts from axum or tower-http (`Failed to
+/// deserialize ...`, `length limit exceeded`); longer ones are cut.
+const MAX_BARE_DETAIL_BYTES: usize = 1024;
+
+/// Middleware on the whole router: an error response under `/api/` that is not problem+json —
+/// one axum or tower-http wrote itself (405 with its `Allow`, a rejected path, 413 of the body
+/// limit, 408 of the body timeout, 503 of the response timeout) — becomes one with the same
+/// status and headers, its text (if any) as the detail. Every API error is then problem+json,
+/// as the contract says.
+pub async fn problem_for_bare_errors(
+    request: axum::extract::Request,
+    next: axum::middleware::Next,
+) -> Response {
+    let api = request.uri().path().starts_with("/api/");
+    let response = next.run(request).await;
+    let status = response.status();
+    let is_problem = response
+        .headers()
+        .get(header::CONTENT_TYPE)
+        .is_some_and(|ct| ct.as_bytes().starts_with(b"application/problem+json"));
+    if !api || is_problem || !(status.is_client_error() || status.is_server_error()) {
+        return response;
+    }
+    let (mut parts, body) = response.into_parts();
+    let text = match axum::body::to_bytes(body, MAX_BARE_DETAIL_BYTES).await {
+        Ok(bytes) => String::from_utf8_lossy(&bytes).trim().to_owned(),
+        Err(_) => String::new(),
+    };
+    let detail = if text.is_empty() {
+        match status {
+            StatusCode::METHOD_NOT_ALLOWED => "this method is not allowed here (see Allow)".into(),
+            StatusCode::NOT_FOUND => "there is no such endpoint".into(),
+            s => s.canonical_reason().unwrap_or("error").to_lowercase(),
+        }
+    } else {
+        text
+    };
+    let slug = status
+        .canonical_reason()
+        .unwrap_or("error")
+        .to_lowercase()
+        .replace(' ', "-");
+    let body = serde_json::to_vec(&Problem {
+        kind: format!("https://exoarm.dev/problems/{slug}"),
+        title: status.canonical_reason().unwrap_or("Error"),
+        status: status.as_u16(),
+        detail,
+        errors: None,
+    })
+    .unwrap_or_default();
+    parts.headers.remove(header::CONTENT_LENGTH);
+    parts.headers.insert(
+        header::CONTENT_TYPE,
+        HeaderValue::from_static("application/problem+json"),
+    );
+    Response::from_parts(parts, axum::body::Body::from(body))
 }
 
 pub type ApiResult<T> = Result<T, ApiError>;

@@ -1,12 +1,64 @@
-//! Request bodies: a JSON-object extractor and a field reader that collects every
-//! problem at once, so handlers parse into domain types instead of validating later.
+//! Request bodies and query strings: a JSON-object extractor, a query extractor and a field
+//! reader that collects every problem at once, so handlers parse into domain types instead of
+//! validating later.
 
-use axum::extract::{FromRequest, Request};
+use std::collections::HashMap;
+
+use axum::extract::{FromRequest, FromRequestParts, Request};
+use axum::http::{StatusCode, request::Parts};
 use serde_json::{Map, Value};
 
 use crate::error::{ApiError, FieldProblem};
 
-/// The body as a JSON object; 400 if it is not JSON or not an object.
+/// Whether a `Content-Type` names JSON (`application/json`, `application/*+json`).
+pub fn is_json_content_type(ct: &str) -> bool {
+    let essence = ct.split(';').next().unwrap_or("").trim();
+    let essence = essence.to_ascii_lowercase();
+    essence == "application/json"
+        || (essence.starts_with("application/") && essence.ends_with("+json"))
+}
+
+/// The body of a request, its `Content-Type` and whether that names JSON. A body over the
+/// limit is a 413, one that cannot be read a 400.
+pub(crate) async fn read_body<S: Send + Sync>(
+    req: Request,
+    state: &S,
+) -> Result<(axum::body::Bytes, Option<String>), ApiError> {
+    let content_type = req
+        .headers()
+        .get(axum::http::header::CONTENT_TYPE)
+        .map(|v| String::from_utf8_lossy(v.as_bytes()).into_owned());
+    let bytes = axum::body::Bytes::from_request(req, state)
+        .await
+        .map_err(|e| {
+            if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
+                ApiError::PayloadTooLarge(format!("the body is too large: {}", e.body_text()))
+            } else {
+                ApiError::MalformedBody(format!("could not read the body: {}", e.body_text()))
+            }
+        })?;
+    Ok((bytes, content_type))
+}
+
+/// The refusal of a body that is not JSON: 415 when it has content or names another media
+/// type, 400 when there is no body at all.
+pub(crate) fn not_json(content_type: Option<&str>, empty: bool) -> ApiError {
+    match content_type {
+        None if empty => ApiError::MalformedBody(
+            "a JSON body is required (Content-Type: application/json)".into(),
+        ),
+        None => ApiError::UnsupportedMediaType(
+            "the body has no Content-Type; send it as Content-Type: application/json".into(),
+        ),
+        Some(ct) => ApiError::UnsupportedMediaType(format!(
+            "Content-Type `{}` is not accepted here; send the body as application/json",
+            ct.chars().take(100).collect::<String>()
+        )),
+    }
+}
+
+/// The body as a JSON object: 400 if it is missing, not JSON or not an object; 415 if its
+/// `Content-Type` is not JSON; 413 if it is too large.
 #[derive(Debug)]
 pub struct JsonObject(pub Map<String, Value>);
 
@@ -14,19 +66,10 @@ impl<S: Send + Sync> FromRequest<S> for JsonObject {
     type Rejection = ApiError;
 
     async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
-        let is_json = req
-            .headers()
-            .get(axum::http::header::CONTENT_TYPE)
-            .and_then(|v| v.to_str().ok())
-            .is_some_and(|ct| ct.starts_with("application/json") || ct.contains("+json"));
-        if !is_json {
-            return Err(ApiError::MalformedBody(
-                "expected a JSON body with Content-Type: application/json".into(),
-            ));
+        let (bytes, content_type) = read_body(req, state).await?;
+        if !content_type.as_deref().is_some_and(is_json_content_type) {
+            return Err(not_json(content_type.as_deref(), bytes.is_empty()));
         }
-        let bytes = axum::body::Bytes::from_request(req, state)
-            .await
-            .map_err(|e| ApiError::MalformedBody(format!("could not read the body: {e}")))?;
         match serde_json::from_slice::<Value>(&bytes) {
             Ok(Value::Object(map)) => Ok(Self(map)),
             Ok(_) => Err(ApiError::MalformedBody(
@@ -35,6 +78,54 @@ impl<S: Send + Sync> FromRequest<S> for JsonObject {
             Err(e) => Err(ApiError::MalformedBody(format!(
                 "the body is not valid JSON: {e}"
             ))),
+        }
+    }
+}
+
+/// The query string as name → value. Each parameter may be given once: a repeated one is a
+/// 422 naming it (which of the values was meant is not ours to guess). Percent-decoding is
+/// lossy (invalid UTF-8 becomes U+FFFD, which no parameter accepts). Never a bare-text
+/// rejection, unlike axum's `Query`.
+#[derive(Debug, Default)]
+pub struct QueryParams(pub HashMap<String, String>);
+
+impl QueryParams {
+    pub fn get(&self, name: &str) -> Option<&str> {
+        self.0.get(name).map(String::as_str)
+    }
+}
+
+impl<S: Send + Sync> FromRequestParts<S> for QueryParams {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(parts: &mut Parts, _state: &S) -> Result<Self, Self::Rejection> {
+        let Some(query) = parts.uri.query() else {
+            return Ok(Self::default());
+        };
+        let pairs = axum::extract::Query::<Vec<(String, String)>>::try_from_uri(&parts.uri)
+            .map_err(|e| ApiError::MalformedBody(format!("the query string `{query}`: {e}")))?
+            .0;
+        let mut map = HashMap::with_capacity(pairs.len());
+        let mut problems = Vec::new();
+        for (name, value) in pairs {
+            match map.entry(name) {
+                std::collections::hash_map::Entry::Vacant(slot) => {
+                    slot.insert(value);
+                }
+                std::collections::hash_map::Entry::Occupied(given) => {
+                    if !problems
+                        .iter()
+                        .any(|p: &FieldProblem| &p.field == given.key())
+                    {
+                        problems.push(FieldProblem::new(given.key(), "is given more than once"));
+                    }
+                }
+            }
+        }
+        if problems.is_empty() {
+            Ok(Self(map))
+        } else {
+            Err(ApiError::Validation(problems))
         }
     }
 }
@@ -103,6 +194,17 @@ impl<'a> Fields<'a> {
             }),
             Some(_) => {
                 self.problem(key, "must be a number");
+                None
+            }
+        }
+    }
+
+    pub fn optional_bool(&mut self, key: &str) -> Option<bool> {
+        match self.present(key) {
+            None => None,
+            Some(Value::Bool(b)) => Some(*b),
+            Some(_) => {
+                self.problem(key, "must be true or false");
                 None
             }
         }

@@ -3,12 +3,16 @@
 //! Code map: [`startup`] builds the [`Application`]; [`configuration`] holds typed
 //! settings; [`routes`] has one `Router` per resource; [`realtime`] hosts one
 //! control-loop thread per device; [`telemetry`] moves samples from the loops to
-//! WebSocket clients and SQLite; [`db`] owns the pool and the queries.
+//! WebSocket clients and SQLite; [`db`] owns the pool and the queries; [`audit`] and
+//! [`origin`] are the audit trail and the same-origin check every request passes.
 
 // The OpenAPI document is one large `serde_json::json!` literal.
 #![recursion_limit = "256"]
 
+pub mod audit;
 pub mod auth;
+pub mod backup;
+pub mod bench;
 pub mod characterization_report;
 pub mod configuration;
 pub mod db;
@@ -16,6 +20,7 @@ pub mod demo;
 pub mod domain;
 pub mod error;
 pub mod json;
+pub mod origin;
 pub mod patient_report;
 pub mod realtime;
 pub mod routes;

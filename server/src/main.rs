@@ -1,4 +1,5 @@
-//! The `exoarm` command: `serve` (the default), `user add`, `demo seed`, `characterize`.
+//! The `exoarm` command: `serve` (the default), `user add`, `demo seed`, `characterize`,
+//! `backup`, `restore`.
 
 use std::io::Read;
 use std::net::SocketAddr;
@@ -53,6 +54,71 @@ enum Cmd {
         #[arg(long, value_name = "JSON")]
         params: Option<String>,
     },
+    /// Copy the database to FILE, also while the server runs (SQLite's online backup: one
+    /// consistent snapshot), then check the copy and print what it holds.
+    Backup {
+        #[arg(long, env = "EXOARM_DATABASE", default_value = Settings::DEFAULT_DATABASE)]
+        database: PathBuf,
+        /// The backup file to write (refused if it exists, unless --force).
+        #[arg(long, value_name = "FILE")]
+        to: PathBuf,
+        /// Replace FILE if it exists.
+        #[arg(long)]
+        force: bool,
+    },
+    /// Run load scenarios against a real server in process; print a JSON summary and a table.
+    ///
+    /// The JSON goes to stdout (or --json PATH) and the table to stderr (or stdout with
+    /// --json). Scenarios: `devices` (N devices at
+    /// 1 kHz, WebSocket clients, recording), `fanout` (M WebSocket clients on one device),
+    /// `recording` (SQLite telemetry throughput and size), `api` (concurrent REST reads),
+    /// `simulate` (headless speed-up), or `all`. Defaults reproduce BENCHMARKS.md's targets
+    /// (`devices`: 10 minutes); --quick runs each in seconds (the CI smoke test).
+    Bench {
+        #[arg(value_name = "SCENARIO|all", default_value = "all",
+              value_parser = ["devices", "fanout", "fan-out", "recording", "api", "simulate", "all"])]
+        scenario: String,
+        /// Simulated devices (`devices`: 16, `recording`: 16).
+        #[arg(long)]
+        devices: Option<usize>,
+        /// WebSocket clients (`devices`: 64, `fanout`: 100) or HTTP clients (`api`: 32).
+        #[arg(long)]
+        clients: Option<usize>,
+        /// Measurement window of each scenario, s (`devices`: 600, `fanout`: 60,
+        /// `recording`: 60 live + 60 replay, `api`: 30).
+        #[arg(long)]
+        seconds: Option<f64>,
+        /// Seconds, not minutes: a few devices and clients, 2 s windows.
+        #[arg(long)]
+        quick: bool,
+        /// Write the JSON summary here (the table then goes to stdout).
+        #[arg(long, value_name = "PATH")]
+        json: Option<PathBuf>,
+        /// Use this database (kept) instead of a fresh temporary one per scenario.
+        #[arg(long, value_name = "PATH")]
+        database: Option<PathBuf>,
+        /// Offered rate of the `recording` scenario's synthetic replay (default 100000).
+        #[arg(long, value_name = "SAMPLES_PER_S")]
+        replay_rate: Option<f64>,
+        /// Loop threads on SCHED_FIFO at this priority, as `serve --rt-priority`.
+        #[arg(long, value_name = "1-99", value_parser = clap::value_parser!(u8).range(1..=99))]
+        rt_priority: Option<u8>,
+        /// Pin device loop n to core n mod cores, as `serve --pin-cores`.
+        #[arg(long)]
+        pin_cores: bool,
+    },
+    /// Put a backup back as the database. The server must be stopped; the backup is checked
+    /// first, and the database's current content is kept as `DATABASE.before-restore`.
+    Restore {
+        /// The backup file (written by `exoarm backup`).
+        #[arg(long, value_name = "FILE")]
+        from: PathBuf,
+        #[arg(long, env = "EXOARM_DATABASE")]
+        database: PathBuf,
+        /// Replace an existing `DATABASE.before-restore`.
+        #[arg(long)]
+        force: bool,
+    },
 }
 
 #[derive(Debug, Args)]
@@ -70,6 +136,17 @@ struct ServeArgs {
     /// `mild_hemiparesis`, `severe_hemiparesis`, `spastic`) or `none` for empty devices.
     #[arg(long, env = "EXOARM_SIM_PATIENT", default_value = Settings::DEFAULT_SIM_PATIENT, value_name = "PRESET|none")]
     sim_patient: SimPatient,
+    /// An origin (`https://host[:port]`) besides the server's own that may send
+    /// state-changing requests and open telemetry WebSockets; repeat for several.
+    #[arg(long = "allowed-origin", value_name = "ORIGIN")]
+    allowed_origins: Vec<exoarm_server::origin::Origin>,
+    /// Run each device loop thread on SCHED_FIFO at this priority (1-99) when the process is
+    /// permitted (CAP_SYS_NICE or an rtprio limit); refused, it runs at normal priority.
+    #[arg(long, value_name = "1-99", value_parser = clap::value_parser!(u8).range(1..=99))]
+    rt_priority: Option<u8>,
+    /// Pin device loop n to core n mod cores.
+    #[arg(long)]
+    pin_cores: bool,
 }
 
 #[derive(Debug, Subcommand)]
@@ -138,6 +215,11 @@ async fn serve(args: ServeArgs) -> anyhow::Result<()> {
         database_path: args.database,
         sim_devices: args.sim_devices,
         sim_patient: args.sim_patient,
+        allowed_origins: args.allowed_origins,
+        realtime: exoarm_server::realtime::RealtimeSettings {
+            fifo_priority: args.rt_priority.and_then(std::num::NonZeroU8::new),
+            pin_cores: args.pin_cores,
+        },
     };
     let app = Application::build(settings).await?;
     if let Some(password) = app.admin_password() {
@@ -307,5 +389,75 @@ async fn main() -> anyhow::Result<()> {
             out,
             params,
         }) => characterize(&experiment, &out, params.as_deref()),
+        Some(Cmd::Backup {
+            database,
+            to,
+            force,
+        }) => {
+            use exoarm_server::backup::{BackupOptions, backup};
+            let options = BackupOptions {
+                force,
+                ..BackupOptions::default()
+            };
+            print_stdout(&format!("{}\n", backup(&database, &to, &options).await?))
+        }
+        Some(Cmd::Bench {
+            scenario,
+            devices,
+            clients,
+            seconds,
+            quick,
+            json,
+            database,
+            replay_rate,
+            rt_priority,
+            pin_cores,
+        }) => {
+            use exoarm_server::bench::{Options, Scenario, run};
+            let scenarios = match scenario.as_str() {
+                "all" => Vec::new(),
+                name => vec![
+                    Scenario::parse(name)
+                        .with_context(|| format!("unknown bench scenario `{name}`"))?,
+                ],
+            };
+            let options = Options {
+                scenarios,
+                devices,
+                clients,
+                seconds,
+                quick,
+                database,
+                replay_samples_per_s: replay_rate,
+                realtime: exoarm_server::realtime::RealtimeSettings {
+                    fifo_priority: rt_priority.and_then(std::num::NonZeroU8::new),
+                    pin_cores,
+                },
+            };
+            let report = run(options).await?;
+            let text = format!("{}\n", serde_json::to_string_pretty(&report.to_json())?);
+            match json {
+                Some(path) => {
+                    std::fs::write(&path, text)
+                        .with_context(|| format!("writing {}", path.display()))?;
+                    print_stdout(&report.table())?;
+                    eprintln!("wrote {}", path.display());
+                    Ok(())
+                }
+                None => {
+                    eprint!("{}", report.table());
+                    print_stdout(&text)
+                }
+            }
+        }
+        Some(Cmd::Restore {
+            from,
+            database,
+            force,
+        }) => {
+            use exoarm_server::backup::{RestoreOptions, restore};
+            let report = restore(&from, &database, &RestoreOptions { force }).await?;
+            print_stdout(&format!("{report}\n"))
+        }
     }
 }

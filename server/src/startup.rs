@@ -7,6 +7,7 @@ use std::time::Duration;
 
 use anyhow::Context;
 use exoarm_control::device::DeviceDescription;
+use exoarm_control::sim::faults::{FaultSwitch, FaultyHardware};
 use exoarm_control::sim::{simulated_hardware, simulated_patient_hardware};
 use tokio::net::TcpListener;
 use tokio::sync::watch;
@@ -15,7 +16,7 @@ use tokio::task::JoinHandle;
 use crate::configuration::Settings;
 use crate::db;
 use crate::domain::{Password, Role, Username};
-use crate::realtime::{DeviceHandle, Devices};
+use crate::realtime::{DeviceHandle, Devices, SpawnOptions};
 use crate::routes;
 use crate::state::AppState;
 use crate::telemetry::recorder::Recorder;
@@ -65,7 +66,15 @@ impl Application {
                 None => simulated_hardware(model, seed),
             };
             tracing::info!(device = %id, patient = %settings.sim_patient, "simulated device");
-            let handle = DeviceHandle::spawn(id, description, hardware, recorder.clone())
+            // Simulated devices take injected faults (the fault-injection tests).
+            let faults = Arc::new(FaultSwitch::default());
+            let hardware = FaultyHardware::new(hardware, &description, faults.clone());
+            let options = SpawnOptions {
+                faults: Some(faults),
+                realtime: settings.realtime,
+                index: seed as usize - 1,
+            };
+            let handle = DeviceHandle::spawn(id, description, hardware, recorder.clone(), options)
                 .context("starting a device loop")?;
             devices.push(handle);
         }
@@ -76,6 +85,10 @@ impl Application {
             recorder,
             shutdown: shutdown_rx,
             characterization: Arc::default(),
+            login_throttle: Arc::default(),
+            allowed_origins: Arc::new(crate::origin::AllowedOrigins(
+                settings.allowed_origins.clone(),
+            )),
         };
         let listener = TcpListener::bind(settings.bind)
             .await

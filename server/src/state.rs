@@ -3,7 +3,9 @@ use std::sync::Arc;
 use sqlx::SqlitePool;
 use tokio::sync::watch;
 
+use crate::auth::throttle::LoginThrottle;
 use crate::characterization_report::ReportCache;
+use crate::origin::AllowedOrigins;
 use crate::realtime::Devices;
 use crate::telemetry::recorder::Recorder;
 
@@ -17,4 +19,8 @@ pub struct AppState {
     pub shutdown: watch::Receiver<bool>,
     /// The characterization report, computed on first request.
     pub characterization: Arc<ReportCache>,
+    /// Failed-login counters per account and client address.
+    pub login_throttle: Arc<LoginThrottle>,
+    /// Origins besides the server's own allowed to send state-changing requests.
+    pub allowed_origins: Arc<AllowedOrigins>,
 }

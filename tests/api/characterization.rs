@@ -127,6 +127,24 @@ async fn unknown_experiments_bad_params_and_bodies_are_problems() {
         .await
         .unwrap();
     problem(r, StatusCode::BAD_REQUEST).await;
+    // Parameters of another media type are a 415; the report's format may be given once.
+    let r = c
+        .http
+        .post(format!("{}/api/v1/characterization/rom", c.base))
+        .header("cookie", c.cookie.clone().unwrap())
+        .header("content-type", "text/plain")
+        .body("step_deg=2")
+        .send()
+        .await
+        .unwrap();
+    problem(r, StatusCode::UNSUPPORTED_MEDIA_TYPE).await;
+    let p = problem(
+        c.get("/api/v1/characterization/report?format=csv&format=html")
+            .await,
+        StatusCode::UNPROCESSABLE_ENTITY,
+    )
+    .await;
+    assert_eq!(problem_fields(&p), ["format"]);
 }
 
 #[tokio::test]

@@ -82,3 +82,47 @@ async fn the_openapi_document_names_every_contract_path() {
         assert!(doc["paths"].get(path).is_some(), "{path} is described");
     }
 }
+
+/// The refusals the server makes for every operation are in the document (Schemathesis checks
+/// each response against it): a JSON body can be missing or malformed (400), too large (413)
+/// or of another media type (415), or well-formed but invalid (422); every error is
+/// problem+json, and so documented.
+#[tokio::test]
+async fn the_openapi_document_lists_every_refusal_as_problem_json() {
+    let app = spawn_app().await;
+    let doc = body(app.anonymous().get("/api/v1/openapi.json").await).await;
+    let mut wrong = Vec::new();
+    for (path, item) in doc["paths"].as_object().unwrap() {
+        for (method, op) in item.as_object().unwrap() {
+            if method == "parameters" {
+                continue;
+            }
+            let responses = op["responses"].as_object().unwrap();
+            if op.get("requestBody").is_some() {
+                for code in ["400", "413", "415", "422"] {
+                    if !responses.contains_key(code) {
+                        wrong.push(format!("{method} {path}: no {code}"));
+                    }
+                }
+            }
+            for (code, response) in responses {
+                let error = code.starts_with('4') || code.starts_with('5');
+                if error
+                    && response["content"]
+                        .get("application/problem+json")
+                        .is_none()
+                {
+                    wrong.push(format!("{method} {path}: {code} is not problem+json"));
+                }
+            }
+        }
+    }
+    assert!(wrong.is_empty(), "{wrong:#?}");
+    let ws = &doc["paths"]["/devices/{id}/telemetry"]["get"]["responses"];
+    for code in ["101", "400", "401", "404", "422", "426"] {
+        assert!(
+            ws.get(code).is_some(),
+            "the telemetry WebSocket documents {code}"
+        );
+    }
+}

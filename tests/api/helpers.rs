@@ -17,6 +17,8 @@ pub struct TestApp {
     pub port: u16,
     pub pool: sqlx::SqlitePool,
     pub admin_password: Option<String>,
+    /// The server's devices, in process (fault injection, loop statistics).
+    pub devices: std::sync::Arc<exoarm_server::realtime::Devices>,
     dir: TempDir,
     /// Turns true once the simulated patients' arms have settled ([`wait_until_settled`]).
     settled: watch::Receiver<bool>,
@@ -50,12 +52,15 @@ async fn start(dir: TempDir, devices: &str) -> TestApp {
         database_path: db_path.clone(),
         sim_devices: devices.parse::<SimDevicesSpec>().unwrap(),
         sim_patient: SimPatient::default(),
+        allowed_origins: Vec::new(),
+        realtime: Default::default(),
     };
     let app = Application::build(settings)
         .await
         .expect("the application builds");
     let (settled_tx, settled) = watch::channel(false);
     let devices = app.state().devices.clone();
+    let hosted = devices.clone();
     tokio::spawn(async move {
         wait_until_settled(&devices).await;
         let _ = settled_tx.send(true);
@@ -72,6 +77,7 @@ async fn start(dir: TempDir, devices: &str) -> TestApp {
         port,
         pool,
         admin_password,
+        devices: hosted,
         dir,
         settled,
         shutdown: Some(tx),
@@ -156,6 +162,14 @@ impl TestApp {
                 .expect("the server task does not panic")
                 .expect("the server stops cleanly");
         }
+    }
+
+    /// The in-process handle of a hosted device (fault injection, loop statistics).
+    pub fn device_handle(&self, id: &str) -> std::sync::Arc<exoarm_server::realtime::DeviceHandle> {
+        self.devices
+            .get(id)
+            .cloned()
+            .unwrap_or_else(|| panic!("device {id} is hosted"))
     }
 
     pub fn anonymous(&self) -> Client {
@@ -265,6 +279,24 @@ impl Client {
             .send()
             .await
             .expect("request sent")
+    }
+
+    /// Any method, an optional JSON body and extra headers (e.g. `Origin`).
+    pub async fn send(
+        &self,
+        method: reqwest::Method,
+        path: &str,
+        body: Option<&Value>,
+        headers: &[(&str, &str)],
+    ) -> reqwest::Response {
+        let mut rb = self.with_cookie(self.http.request(method, self.url(path)));
+        if let Some(b) = body {
+            rb = rb.json(b);
+        }
+        for (k, v) in headers {
+            rb = rb.header(*k, *v);
+        }
+        rb.send().await.expect("request sent")
     }
 
     pub async fn post_empty(&self, path: &str) -> reqwest::Response {
@@ -468,6 +500,20 @@ impl Ws {
                 return v;
             }
         }
+    }
+
+    /// Every JSON text message that arrives within `d` (none is an empty list, not a panic).
+    pub async fn drain_for(&mut self, d: Duration) -> Vec<Value> {
+        use futures_util::StreamExt;
+        use tokio_tungstenite::tungstenite::Message;
+        let deadline = tokio::time::Instant::now() + d;
+        let mut out = Vec::new();
+        while let Ok(Some(Ok(msg))) = tokio::time::timeout_at(deadline, self.stream.next()).await {
+            if let Message::Text(t) = msg {
+                out.push(serde_json::from_str(&t).expect("JSON text"));
+            }
+        }
+        out
     }
 
     pub async fn send_json(&mut self, v: &Value) {

@@ -517,3 +517,29 @@ async fn both_devices_map_dofs_to_actuators_and_back_through_one_endpoint() {
     .await;
     assert_eq!(problem_fields(&p), ["dofs.knee_rad"]);
 }
+
+/// A value the document gives as a bound is accepted at the bound: JSON numbers are read
+/// exactly (serde_json's `float_roundtrip`), not one ulp off.
+#[tokio::test]
+async fn a_joint_at_its_documented_limit_is_accepted() {
+    let app = spawn_app().await;
+    let c = app.therapist().await;
+    let doc = body(app.anonymous().get("/api/v1/openapi.json").await).await;
+    let joints = &doc["paths"]["/kinematics/arm/forward"]["post"]["requestBody"]["content"]["application/json"]
+        ["schema"]["properties"]["joints"]["properties"];
+    let max = &joints["wrist_flexion_rad"]["maximum"];
+    assert!(max.is_number(), "{joints}");
+    // Sent as the document's own text, e.g. 0.9424777960769379.
+    let request = format!(r#"{{"joints": {{"wrist_flexion_rad": {max}}}}}"#);
+    let r = c
+        .http
+        .post(format!("{}/api/v1/kinematics/arm/forward", c.base))
+        .header("cookie", c.cookie.clone().unwrap())
+        .header("content-type", "application/json")
+        .body(request)
+        .send()
+        .await
+        .unwrap();
+    let status = r.status();
+    assert_eq!(status, StatusCode::OK, "{}", r.text().await.unwrap());
+}

@@ -80,3 +80,37 @@ async fn an_unknown_patient_is_404() {
     )
     .await;
 }
+
+/// JSON has one number type: a birth year of `1970.0` is the whole year 1970 (as JSON Schema's
+/// `integer` says); an optional field given as null is absent (as the document says).
+#[tokio::test]
+async fn a_whole_birth_year_with_a_fraction_part_of_zero_and_null_optionals_are_accepted() {
+    let app = spawn_app().await;
+    let client = app.therapist().await;
+    let r = client
+        .create_patient(&json!({"display_name": "Ida", "affected_side": "right",
+                                "birth_year": 1970.0, "height_m": null, "notes": null}))
+        .await;
+    assert_eq!(r.status(), StatusCode::CREATED);
+    let v = body(r).await;
+    assert_eq!(v["birth_year"], 1970);
+    assert!(v["height_m"].is_null() && v["notes"].is_null(), "{v}");
+    let p = problem(
+        client
+            .create_patient(
+                &json!({"display_name": "Ida", "affected_side": "right", "birth_year": 1970.5}),
+            )
+            .await,
+        StatusCode::UNPROCESSABLE_ENTITY,
+    )
+    .await;
+    assert_eq!(problem_fields(&p), ["birth_year"]);
+    let p = problem(
+        client
+            .create_patient(&json!({"display_name": " \u{3000} ", "affected_side": "right"}))
+            .await,
+        StatusCode::UNPROCESSABLE_ENTITY,
+    )
+    .await;
+    assert_eq!(problem_fields(&p), ["display_name"]);
+}

@@ -4,9 +4,11 @@
 
 use std::collections::HashMap;
 
+use exoarm_server::demo::{DemoPatient, DemoPlan, PATIENTS, SeededPatient, seed_sessions};
 use exoarm_server::domain::Role;
+use exoarm_server::telemetry::recorder::Recorder;
 use reqwest::StatusCode;
-use serde_json::Value;
+use serde_json::{Value, json};
 
 use crate::helpers::{Client, TestApp, body, problem, spawn_app_with};
 
@@ -23,6 +25,47 @@ async fn seeded(sessions: u32) -> (TestApp, Client, String) {
     let seeded = app.seed_demo_sessions(&patient, 0, sessions).await;
     assert_eq!(seeded.sessions, sessions);
     (app, therapist, patient)
+}
+
+/// `PATCH /patients/{id}` with `b`.
+async fn patch_patient(client: &Client, id: &str, b: &Value) -> reqwest::Response {
+    let mut rb = client
+        .http
+        .patch(format!("{}/api/v1/patients/{id}", client.base))
+        .json(b);
+    if let Some(c) = &client.cookie {
+        rb = rb.header(reqwest::header::COOKIE, c);
+    }
+    rb.send().await.expect("request sent")
+}
+
+/// Stores `sessions` weekly sessions of `demo` (any [`DemoPatient`], e.g. one that does not
+/// recover) for `patient_id`, through the demo's own code path, the first on 2026-01-05.
+async fn seed_custom(
+    app: &TestApp,
+    patient_id: &str,
+    demo: &DemoPatient,
+    sessions: u32,
+) -> SeededPatient {
+    let username = format!("seeder-{patient_id}");
+    app.create_user(&username, Role::Therapist).await;
+    let user = exoarm_server::db::users::by_username(&app.pool, &username)
+        .await
+        .unwrap()
+        .expect("the seeding user exists");
+    let plan = DemoPlan {
+        weeks: sessions,
+        sessions_per_week: 1,
+        start: exoarm_server::time_fmt::parse_rfc3339("2026-01-05T00:00:00Z").unwrap(),
+        seed: 7,
+    };
+    let (recorder, writer) = Recorder::spawn(app.pool.clone());
+    let seeded = seed_sessions(&app.pool, &recorder, patient_id, &user.id, demo, &plan, 0)
+        .await
+        .expect("demo sessions are seeded");
+    drop(recorder);
+    writer.await.expect("the recorder finishes");
+    seeded
 }
 
 fn content_type(r: &reqwest::Response) -> String {
@@ -299,6 +342,25 @@ async fn progress_has_first_latest_and_slope_for_several_simulated_sessions() {
     let normative = summary["normative"]["range"].as_f64().unwrap();
     assert!((normative.to_degrees() - 230.0).abs() < 1e-9);
     assert!((summary["latest_of_normative"].as_f64().unwrap() - latest / normative).abs() < 1e-12);
+    // The exercise's reference range under its old and its explicit name.
+    assert_eq!(
+        summary["latest_prescribed"],
+        summary["latest_exercise_reference_range"]
+    );
+    assert_eq!(
+        rom["points"][0]["prescribed"],
+        rom["points"][0]["exercise_reference_range"]
+    );
+    // No patient prescription: no prescription fields anywhere, no error.
+    assert!(progress["patient"].get("prescription").is_none());
+    for s in series
+        .iter()
+        .chain(progress["range_of_motion"].as_array().unwrap())
+    {
+        assert!(s.get("prescription").is_none(), "{s}");
+        assert!(s.get("latest_of_prescription").is_none());
+        assert!(s["trend"].get("latest_of_prescription").is_none());
+    }
 
     // A period keeps only the sessions that start in it.
     let later = therapist.progress(&patient, "from=2026-01-12").await;
@@ -314,6 +376,7 @@ async fn progress_has_first_latest_and_slope_for_several_simulated_sessions() {
     assert!(html.contains("size: A4") && html.contains("@media print"));
     assert!(html.matches("<svg").count() >= 6, "charts as inline SVG");
     assert!(!html.contains("<script") && !html.contains("NaN"));
+    assert!(html.contains("none recorded") && !html.contains("patient prescription: "));
     for section in [
         "Therapy dose",
         "Range of motion",
@@ -455,4 +518,181 @@ async fn the_fhir_bundle_has_the_required_fields_and_ucum_codes() {
         .find(|o| o["code"]["coding"][0]["code"] == "range-of-motion")
         .unwrap();
     assert!(rom["bodySite"]["coding"][0]["code"].as_str().is_some());
+}
+
+/// The demo's severely hemiparetic patient and her prescription (shoulder flexion −10°..100°,
+/// elbow 20°..120°), set through `PATCH /patients/{id}`.
+#[tokio::test]
+async fn the_patient_prescription_reaches_the_progress_and_the_report() {
+    let app = spawn_app_with("assiston_arm=0,overconstrained_5dof=0").await;
+    let therapist = app.therapist().await;
+    let patient = therapist.new_patient().await;
+    let demo = &PATIENTS[0];
+    let r = patch_patient(
+        &therapist,
+        &patient,
+        &json!({"prescription": demo.prescription_json()}),
+    )
+    .await;
+    assert_eq!(r.status(), StatusCode::OK, "{}", r.text().await.unwrap());
+    app.seed_demo_sessions(&patient, 0, 2).await;
+    let (min, max) = ((-10f64).to_radians(), 100f64.to_radians());
+
+    let progress = therapist.progress(&patient, "").await;
+    let stored = &progress["patient"]["prescription"];
+    assert!(
+        (stored["shoulder_flexion_extension"]["max_rad"]
+            .as_f64()
+            .unwrap()
+            - max)
+            .abs()
+            < 1e-12
+    );
+    assert!(
+        (stored["elbow_flexion_extension"]["min_rad"]
+            .as_f64()
+            .unwrap()
+            - 20f64.to_radians())
+        .abs()
+            < 1e-12
+    );
+    let series = progress["series"].as_array().unwrap();
+    let rom = |kind: &str, mode: &str, dof: &str| -> &Value {
+        series
+            .iter()
+            .find(|s| {
+                s["metric"] == "range_of_motion"
+                    && s["exercise_type"] == kind
+                    && s["mode"] == mode
+                    && s["dof"] == dof
+            })
+            .unwrap_or_else(|| panic!("{kind} {mode} range of motion of {dof}"))
+    };
+    // The moved movement of the joint exercise and the SH-rhythm elevation carry it, on the
+    // AssistOn-Arm's flexion_rad (anatomical already: 0 = arm hanging).
+    for (kind, mode) in [
+        ("shoulder_flexion_extension", "active"),
+        ("shoulder_flexion_extension", "active_assisted"),
+        ("sh_rhythm", "passive"),
+    ] {
+        let s = rom(kind, mode, "flexion_rad");
+        let p = &s["prescription"];
+        assert_eq!(p["movement"], "shoulder_flexion_extension", "{kind} {mode}");
+        assert_eq!(p["unit"], "rad");
+        assert!((p["min"].as_f64().unwrap() - min).abs() < 1e-12);
+        assert!((p["max"].as_f64().unwrap() - max).abs() < 1e-12);
+        assert!((p["range"].as_f64().unwrap() - (max - min)).abs() < 1e-12);
+        assert_eq!(p["anatomical"]["min_rad"], p["min"]);
+        let latest = s["trend"]["latest"]["value"].as_f64().unwrap();
+        let share = s["trend"]["latest_of_prescription"].as_f64().unwrap();
+        assert!((share - latest / (max - min)).abs() < 1e-12);
+        // Next to the exercise's own reference range, which stays where it was.
+        assert!(s["points"][0]["prescribed"].as_f64().unwrap() > 0.5);
+    }
+    // DoFs that measure no prescribed movement carry none.
+    let gh = rom("sh_rhythm", "passive", "gh_z_m");
+    assert!(gh.get("prescription").is_none());
+    for s in series.iter().filter(|s| s["metric"] != "range_of_motion") {
+        assert!(s.get("prescription").is_none(), "{}", s["metric"]);
+    }
+    // The summary: latest as a share of the human range, of the prescription, of the reference.
+    let summary = progress["range_of_motion"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["mode"] == "active" && r["dof"] == "flexion_rad")
+        .unwrap();
+    let latest = summary["latest"].as_f64().unwrap();
+    assert_eq!(
+        summary["prescription"]["movement"],
+        "shoulder_flexion_extension"
+    );
+    assert!(
+        (summary["latest_of_prescription"].as_f64().unwrap() - latest / (max - min)).abs() < 1e-12
+    );
+    assert!(
+        summary["latest_of_normative"].is_number() && summary["latest_of_prescribed"].is_number()
+    );
+
+    // The HTML report: the header's prescription, the table's column, the chart's line.
+    let html = therapist
+        .report(&patient, "format=html")
+        .await
+        .text()
+        .await
+        .unwrap();
+    for needle in [
+        "shoulder flexion/extension −10° to 100°",
+        "elbow flexion/extension 20° to 120°",
+        "Patient prescription",
+        "110° (−10° to 100°)",
+        "patient prescription: shoulder flexion/extension 110°",
+        "Exercise reference",
+    ] {
+        assert!(html.contains(needle), "{needle}");
+    }
+    assert!(!html.contains("NaN"));
+    let r = therapist.report(&patient, "format=pdf").await;
+    assert_eq!(r.status(), StatusCode::OK);
+    assert!(r.bytes().await.unwrap().starts_with(b"%PDF-"));
+
+    // Cleared again: the fields go away.
+    let r = patch_patient(&therapist, &patient, &json!({"prescription": null})).await;
+    assert_eq!(r.status(), StatusCode::OK);
+    let progress = therapist.progress(&patient, "").await;
+    assert!(progress["patient"].get("prescription").is_none());
+    assert!(
+        progress["range_of_motion"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|r| r.get("prescription").is_none())
+    );
+}
+
+/// Assist-as-needed support in the demo data follows the simulated recovery: the demo carries
+/// each session's final support level into the next session, so over four weekly sessions the
+/// recovering patient's support falls well below where it starts, and below that of the same
+/// patient without recovery (the support also fades for them, by the forgetting factor, until
+/// their tracking error holds it up).
+#[tokio::test]
+async fn assist_as_needed_support_falls_as_the_demo_patient_recovers() {
+    let app = spawn_app_with("assiston_arm=0,overconstrained_5dof=0").await;
+    let therapist = app.therapist().await;
+    let recovering = therapist.new_patient().await;
+    let stalled = therapist.new_patient().await;
+    let demo = PATIENTS[0];
+    let no_recovery = DemoPatient {
+        recovery: 0.0,
+        ..demo
+    };
+    seed_custom(&app, &recovering, &demo, 4).await;
+    seed_custom(&app, &stalled, &no_recovery, 4).await;
+    let support = |progress: &Value, key: &str| -> Vec<f64> {
+        progress["assistance"]["points"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| p[key].as_f64().unwrap())
+            .collect()
+    };
+    let progress = therapist.progress(&recovering, "").await;
+    let (mean, last) = (support(&progress, "mean"), support(&progress, "final"));
+    let control = therapist.progress(&stalled, "").await;
+    let control_last = support(&control, "final");
+    assert_eq!((mean.len(), control_last.len()), (4, 4));
+    // Week 1 starts at full support; by week 4 the mean support is at least 0.3 lower.
+    assert!(mean[0] > 0.65, "{mean:?}");
+    assert!(mean[3] < mean[0] - 0.3, "mean support per week {mean:?}");
+    assert!(
+        mean.windows(2).all(|w| w[1] < w[0] + 0.02),
+        "no rise: {mean:?}"
+    );
+    // Recovery, not only forgetting: the stalled patient ends well above.
+    assert!(
+        last[3] < control_last[3] - 0.15,
+        "final support {last:?}, without recovery {control_last:?}"
+    );
+    let trend = &progress["assistance"]["trends"][0]["trend"];
+    assert!(trend["slope_per_week"].as_f64().unwrap() < -0.05, "{trend}");
 }

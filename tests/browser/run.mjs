@@ -223,6 +223,47 @@ await step('a patient is created with affected side and anthropometrics, and fou
   await shot(page, '03-patient-created');
 });
 
+const ELBOW_RX = 'elbow_flexion_extension';
+await step('the patient is edited: an elbow prescription in degrees is saved; min > max shows the server\'s message beside the field', async () => {
+  const patients = (await api(T.context, 'GET', '/patients')).body || [];
+  const created = patients.find((p) => p.display_name === PATIENT);
+  assert(created, 'the patient is listed by the API');
+  await page.tap('[data-testid="patient-edit"]');
+  await page.waitForSelector('#patient-form:not([hidden]) #pf-prescription:not([hidden])');
+  assert(await page.inputValue('#pf-height_m') === '1680', 'the form shows the stored height in mm');
+  assert(await page.inputValue('#pf-upper_arm_length_m') === '310', 'the form shows the stored upper arm in mm');
+  await page.fill('#pf-mass_kg', '74');
+  // Invalid first: the server refuses min > max and names the field.
+  await page.fill(`[data-testid="rx-${ELBOW_RX}-min"]`, '120');
+  await page.fill(`[data-testid="rx-${ELBOW_RX}-max"]`, '30');
+  await page.tap('#patient-form-submit');
+  const msg = await page.waitForSelector(`[data-testid="rx-error-${ELBOW_RX}-max"]:not([hidden])`);
+  const text = await msg.textContent();
+  assert(/greater than the minimum/.test(text), `message beside the elbow maximum: ${text}`);
+  const sameRow = await page.evaluate((m) => document.querySelector(`[data-testid="rx-error-${m}-max"]`).closest('.rx-row')
+    .contains(document.querySelector(`[data-testid="rx-${m}-max"]`)), ELBOW_RX);
+  assert(sameRow, 'the message sits in the elbow row');
+  assert(await page.getAttribute(`[data-testid="rx-${ELBOW_RX}-max"]`, 'aria-invalid') === 'true', 'the input is marked invalid');
+  const unchanged = (await api(T.context, 'GET', `/patients/${created.id}`)).body;
+  assert(unchanged.mass_kg === 72 && JSON.stringify(unchanged.prescription) === '{}', `nothing saved: ${JSON.stringify(unchanged)}`);
+  await page.locator('#pf-prescription').scrollIntoViewIfNeeded();
+  await shot(page, '03b-prescription-invalid');
+  // Wide enough for the elbow exercise later in the flow (60°..90°).
+  await page.fill(`[data-testid="rx-${ELBOW_RX}-min"]`, '20');
+  await page.fill(`[data-testid="rx-${ELBOW_RX}-max"]`, '130');
+  await page.tap('#patient-form-submit');
+  await page.waitForSelector('#patient-detail:not([hidden])');
+  await page.waitForSelector(`[data-testid="rx-${ELBOW_RX}"]`);
+  const shown = await page.textContent(`[data-testid="rx-${ELBOW_RX}"]`);
+  assert(shown === '20° to 130°', `prescription shown: ${shown}`);
+  assert((await page.textContent('#patient-facts')).includes('74 kg'), 'the new mass is shown');
+  const saved = (await api(T.context, 'GET', `/patients/${created.id}`)).body;
+  const lim = saved.prescription && saved.prescription[ELBOW_RX];
+  assert(lim && Math.abs(lim.min_rad - 20 * Math.PI / 180) < 1e-9 && Math.abs(lim.max_rad - 130 * Math.PI / 180) < 1e-9, `stored in rad: ${JSON.stringify(saved.prescription)}`);
+  assert(saved.mass_kg === 74 && saved.height_m === 1.68, `anthropometrics: ${JSON.stringify(saved)}`);
+  await shot(page, '03c-patient-edited');
+});
+
 await step(`a session starts on ${DEVICE}; the device shows model, state, actuated and measured DoFs`, async () => {
   await page.tap('[data-testid="patient-use"]');
   await page.waitForSelector('#screen-session:not([hidden])');
@@ -255,6 +296,27 @@ await step('exercise setup offers only what the device runs (catalogue), with un
   await pickExercise('gh_mobilisation', 'passive');
   const label = await page.textContent('label[for="param-amplitude_m"]');
   assert(label.includes('(mm)') && label.includes('1–30 mm'), `amplitude label: ${label}`);
+});
+
+await step('presets: built-ins scale the amplitude to its range; a saved preset comes back on this tablet', async () => {
+  await page.selectOption('#preset-picker', 'b:gentle');
+  const gentle = Number(await page.inputValue('#param-amplitude_m'));
+  await page.selectOption('#preset-picker', 'b:challenging');
+  const challenging = Number(await page.inputValue('#param-amplitude_m'));
+  // GH mobilisation: 1–30 mm → a quarter and four fifths of the 30 mm maximum.
+  assert(Math.abs(gentle - 7.5) < 0.01 && Math.abs(challenging - 24) < 0.01, `gentle ${gentle} mm, challenging ${challenging} mm`);
+  assert(Number(await page.inputValue('#param-repetitions')) === 15, 'challenging: 15 repetitions');
+  await page.fill('#param-amplitude_m', '14');
+  await page.fill('#preset-name', 'Week 2 circle');
+  await page.tap('#preset-save');
+  await page.selectOption('#preset-picker', 'b:gentle');
+  assert(Number(await page.inputValue('#param-amplitude_m')) === 7.5, 'gentle again');
+  await page.selectOption('#preset-picker', 's:Week 2 circle');
+  assert(Number(await page.inputValue('#param-amplitude_m')) === 14, 'the saved preset restores 14 mm');
+  await shot(page, '06b-exercise-presets');
+  await page.tap('#preset-delete');
+  const left = await page.$$eval('#preset-picker option', (os) => os.map((o) => o.value));
+  assert(!left.includes('s:Week 2 circle'), `deleted: ${left}`);
 });
 
 await step("an invalid parameter shows the server's message beside the field", async () => {
@@ -382,6 +444,19 @@ await step('an elbow exercise runs with pause and resume, and its summary has pl
   await shot(page, '10-summary', { fullPage: true });
 });
 
+await step("the patient's session history (from the server) lists the session with its exercises and opens its summary", async () => {
+  await goScreen(page, 'patients');
+  const sel = `[data-testid="history-item"][data-session-id="${sessionId}"]`;
+  await page.waitForSelector(`${sel}:has-text("Elbow flexion/extension")`, { timeout: 10000 });
+  const text = await page.textContent(sel);
+  assert(text.includes(DEVICE) && /\bopen\b/.test(text) && /\d exercises?/.test(text) && / min$/.test(text.trim()), `history item: ${text}`);
+  await page.locator(sel).scrollIntoViewIfNeeded();
+  await shot(page, '10b-history');
+  await page.tap(sel);
+  await page.waitForSelector('#screen-summary:not([hidden])');
+  await page.waitForSelector('[data-testid="metrics-latest"] [data-testid="metrics-table"]');
+});
+
 await step('the Escape key is an E-STOP too', async () => {
   await page.keyboard.press('Escape');
   await until(async () => (await deviceState(T.context)) === 'estop', 1000, 'the device in estop');
@@ -443,7 +518,7 @@ await step('an expired login returns to the login screen and the page comes back
 await step('a clinician sees read-only views: no control buttons, no E-STOP', async () => {
   const C = await newTablet();
   await login(C.page, CLINICIAN);
-  const controls = ['estop', 'patient-new', 'patient-use', 'session-start', 'session-close', 'exercise-start', 'exercise-pause', 'exercise-resume', 'exercise-stop', 'reset', 'reset-confirm'];
+  const controls = ['estop', 'patient-new', 'patient-use', 'patient-edit', 'session-start', 'session-close', 'exercise-start', 'exercise-pause', 'exercise-resume', 'exercise-stop', 'reset', 'reset-confirm'];
   const check = async (where) => {
     for (const id of controls) {
       if (await C.page.locator(`[data-testid="${id}"]`).isVisible()) throw new Error(`${where}: "${id}" is visible to a clinician`);
@@ -451,8 +526,9 @@ await step('a clinician sees read-only views: no control buttons, no E-STOP', as
     const visibleControl = await C.page.evaluate(() => [...document.querySelectorAll('[data-control]')].some((el) => el.getClientRects().length > 0));
     assert(!visibleControl, `${where}: a [data-control] element is visible`);
   };
-  await C.page.tap('[data-testid="patient-item"]');
+  await C.page.tap(`[data-testid="patient-item"]:has-text("${PATIENT}")`);
   await check('patients');
+  assert((await C.page.textContent('#patient-facts')).includes('20° to 130°'), 'the clinician reads the prescription');
   await shot(C.page, '13-clinician-patients');
   await goScreen(C.page, 'session');
   await C.page.tap(`[data-device-id="${DEVICE}"]`);

@@ -39,7 +39,8 @@ export async function refreshDevice(id) {
 /** The selected device's exercise catalogue (every type × mode with parameter specs). */
 export async function loadCatalog(id) {
   try {
-    const c = await api.deviceExercises(id);
+    // The ranges shown are human ∩ device ∩ the patient's prescription.
+    const c = await api.deviceExercises(id, state.session ? state.session.patient_id : state.patientId);
     if (String(id) === String(state.deviceId)) update({ catalog: c });
   } catch (e) {
     if (e.status !== 401 && String(id) === String(state.deviceId)) showMsg($('device-error'), `Could not load the exercises of ${id}: ${e.message}`);

@@ -46,7 +46,11 @@ function requestFor(body) {
     }
   }
   const preset = $('dry-preset').value;
-  return { req: { device_model: dev ? dev.model : '', patient: simulatedPatient(preset), exercise }, truncated };
+  // The session's patient: the server applies their prescription to the dry run as to the start.
+  const patientId = state.session ? state.session.patient_id : state.patientId;
+  const req = { device_model: dev ? dev.model : '', patient: simulatedPatient(preset), exercise };
+  if (patientId) req.patient_id = String(patientId);
+  return { req, truncated };
 }
 
 /** What the current form would simulate (compared with the last dry run: is the preview current?). */

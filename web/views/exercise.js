@@ -9,6 +9,7 @@ import {
   typeLabel, modeLabel,
 } from '../format.js';
 import { refreshSession, persist } from './session.js';
+import { builtinPresets, savedPresets, savePreset, deletePreset } from './presets.js';
 
 const $ = (id) => document.getElementById(id);
 const LIMITS = ['repetitions', 'duration_s'];
@@ -175,6 +176,54 @@ function buildForm(m) {
   $('param-more-fields').replaceChildren(...more);
   $('param-more').hidden = more.length === 0;
   updateDerived();
+}
+
+// ---- presets ----
+
+function presetSlot() {
+  const dev = selectedDevice();
+  const { t, m } = currentEntry(state);
+  return dev && t && m ? [dev.model, t.type, m.mode] : null;
+}
+
+function renderPresets() {
+  const slot = presetSlot();
+  const sel = $('preset-picker');
+  const opts = [new Option('Choose a preset…', '')];
+  if (slot) {
+    for (const b of builtinPresets(specs)) opts.push(new Option(b.name, `b:${b.id}`));
+    for (const p of savedPresets(...slot)) opts.push(new Option(`Saved: ${p.name}`, `s:${p.name}`));
+  }
+  sel.replaceChildren(...opts);
+  $('preset-delete').hidden = true;
+}
+
+function applyPreset(value) {
+  const slot = presetSlot();
+  if (!slot || !value) return;
+  if (value.startsWith('b:')) {
+    const b = builtinPresets(specs).find((x) => `b:${x.id}` === value);
+    if (!b) return;
+    for (const spec of specs) {
+      if (!(spec.name in b.si)) continue;
+      const v = b.si[spec.name];
+      values[spec.name] = typeof v === 'number'
+        ? (spec.kind === 'integer' ? String(Math.round(v)) : suggest(toDisplay(v, spec.unit)))
+        : String(v);
+    }
+    if ('repetitions' in b.si) limitKind = 'repetitions';
+  } else {
+    const p = savedPresets(...slot).find((x) => `s:${x.name}` === value);
+    if (!p) return;
+    Object.assign(values, p.values);
+    if (p.limitKind) limitKind = p.limitKind;
+  }
+  formKey = '';
+  clearErrors();
+  update({ dryRun: null });
+  ctxRef?.onSetupChanged?.();
+  $('preset-picker').value = value;
+  $('preset-delete').hidden = !value.startsWith('s:');
 }
 
 function onFormChange(name) {
@@ -393,6 +442,30 @@ export function initExercise(ctx) {
     }
   });
 
+  $('preset-picker').addEventListener('change', (ev) => applyPreset(ev.target.value));
+  $('preset-save').addEventListener('click', () => {
+    const slot = presetSlot();
+    const name = $('preset-name').value.trim();
+    if (!slot) return;
+    if (!name) { showMsg($('preset-msg'), 'Give the preset a name first.'); return; }
+    const kept = {};
+    for (const spec of specs) if (values[spec.name] !== undefined) kept[spec.name] = values[spec.name];
+    savePreset(...slot, name, kept, limitKind);
+    $('preset-name').value = '';
+    renderPresets();
+    $('preset-picker').value = `s:${name}`;
+    $('preset-delete').hidden = false;
+    showMsg($('preset-msg'), `Saved “${name}” on this tablet for ${typeLabel(slot[1])}, ${modeLabel(slot[2])}.`);
+  });
+  $('preset-delete').addEventListener('click', () => {
+    const slot = presetSlot();
+    const v = $('preset-picker').value;
+    if (!slot || !v.startsWith('s:')) return;
+    deletePreset(...slot, v.slice(2));
+    renderPresets();
+    showMsg($('preset-msg'), `Deleted “${v.slice(2)}”.`);
+  });
+
   $('exercise-pause').addEventListener('click', () => action('pause'));
   $('exercise-resume').addEventListener('click', () => action('resume'));
   $('exercise-stop').addEventListener('click', () => action('stop'));
@@ -431,7 +504,14 @@ export function renderExercise(s) {
   const fk = JSON.stringify([s.catalog && s.catalog.device_id, t && t.type, m && m.mode, limitKind]);
   if (fk !== formKey) {
     formKey = fk;
+    const picked = $('preset-picker').value;
     if (m) buildForm(m); else { specs = []; $('param-fields').replaceChildren(); $('param-more').hidden = true; }
+    renderPresets();
+    // A preset just applied stays shown; a new type or mode starts from "Choose a preset…".
+    if ([...$('preset-picker').options].some((o) => o.value === picked)) {
+      $('preset-picker').value = picked;
+      $('preset-delete').hidden = !picked.startsWith('s:');
+    }
   }
 
   const ex = s.exercise;

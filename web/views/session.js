@@ -3,7 +3,7 @@
 import * as api from '../api.js';
 import { state, update, exerciseActive, sessionPatient, selectedDevice } from '../store.js';
 import { showMsg, h } from '../format.js';
-import { modelName } from './devices.js';
+import { modelName, loadCatalog } from './devices.js';
 import { rememberSession, loadHistory } from './patients.js';
 
 const $ = (id) => document.getElementById(id);
@@ -102,6 +102,7 @@ export function initSession(ctx) {
     try {
       const s = await api.createSession(state.patientId, state.deviceId);
       update({ session: s, exercise: null, results: { sessionId: s.id, exercises: [], safety_events: [] } });
+      loadCatalog(String(s.device_id)); // narrowed to this patient's prescription
       rememberSession(s);
       persist();
       loadHistory(String(s.patient_id));

@@ -17,6 +17,12 @@
 //! On AssistOn-Arm the GH translations stay compliant during shoulder movements (thesis
 //! 000 Ch. 5: 12.5 N/m while theta is driven) so the self-aligning mechanism follows the
 //! patient's own scapulohumeral rhythm.
+//!
+//! Anatomical angles ([`anatomical_offset_rad`], used by the per-patient prescription of
+//! [`super::prescription`]): every DoF of the table is already anatomical (0 = arm hanging,
+//! elbow extended, forearm and humeral rotation neutral) except the 5-DoF device's
+//! `shoulder_flexion_rad`, measured above the transverse plane (0 = upper arm horizontal =
+//! 90° of anatomical flexion): anatomical = device + 90° for that DoF.
 
 use core::f64::consts::FRAC_PI_2;
 
@@ -93,6 +99,16 @@ pub fn moved_dof(model: DeviceModel, ty: ExerciseType) -> Option<(usize, Option<
         (DeviceModel::Overconstrained5Dof, T::PronationSupination) => (oc5::PRONATION, None),
         _ => return None,
     })
+}
+
+/// What to add to the moved DoF's value of `ty` on `model` to get the anatomical angle of the
+/// movement, rad (see the module docs): `π/2` for the 5-DoF device's shoulder flexion (measured
+/// above the transverse plane), 0 for every other joint exercise.
+pub fn anatomical_offset_rad(model: DeviceModel, ty: ExerciseType) -> f64 {
+    match (model, ty) {
+        (DeviceModel::Overconstrained5Dof, ExerciseType::ShoulderFlexionExtension) => FRAC_PI_2,
+        _ => 0.0,
+    }
 }
 
 /// Allowed range of the moved DoF, rad: the device description (human ∩ device), narrowed to

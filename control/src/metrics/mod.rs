@@ -44,7 +44,7 @@ const INTERFACE_SENSORS: [(&str, &str); 6] = [
 ];
 
 /// Every [`SafetyKind`], in the order of [`safety_index`].
-const SAFETY_KINDS: [SafetyKind; 8] = [
+const SAFETY_KINDS: [SafetyKind; 10] = [
     SafetyKind::PositionLimit,
     SafetyKind::VelocityLimit,
     SafetyKind::TorqueLimit,
@@ -53,6 +53,8 @@ const SAFETY_KINDS: [SafetyKind; 8] = [
     SafetyKind::Estop,
     SafetyKind::ProtectiveStop,
     SafetyKind::LoopOverrun,
+    SafetyKind::Deadman,
+    SafetyKind::ActuatorFault,
 ];
 
 fn safety_index(kind: SafetyKind) -> usize {
@@ -65,6 +67,8 @@ fn safety_index(kind: SafetyKind) -> usize {
         SafetyKind::Estop => 5,
         SafetyKind::ProtectiveStop => 6,
         SafetyKind::LoopOverrun => 7,
+        SafetyKind::Deadman => 8,
+        SafetyKind::ActuatorFault => 9,
     }
 }
 

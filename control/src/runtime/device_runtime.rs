@@ -77,6 +77,16 @@ pub const OVERRUN_STREAK_TICKS: u32 = 10;
 /// idle at home, s: slow enough that a push is not tared away, fast enough to follow a limb
 /// settling into the cuffs (typical 0.5–2).
 pub const FORCE_TARE_TAU_S: f64 = 1.0;
+/// Ticks in a row with the same sensor frame counter that make a sensor fault (one late
+/// frame is tolerated).
+pub const STALE_FRAME_TICKS: u32 = 2;
+/// Commands the drives may be behind before the actuator counts as not responding: the read
+/// of a tick reports every write up to the previous tick, so a healthy bus is never behind.
+pub const MAX_UNACKED_WRITES: u64 = 1;
+/// Deadman: once the operator's client has sent a [`Command::Heartbeat`] during an exercise,
+/// a gap longer than this ends the exercise in a protective stop, s (issue 8: 500 ms; the
+/// dashboard beats every 200 ms, so two lost beats are tolerated).
+pub const DEADMAN_TIMEOUT_S: f64 = 0.5;
 
 static ASSISTON_CONTROLLED: [usize; 6] = [
     assiston::ABDUCTION,
@@ -220,6 +230,13 @@ pub struct DeviceRuntime<H: Hardware> {
     last_now_s: f64,
     /// Consecutive late ticks (see [`LATE_TICK_PERIODS`]).
     late_streak: u32,
+    /// Time of the operator's last heartbeat during this exercise; `None` = deadman not armed.
+    deadman_beat_s: Option<f64>,
+    /// The last sensor frame counter seen, and how many ticks in a row it did not advance.
+    last_sequence: Option<u64>,
+    stale_frames: u32,
+    /// Actuator commands written to the hardware so far.
+    writes_sent: u64,
     /// Consecutive ticks with the same interaction force reading.
     stale_ticks: u32,
     last_interaction: [f64; 2],
@@ -304,6 +321,10 @@ impl<H: Hardware> DeviceRuntime<H> {
             ticked: false,
             last_now_s: 0.0,
             late_streak: 0,
+            deadman_beat_s: None,
+            last_sequence: None,
+            stale_frames: 0,
+            writes_sent: 0,
             stale_ticks: 0,
             last_interaction: [f64::NAN; 2],
             position: [f64::NAN; MAX_DOFS],
@@ -357,6 +378,7 @@ impl<H: Hardware> DeviceRuntime<H> {
     }
 
     fn end_exercise(&mut self, outcome: ExerciseOutcome, events: &mut dyn FnMut(Event)) {
+        self.deadman_beat_s = None;
         if let Some(ex) = self.exercise.take() {
             self.ended_this_tick =
                 Some((ex.token, ex.rep, ex.started_s.unwrap_or(self.last_now_s)));
@@ -424,7 +446,14 @@ impl<H: Hardware> DeviceRuntime<H> {
                     error_count: 0,
                 });
                 self.motion = Motion::Exercise;
+                self.deadman_beat_s = None;
                 self.set_state(DeviceState::Running, events);
+                Ok(())
+            }
+            Command::Heartbeat => {
+                if self.exercise.is_some() && self.protective.is_none() {
+                    self.deadman_beat_s = Some(now_s);
+                }
                 Ok(())
             }
             Command::Pause => match self.state {
@@ -465,6 +494,7 @@ impl<H: Hardware> DeviceRuntime<H> {
                 // Drives off right now, before the next tick; the tick keeps them off.
                 self.out = ActuatorCommand::DISABLED;
                 self.hardware.write(now_s, &self.out);
+                self.writes_sent += 1;
                 if self.state != DeviceState::Estop {
                     self.go_limp();
                     self.set_state(DeviceState::Estop, events);
@@ -530,6 +560,7 @@ impl<H: Hardware> DeviceRuntime<H> {
     /// One control period: read sensors, estimate velocities, reference, supervisor,
     /// controller, write. Allocation-free.
     pub fn tick(&mut self, now_s: f64, events: &mut dyn FnMut(Event)) -> Sample {
+        let clock_went_back = self.ticked && now_s < self.last_now_s;
         let dt_s = if self.ticked && now_s > self.last_now_s {
             now_s - self.last_now_s
         } else {
@@ -546,7 +577,12 @@ impl<H: Hardware> DeviceRuntime<H> {
         self.hardware.read(now_s, &mut self.frame);
         self.sensors_ok = self.measure(dt_s);
         let enabled = !matches!(self.state, DeviceState::Estop | DeviceState::Fault);
-        if !self.sensors_ok && enabled {
+        if enabled && let Some(v) = self.bus_fault(clock_went_back) {
+            // Time, fresh data or the drives can no longer be trusted: no controlled ramp is
+            // possible, so the drives go off at once (the e-stop behaviour).
+            self.sensors_ok = false;
+            self.fault(v, events);
+        } else if !self.sensors_ok && enabled {
             self.fault(
                 Violation {
                     kind: SafetyKind::SensorFault,
@@ -600,6 +636,29 @@ impl<H: Hardware> DeviceRuntime<H> {
             );
         }
 
+        if self.sensors_ok
+            && self.protective.is_none()
+            && !matches!(self.state, DeviceState::Estop | DeviceState::Fault)
+            && let Some(v) = self.supervisor.saturation(&self.force)
+        {
+            self.begin_protective_stop(now_s, v, events);
+        }
+        if let Some(beat_s) = self.deadman_beat_s
+            && now_s - beat_s > DEADMAN_TIMEOUT_S
+        {
+            self.deadman_beat_s = None;
+            if self.exercise.is_some() && self.protective.is_none() {
+                self.begin_protective_stop(
+                    now_s,
+                    Violation {
+                        kind: SafetyKind::Deadman,
+                        detail: "no heartbeat from the operator's client for 500 ms",
+                    },
+                    events,
+                );
+            }
+        }
+
         if first_tick && self.exercise.is_some() && self.sensors_ok && !self.near_home() {
             // Started before the first tick, but the device turned out not to be at home.
             events(Event::Safety {
@@ -622,6 +681,7 @@ impl<H: Hardware> DeviceRuntime<H> {
         self.update_protective(now_s, events);
         self.control(now_s, events);
         self.hardware.write(now_s, &self.out);
+        self.writes_sent += 1;
         let sample = self.sample(now_s);
         // A simulated patient follows what the therapist's screen shows (a no-op on hardware).
         self.hardware.observe_reference(now_s, &sample.reference);
@@ -662,6 +722,41 @@ impl<H: Hardware> DeviceRuntime<H> {
         }
         self.velocity = *self.estimator.update(&self.position, dt_s);
         true
+    }
+
+    /// Faults of the clock and the bus, checked right after the read: device time going
+    /// backwards, a sensor frame counter that stopped advancing for
+    /// [`STALE_FRAME_TICKS`] ticks, drives more than [`MAX_UNACKED_WRITES`] commands behind.
+    fn bus_fault(&mut self, clock_went_back: bool) -> Option<Violation> {
+        if clock_went_back {
+            return Some(Violation {
+                kind: SafetyKind::SensorFault,
+                detail: "the control clock went backwards",
+            });
+        }
+        if let Some(seq) = self.frame.sequence {
+            self.stale_frames = if self.last_sequence == Some(seq) {
+                self.stale_frames.saturating_add(1)
+            } else {
+                0
+            };
+            self.last_sequence = Some(seq);
+            if self.stale_frames >= STALE_FRAME_TICKS {
+                return Some(Violation {
+                    kind: SafetyKind::SensorFault,
+                    detail: "sensor data stopped refreshing (frozen frame counter)",
+                });
+            }
+        }
+        if let Some(acked) = self.frame.actuator_writes
+            && self.writes_sent.saturating_sub(acked) >= MAX_UNACKED_WRITES
+        {
+            return Some(Violation {
+                kind: SafetyKind::ActuatorFault,
+                detail: "an actuator is not responding (commands not acknowledged)",
+            });
+        }
+        None
     }
 
     /// Counts ticks with a bit-identical interaction force reading; true once the streak

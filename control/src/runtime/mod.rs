@@ -18,10 +18,10 @@ pub mod motion;
 pub mod supervisor;
 
 pub use device_runtime::{
-    DeviceRuntime, GAIN_BLEND_S, HOMING_SPEED_M_PER_S, HOMING_SPEED_RAD_PER_S, LATE_TICK_PERIODS,
-    OVERRUN_STREAK_TICKS, PAUSE_RAMP_S, PROTECTIVE_CATCH_S, PROTECTIVE_REST_S,
-    PROTECTIVE_TIMEOUT_S, STALE_SENSOR_TICKS, START_TOLERANCE_M, START_TOLERANCE_RAD, STOP_DECEL_S,
-    STOP_MAX_S, STOP_RETURN_MAX_S,
+    DEADMAN_TIMEOUT_S, DeviceRuntime, GAIN_BLEND_S, HOMING_SPEED_M_PER_S, HOMING_SPEED_RAD_PER_S,
+    LATE_TICK_PERIODS, MAX_UNACKED_WRITES, OVERRUN_STREAK_TICKS, PAUSE_RAMP_S, PROTECTIVE_CATCH_S,
+    PROTECTIVE_REST_S, PROTECTIVE_TIMEOUT_S, STALE_FRAME_TICKS, STALE_SENSOR_TICKS,
+    START_TOLERANCE_M, START_TOLERANCE_RAD, STOP_DECEL_S, STOP_MAX_S, STOP_RETURN_MAX_S,
 };
 
 use crate::exercise::ExercisePlan;
@@ -155,6 +155,9 @@ pub enum Command {
     Estop,
     /// Leave Estop/Fault (device must be at rest).
     Reset,
+    /// The operator's client is alive: arms (first beat) and refreshes the deadman of the
+    /// running exercise ([`DEADMAN_TIMEOUT_S`]); ignored without an exercise.
+    Heartbeat,
 }
 
 /// Why a command was refused.
@@ -196,6 +199,10 @@ pub enum SafetyKind {
     ProtectiveStop,
     /// The control loop ran late for a streak of ticks.
     LoopOverrun,
+    /// The operator's client stopped sending heartbeats during an exercise.
+    Deadman,
+    /// A drive stopped acknowledging commands.
+    ActuatorFault,
 }
 
 impl SafetyKind {
@@ -210,6 +217,8 @@ impl SafetyKind {
             SafetyKind::Estop => "estop",
             SafetyKind::ProtectiveStop => "protective_stop",
             SafetyKind::LoopOverrun => "loop_overrun",
+            SafetyKind::Deadman => "deadman",
+            SafetyKind::ActuatorFault => "actuator_fault",
         }
     }
 }

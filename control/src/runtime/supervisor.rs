@@ -105,6 +105,8 @@ pub struct Supervisor {
     measured: [bool; MAX_DOFS],
     names: [&'static str; MAX_DOFS],
     gh_xz: Option<(usize, usize)>,
+    /// Per force channel, the magnitude at which it saturates.
+    full_scale: [f64; super::MAX_FORCES],
     interaction_force: Option<(usize, usize, f64)>,
     interaction_torque: Option<(usize, f64)>,
     max_translation_speed_m_per_s: f64,
@@ -127,6 +129,7 @@ impl Supervisor {
             measured: [false; MAX_DOFS],
             names: [""; MAX_DOFS],
             gh_xz: None,
+            full_scale: [f64::INFINITY; super::MAX_FORCES],
             interaction_force: None,
             interaction_torque: None,
             max_translation_speed_m_per_s: d
@@ -149,6 +152,9 @@ impl Supervisor {
             s.max[i] = spec.max + margin;
             s.derived[i] = d.is_derived(i);
             s.names[i] = spec.name;
+        }
+        for (f, spec) in s.full_scale.iter_mut().zip(d.force_channels) {
+            *f = spec.full_scale;
         }
         if let (Some(x), Some(z)) = (d.dof_index("gh_x_m"), d.dof_index("gh_z_m")) {
             s.gh_xz = Some((x, z));
@@ -303,6 +309,20 @@ impl Supervisor {
             });
         }
         None
+    }
+
+    /// A force/torque channel reading at (or beyond) its full scale: the true value is
+    /// unknown, so the interaction can no longer be supervised.
+    pub fn saturation(&self, force: &[f64; super::MAX_FORCES]) -> Option<Violation> {
+        force
+            .iter()
+            .zip(&self.full_scale)
+            .take(self.force_count)
+            .any(|(f, full)| f.abs() >= *full)
+            .then_some(Violation {
+                kind: SafetyKind::SensorFault,
+                detail: "a force/torque sensor is saturated (reading at its full scale)",
+            })
     }
 
     /// Every DoF slower than the rest speeds of `Limits`.

@@ -422,6 +422,9 @@ pub struct AssistOnArmSim {
     rng: SplitMix64,
     /// Set when the state left the reachable set (should never happen with the end stops).
     broken: bool,
+    /// Frames read and commands applied (the bus counters of [`SensorFrame`]).
+    frames_read: u64,
+    writes_applied: u64,
 }
 
 impl core::fmt::Debug for AssistOnArmSim {
@@ -509,6 +512,8 @@ impl AssistOnArmSim {
             body: Box::new(NoBody),
             rng: SplitMix64::new(seed),
             broken: false,
+            frames_read: 0,
+            writes_applied: 0,
         }
     }
 
@@ -908,10 +913,14 @@ impl Hardware for AssistOnArmSim {
             frame.force[assiston::HANDLE_PRONATION + k] =
                 self.body_force[dof] + p.handle_torque_noise_nm * self.rng.normal();
         }
+        self.frames_read += 1;
+        frame.sequence = Some(self.frames_read);
+        frame.actuator_writes = Some(self.writes_applied);
     }
 
     fn write(&mut self, _now_s: f64, command: &ActuatorCommand) {
         self.command = *command;
+        self.writes_applied += 1;
         if !command.enabled {
             self.rrp.applied_torque_nm = [0.0; 3];
             self.motor_nm = [0.0; MAX_DOFS];

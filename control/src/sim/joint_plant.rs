@@ -121,6 +121,9 @@ pub struct Oc5Sim {
     /// Reserved for future sensor noise; encoders are noise-free apart from quantisation.
     _rng: SplitMix64,
     broken: bool,
+    /// Frames read and commands applied (the bus counters of [`SensorFrame`]).
+    frames_read: u64,
+    writes_applied: u64,
 }
 
 impl core::fmt::Debug for Oc5Sim {
@@ -171,6 +174,8 @@ impl Oc5Sim {
             body_force: [0.0; oc5::DOF_COUNT],
             _rng: SplitMix64::new(seed),
             broken: false,
+            frames_read: 0,
+            writes_applied: 0,
         }
     }
 
@@ -401,10 +406,14 @@ impl Hardware for Oc5Sim {
             frame.force[j] = self.applied_torque_nm[j];
         }
         frame.valid = !self.broken;
+        self.frames_read += 1;
+        frame.sequence = Some(self.frames_read);
+        frame.actuator_writes = Some(self.writes_applied);
     }
 
     fn write(&mut self, _now_s: f64, command: &ActuatorCommand) {
         self.command = *command;
+        self.writes_applied += 1;
         if !command.enabled {
             self.applied_torque_nm = [0.0; oc5::DOF_COUNT];
             self.motor_torque_nm = [0.0; oc5::DOF_COUNT];

@@ -4,6 +4,7 @@
 pub mod assiston_plant;
 pub mod body;
 pub mod drive;
+pub mod faults;
 pub mod gravity;
 pub mod joint_plant;
 pub mod rng;

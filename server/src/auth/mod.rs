@@ -4,6 +4,7 @@
 
 pub mod password;
 pub mod session;
+pub mod throttle;
 
 use axum::extract::FromRequestParts;
 use axum::http::request::Parts;
@@ -20,6 +21,10 @@ pub struct CurrentUser {
     pub username: String,
     #[serde(serialize_with = "serialize_role")]
     pub role: Role,
+    /// Which login session this request rides on (the SHA-256 of its token, never the token):
+    /// the deadman binds an exercise to the login that started it.
+    #[serde(skip)]
+    pub login: String,
 }
 
 fn serialize_role<S: serde::Serializer>(role: &Role, s: S) -> Result<S::Ok, S::Error> {
@@ -27,6 +32,18 @@ fn serialize_role<S: serde::Serializer>(role: &Role, s: S) -> Result<S::Ok, S::E
 }
 
 impl CurrentUser {
+    /// Only administrators manage users and read the audit log.
+    pub fn require_admin(&self, action: &'static str) -> Result<(), ApiError> {
+        if self.role.is_admin() {
+            Ok(())
+        } else {
+            Err(ApiError::Forbidden {
+                role: self.role.as_str(),
+                action,
+            })
+        }
+    }
+
     /// Therapists and admins operate devices and change records; clinicians read.
     pub fn require_operator(&self, action: &'static str) -> Result<(), ApiError> {
         if self.role.can_operate() {
@@ -48,8 +65,12 @@ impl FromRequestParts<AppState> for CurrentUser {
         state: &AppState,
     ) -> Result<Self, Self::Rejection> {
         let token = session::token_from_headers(&parts.headers).ok_or(ApiError::Unauthenticated)?;
-        session::authenticate(&state.pool, &token)
+        let user = session::authenticate(&state.pool, &token)
             .await?
-            .ok_or(ApiError::Unauthenticated)
+            .ok_or(ApiError::Unauthenticated)?;
+        if let Some(slot) = parts.extensions.get::<crate::audit::AuditSlot>() {
+            slot.fill(&user);
+        }
+        Ok(user)
     }
 }

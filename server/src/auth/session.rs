@@ -81,6 +81,7 @@ pub async fn authenticate(pool: &SqlitePool, token: &str) -> sqlx::Result<Option
         id: row.user.id,
         username: row.user.username,
         role,
+        login: hash,
     }))
 }
 

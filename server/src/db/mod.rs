@@ -2,6 +2,7 @@
 //!
 //! Queries are checked at run time (`query_as` + `FromRow`), so building needs no database.
 
+pub mod audit;
 pub mod auth_sessions;
 pub mod patients;
 pub mod safety_events;

@@ -235,11 +235,16 @@ pub async fn exercise(
 }
 
 /// A live state change (paused, running, stopping) of an exercise still in progress.
+/// Moves a live exercise to `state`; a terminal state (completed, stopped, aborted,
+/// interrupted) also sets `ended_at`.
 pub async fn set_exercise_state(pool: &SqlitePool, id: &str, state: &str) -> sqlx::Result<()> {
     sqlx::query(
-        "UPDATE exercises SET state = ? WHERE id = ? AND state IN ('running', 'paused', 'stopping')",
+        "UPDATE exercises SET state = ?1, \
+         ended_at = CASE WHEN ?1 IN ('completed', 'stopped', 'aborted', 'interrupted') THEN ?2 ELSE ended_at END \
+         WHERE id = ?3 AND state IN ('running', 'paused', 'stopping')",
     )
     .bind(state.to_owned())
+    .bind(now_rfc3339())
     .bind(id.to_owned())
     .execute(pool)
     .await?;

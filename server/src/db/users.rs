@@ -74,3 +74,108 @@ pub async fn by_username(pool: &SqlitePool, username: &str) -> sqlx::Result<Opti
     .fetch_optional(pool)
     .await
 }
+
+/// A user as administrators see it: never the password hash.
+#[derive(Debug, Clone, serde::Serialize, sqlx::FromRow)]
+pub struct UserSummary {
+    pub id: String,
+    pub username: String,
+    pub role: String,
+    pub disabled: bool,
+    pub created_at: String,
+}
+
+pub async fn list(pool: &SqlitePool) -> sqlx::Result<Vec<UserSummary>> {
+    sqlx::query_as("SELECT id, username, role, disabled, created_at FROM users ORDER BY username")
+        .fetch_all(pool)
+        .await
+}
+
+pub async fn summary(pool: &SqlitePool, id: &str) -> sqlx::Result<Option<UserSummary>> {
+    sqlx::query_as("SELECT id, username, role, disabled, created_at FROM users WHERE id = ?")
+        .bind(id.to_owned())
+        .fetch_optional(pool)
+        .await
+}
+
+/// Why [`update`] changed nothing.
+#[derive(Debug, thiserror::Error)]
+pub enum UpdateError {
+    #[error("no such user")]
+    NotFound,
+    #[error("the change would leave no enabled administrator")]
+    LastAdmin,
+    #[error(transparent)]
+    Db(#[from] sqlx::Error),
+}
+
+/// Changes role and/or the disabled flag in one transaction; disabling also ends every
+/// login session of the account. The write comes first, so the transaction holds SQLite's
+/// write lock while it counts the enabled admins left: two concurrent demotions cannot
+/// both pass the check.
+pub async fn update(
+    pool: &SqlitePool,
+    id: &str,
+    role: Option<Role>,
+    disabled: Option<bool>,
+) -> Result<UserSummary, UpdateError> {
+    let mut tx = pool.begin().await?;
+    let found = sqlx::query(
+        "UPDATE users SET role = COALESCE(?, role), disabled = COALESCE(?, disabled) WHERE id = ?",
+    )
+    .bind(role.map(Role::as_str))
+    .bind(disabled)
+    .bind(id.to_owned())
+    .execute(&mut *tx)
+    .await?
+    .rows_affected()
+        > 0;
+    if !found {
+        return Err(UpdateError::NotFound);
+    }
+    let admins: i64 =
+        sqlx::query_scalar("SELECT COUNT(*) FROM users WHERE role = 'admin' AND disabled = 0")
+            .fetch_one(&mut *tx)
+            .await?;
+    if admins == 0 {
+        tx.rollback().await?;
+        return Err(UpdateError::LastAdmin);
+    }
+    if disabled == Some(true) {
+        sqlx::query("DELETE FROM auth_sessions WHERE user_id = ?")
+            .bind(id.to_owned())
+            .execute(&mut *tx)
+            .await?;
+    }
+    let summary =
+        sqlx::query_as("SELECT id, username, role, disabled, created_at FROM users WHERE id = ?")
+            .bind(id.to_owned())
+            .fetch_one(&mut *tx)
+            .await?;
+    tx.commit().await?;
+    Ok(summary)
+}
+
+/// Sets a new password and ends every login session of the account; `false` if there is no
+/// such user.
+pub async fn reset_password(
+    pool: &SqlitePool,
+    id: &str,
+    password: &Password,
+) -> anyhow::Result<bool> {
+    let hash = password::hash(password)?;
+    let mut tx = pool.begin().await?;
+    let found = sqlx::query("UPDATE users SET password_hash = ? WHERE id = ?")
+        .bind(hash)
+        .bind(id.to_owned())
+        .execute(&mut *tx)
+        .await?
+        .rows_affected()
+        > 0;
+    sqlx::query("DELETE FROM auth_sessions WHERE user_id = ?")
+        .bind(id.to_owned())
+        .execute(&mut *tx)
+        .await?;
+    tx.commit().await?;
+    Ok(found)
+}

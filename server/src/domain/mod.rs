@@ -5,5 +5,5 @@ mod patient;
 mod user;
 
 pub use ids::new_id;
-pub use patient::{AffectedSide, DisplayName, NewPatient};
+pub use patient::{AffectedSide, DisplayName, NewPatient, PatientPatch, PrescriptionLimits};
 pub use user::{Password, Role, Username};

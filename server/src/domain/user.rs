@@ -80,6 +80,11 @@ impl Role {
         }
     }
 
+    /// May manage users and read the audit log.
+    pub fn is_admin(self) -> bool {
+        self == Self::Admin
+    }
+
     /// May create and change patients, sessions and exercises and command devices.
     pub fn can_operate(self) -> bool {
         matches!(self, Self::Therapist | Self::Admin)

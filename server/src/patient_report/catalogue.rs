@@ -372,10 +372,17 @@ pub const NORMATIVE_SOURCE: &str =
 pub fn normative(dof: &str) -> Option<Normative> {
     let n = |movement, min, max| Some(Normative { movement, min, max });
     match dof {
-        "flexion_rad" | "shoulder_flexion_rad" => n(
+        "flexion_rad" => n(
             "sagittal flexion/extension (180° / 50°)",
             deg(-50.0),
             deg(180.0),
+        ),
+        // The 5-DoF device measures shoulder flexion above the horizontal (0 = arm level
+        // forward, anatomical 90°): the same human range, 90° lower in its coordinate.
+        "shoulder_flexion_rad" => n(
+            "sagittal flexion/extension (180° / 50°), from the horizontal",
+            deg(-140.0),
+            deg(90.0),
         ),
         "abduction_rad" | "shoulder_abduction_rad" => n(
             "horizontal abduction/adduction (30° / 140°)",

@@ -4,17 +4,22 @@
 //!
 //! Figures are shown in clinical units: angles in degrees, translations in millimetres,
 //! support levels and shares in percent. Charts plot one point per exercise against days
-//! since the start of the period, with the prescribed movement and the norms dashed.
+//! since the start of the period, with the exercise reference ranges, the patient
+//! prescription and the norms dashed.
+//!
+//! "Prescription" is the patient's (the therapist's limits per movement, anatomical, as they
+//! are now); "exercise reference" is what each exercise's reference asked for.
 
 use std::collections::BTreeMap;
 
 use exoarm_control::characterization::{Plot, Series as PlotSeries};
+use exoarm_control::exercise::prescription::{Prescription, movement_label};
 
 use super::catalogue::{
     self, Display, NORMATIVE_SOURCE, SH_RATIO_NORM, dof_label, mode_label, normative, type_label,
 };
 use super::progress::{Progress, Series, Trend};
-use super::{ReportData, date};
+use super::{PrescribedLimit, ReportData, date};
 use crate::characterization_report::format_number;
 use crate::characterization_report::svg::Style;
 
@@ -49,8 +54,8 @@ pub enum Block {
     Chart(Plot),
 }
 
-/// How the report's charts are drawn: sparse series marked, the prescribed movement and the
-/// norms dashed.
+/// How the report's charts are drawn: sparse series marked, the exercise reference, the patient
+/// prescription and the norms dashed.
 pub const CHART_STYLE: Style = Style {
     width: 680.0,
     area_height: 200.0,
@@ -59,17 +64,61 @@ pub const CHART_STYLE: Style = Style {
     colour: paired_colour,
 };
 
-/// A `prescribed: X` curve in the colour of `X`.
+/// Legend prefix of an exercise's reference range (dashed, in the colour of its series).
+const REFERENCE_PREFIX: &str = "exercise reference: ";
+/// Legend prefix of the patient prescription (dashed, in its own colour).
+const PRESCRIPTION_PREFIX: &str = "patient prescription: ";
+/// Palette entry of the patient prescription (grey: a limit, not a measurement).
+const PRESCRIPTION_COLOUR: usize = 7;
+
+/// An `exercise reference: X` curve in the colour of `X`; the patient prescription in its own.
 fn paired_colour(plot: &Plot, k: usize) -> usize {
-    plot.series[k]
-        .name
-        .strip_prefix("prescribed: ")
+    let name = &plot.series[k].name;
+    if name.starts_with(PRESCRIPTION_PREFIX) {
+        return PRESCRIPTION_COLOUR;
+    }
+    name.strip_prefix(REFERENCE_PREFIX)
         .and_then(|of| plot.series.iter().position(|s| s.name == of))
         .unwrap_or(k)
 }
 
 fn reference_series(s: &PlotSeries) -> bool {
-    s.name.starts_with("prescribed") || s.name.starts_with("norm")
+    s.name.starts_with(REFERENCE_PREFIX)
+        || s.name.starts_with(PRESCRIPTION_PREFIX)
+        || s.name.starts_with("norm")
+}
+
+/// A prescribed angle as a therapist writes it: degrees to 0.1°, no trailing zeros, a true
+/// minus sign (`−10°`, `97.5°`).
+fn degrees(rad: f64) -> String {
+    let d = (rad.to_degrees() * 10.0).round() / 10.0;
+    let text = if d.fract() == 0.0 {
+        format!("{}", d.abs() as i64)
+    } else {
+        format!("{:.1}", d.abs())
+    };
+    format!("{}{text}°", if d < 0.0 { "−" } else { "" })
+}
+
+/// A range shown with its limits: `110° (−10° to 100°)`; anatomical limits.
+fn limit_text(l: &PrescribedLimit) -> String {
+    format!(
+        "{} ({} to {})",
+        degrees(l.range()),
+        degrees(l.min_anatomical_rad),
+        degrees(l.max_anatomical_rad)
+    )
+}
+
+/// The patient's prescription for the header: one movement per clause.
+fn prescription_text(p: &Prescription) -> String {
+    if p.is_empty() {
+        return "none recorded".into();
+    }
+    p.iter()
+        .map(|(m, lo, hi)| format!("{} {} to {}", movement_label(m), degrees(lo), degrees(hi)))
+        .collect::<Vec<_>>()
+        .join("; ")
 }
 
 /// How a metric's SI values are shown: shares in percent, else by unit.
@@ -164,8 +213,10 @@ pub fn document(data: &ReportData, progress: &Progress) -> Vec<Block> {
     sessions(&mut doc, data);
     doc.push(Block::Note(format!(
         "Generated {} by exoarm {} from the metrics stored with each exercise. Normative ranges: {}. \
-         SH-ratio norm {SH_RATIO_NORM}:1 (Inman 1944). The patient record holds no range-of-motion \
-         prescription; \"prescribed\" is the movement each exercise's reference asked for.",
+         SH-ratio norm {SH_RATIO_NORM}:1 (Inman 1944). Patient prescription: the therapist's limits \
+         of each movement in the patient record as they are now (anatomical angles: shoulder \
+         flexion 0° = arm hanging, elbow 0° = extended); exercise reference: the movement each \
+         exercise's reference (the patient's target) asked for.",
         data.generated_at,
         env!("CARGO_PKG_VERSION"),
         NORMATIVE_SOURCE
@@ -199,6 +250,7 @@ fn header(data: &ReportData) -> Vec<(String, String)> {
         ("Patient".into(), p.display_name.clone()),
         ("Patient id".into(), p.id.clone()),
         ("Affected side".into(), p.affected_side.clone()),
+        ("Prescription".into(), prescription_text(&data.prescription)),
         ("Period".into(), period),
         ("Sessions".into(), data.sessions.len().to_string()),
     ];
@@ -370,8 +422,9 @@ fn range_of_motion(doc: &mut Vec<Block>, progress: &Progress, origin: time::Offs
     }
     doc.push(Block::Note(
         "Range of motion = max − min of the measured position on each moved DoF during the \
-         exercise; human range from the normative tables; prescribed = the range of the \
-         exercise's reference."
+         exercise; human range from the normative tables; patient prescription = the range the \
+         therapist allows this patient for the movement (patient record, current; its limits in \
+         anatomical angles); exercise reference = the range of the latest exercise's reference."
             .into(),
     ));
     let rows = rom
@@ -387,12 +440,17 @@ fn range_of_motion(doc: &mut Vec<Block>, progress: &Progress, origin: time::Offs
                 dof_label(&r.dof).to_owned(),
                 exercise_label(&r.exercise_type, &r.mode),
                 f(normative(&r.dof).map(|n| n.range())),
+                r.prescription
+                    .as_ref()
+                    .map(limit_text)
+                    .unwrap_or_else(|| "—".into()),
                 f(r.latest_prescribed),
                 f(Some(r.trend.first.1)),
                 f(Some(r.trend.latest.1)),
                 f(r.trend.best.map(|b| b.1)),
                 f(r.trend.slope_per_week),
                 pct(r.latest_of_normative()),
+                pct(r.latest_of_prescription()),
                 pct(r.latest_of_prescribed()),
             ]
         })
@@ -402,13 +460,15 @@ fn range_of_motion(doc: &mut Vec<Block>, progress: &Progress, origin: time::Offs
             ("Movement", L),
             ("Exercise", L),
             ("Human range", R),
-            ("Prescribed", R),
+            ("Patient prescription", R),
+            ("Exercise reference", R),
             ("First", R),
             ("Latest", R),
             ("Best", R),
             ("Slope / week", R),
             ("Of human", R),
-            ("Of prescribed", R),
+            ("Of prescription", R),
+            ("Of reference", R),
         ]),
         rows,
     }));
@@ -428,11 +488,43 @@ fn range_of_motion(doc: &mut Vec<Block>, progress: &Progress, origin: time::Offs
                 .iter()
                 .filter(|s| s.points.iter().any(|p| p.prescribed.is_some()))
                 .map(|s| {
-                    plot_series(format!("prescribed: {}", series_label(s)), s, origin, |p| {
-                        p.prescribed
-                    })
+                    plot_series(
+                        format!("{REFERENCE_PREFIX}{}", series_label(s)),
+                        s,
+                        origin,
+                        |p| p.prescribed,
+                    )
                 }),
         );
+        // The patient prescription's range, once per distinct limit, across the chart.
+        let (lo, hi) = plotted
+            .iter()
+            .flat_map(|s| s.x.iter().copied())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+                (a.min(x), b.max(x))
+            });
+        let mut limits: Vec<PrescribedLimit> = Vec::new();
+        for l in series.iter().filter_map(|s| s.prescription) {
+            if !limits.contains(&l) {
+                limits.push(l);
+            }
+        }
+        if lo.is_finite() {
+            let d = shown("range_of_motion", catalogue::dof_unit(dof));
+            for l in limits {
+                plotted.push(PlotSeries {
+                    name: format!(
+                        "{PRESCRIPTION_PREFIX}{} {}",
+                        movement_label(l.movement),
+                        limit_text(&l)
+                    ),
+                    x_unit: x_unit(origin),
+                    y_unit: axis_unit(d.unit).to_owned(),
+                    x: vec![lo, hi],
+                    y: vec![l.range() * d.factor; 2],
+                });
+            }
+        }
         doc.push(line(
             format!("Range of motion: {}", dof_label(dof)),
             plotted,
@@ -757,4 +849,18 @@ fn sessions(doc: &mut Vec<Block>, data: &ReportData) {
         ]),
         rows,
     }));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn prescribed_angles_read_as_a_therapist_wrote_them() {
+        assert_eq!(degrees(100f64.to_radians()), "100°");
+        assert_eq!(degrees((-10f64).to_radians()), "−10°");
+        assert_eq!(degrees(97.5f64.to_radians()), "97.5°");
+        assert_eq!(degrees(-0.01f64.to_radians()), "0°");
+        assert_eq!(prescription_text(&Prescription::NONE), "none recorded");
+    }
 }

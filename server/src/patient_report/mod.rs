@@ -8,6 +8,15 @@
 //! lays the report out once as blocks (tables, charts) that [`html`] and [`pdf`] both render;
 //! [`csv`] writes one row per exercise and [`fhir`] a FHIR R4 Bundle of Observations.
 //! [`catalogue`] names every metric, its unit, its FHIR code and the normative ranges.
+//!
+//! Two ranges are called "prescribed" in a clinic and the report keeps them apart:
+//! * the **patient prescription** — the range of motion the therapist allows this patient per
+//!   joint movement (`patients.prescription`, anatomical angles, see
+//!   `exoarm_control::exercise::prescription`), read as it is now ([`ReportData::prescription`]);
+//! * the **exercise reference range** — what one exercise's reference (the patient's visual
+//!   target) asked for on a moved DoF, re-planned from its stored parameters
+//!   ([`ExerciseRecord::prescribed_range`]; `prescribed` in the progress JSON, kept for
+//!   compatibility, alias `exercise_reference_range`).
 
 pub mod catalogue;
 pub mod csv;
@@ -22,7 +31,8 @@ use std::collections::BTreeMap;
 
 use exoarm_control::MAX_DOFS;
 use exoarm_control::device::{DeviceDescription, DeviceModel};
-use exoarm_control::exercise::{ExerciseType, Mode, plan_exercise};
+use exoarm_control::exercise::prescription::Prescription;
+use exoarm_control::exercise::{ExerciseType, Mode, PlanDetail, joint, plan_exercise};
 use serde_json::{Map, Value};
 use sqlx::SqlitePool;
 use time::OffsetDateTime;
@@ -99,6 +109,55 @@ pub struct ExerciseRecord {
     /// The prescribed movement: max − min of the exercise's reference (the patient's visual
     /// target) on each primary DoF over the planned exercise, in the DoF's unit.
     pub prescribed_range: BTreeMap<&'static str, f64>,
+    /// The joint movement (a patient prescription's key) the exercise exercises, on which DoF
+    /// (`None`: GH translations only, or not re-plannable).
+    pub movement: Option<MovementOnDof>,
+}
+
+/// The joint movement an exercise exercises, as a patient prescription names it, and the DoF
+/// that measures it: a joint exercise's moved DoF, the elevation of `sh_rhythm` and of the arm
+/// raise of `scapular_stabilisation` (what `exoarm_control::exercise::prescription` checks).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MovementOnDof {
+    /// The prescription key (`shoulder_flexion_extension`, ...).
+    pub movement: ExerciseType,
+    /// The DoF, by name.
+    pub dof: &'static str,
+    /// `anatomical = DoF value + offset_rad` (π/2 for the 5-DoF device's shoulder flexion,
+    /// measured above the horizontal; 0 elsewhere).
+    pub offset_rad: f64,
+}
+
+/// A patient-prescription limit on one DoF: the therapist's anatomical range and the same in
+/// the DoF's coordinates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PrescribedLimit {
+    pub movement: ExerciseType,
+    /// In the DoF's coordinates and unit (rad): anatomical − offset.
+    pub min: f64,
+    pub max: f64,
+    /// As prescribed: anatomical, rad.
+    pub min_anatomical_rad: f64,
+    pub max_anatomical_rad: f64,
+}
+
+impl PrescribedLimit {
+    /// Its extent, max − min.
+    pub fn range(&self) -> f64 {
+        self.max - self.min
+    }
+
+    /// `movement`'s limit in `prescription`, in the coordinates of the DoF that `on` names.
+    pub fn of(prescription: &Prescription, on: MovementOnDof) -> Option<Self> {
+        let (lo, hi) = prescription.limit(on.movement)?;
+        Some(Self {
+            movement: on.movement,
+            min: lo - on.offset_rad,
+            max: hi - on.offset_rad,
+            min_anatomical_rad: lo,
+            max_anatomical_rad: hi,
+        })
+    }
 }
 
 impl ExerciseRecord {
@@ -130,6 +189,8 @@ pub struct ReportData {
     pub sessions: Vec<SessionRecord>,
     /// When the data were read (RFC 3339).
     pub generated_at: String,
+    /// The patient's prescription as it is now (`patients.prescription`; none without one).
+    pub prescription: Prescription,
 }
 
 impl ReportData {
@@ -160,7 +221,18 @@ pub async fn load(pool: &SqlitePool, patient_id: &str, period: Period) -> ApiRes
     let sessions = db::sessions::list_for_patient(pool, patient_id).await?;
     let exercises = db::sessions::exercises_for_patient(pool, patient_id).await?;
     let events = db::safety_events::for_patient(pool, patient_id).await?;
-    Ok(assemble(patient, period, sessions, exercises, events))
+    // The stored prescription was validated when written; one that no longer parses is left
+    // out of the report (and logged) rather than failing it.
+    let prescription = patient.prescription_limits().map_or_else(
+        |e| {
+            tracing::warn!(patient = patient_id, error = %e, "unreadable stored prescription left out of the report");
+            Prescription::NONE
+        },
+        |l| *l.prescription(),
+    );
+    let mut data = assemble(patient, period, sessions, exercises, events);
+    data.prescription = prescription;
+    Ok(data)
 }
 
 /// [`load`]'s work once the rows are read (pure; also what the benchmark times).
@@ -211,6 +283,7 @@ pub fn assemble(
         period,
         sessions: records,
         generated_at: now_rfc3339(),
+        prescription: Prescription::NONE,
     }
 }
 
@@ -225,6 +298,7 @@ struct Planner {
 struct PlanFacts {
     primary: Vec<&'static str>,
     prescribed: BTreeMap<&'static str, f64>,
+    movement: Option<MovementOnDof>,
 }
 
 /// Reference samples per second when measuring the prescribed movement.
@@ -270,6 +344,7 @@ impl Planner {
             metrics,
             primary_dofs,
             prescribed_range: facts.prescribed,
+            movement: facts.movement,
         }
     }
 }
@@ -320,7 +395,21 @@ fn plan_facts(model: Option<DeviceModel>, row: &ExerciseRow) -> PlanFacts {
             hi[i] = hi[i].max(position[i]);
         }
     }
+    // The movement a patient prescription limits, on the DoF that measures it.
+    let movement = plan.movement_range().and_then(|(movement, _, _)| {
+        let dof = match plan.detail() {
+            PlanDetail::Joint(j) => j.dof,
+            PlanDetail::ShRhythm(_) | PlanDetail::ScapularStabilisation(_) => *primary.first()?,
+            PlanDetail::GhMobilisation(..) => return None,
+        };
+        Some(MovementOnDof {
+            movement,
+            dof: description.dofs.get(dof)?.name,
+            offset_rad: joint::anatomical_offset_rad(model, movement),
+        })
+    });
     PlanFacts {
+        movement,
         primary: primary.iter().map(|&i| description.dofs[i].name).collect(),
         prescribed: primary
             .iter()
@@ -344,6 +433,85 @@ pub fn date(t: OffsetDateTime) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn row(kind: &str, mode: &str, params: &str) -> ExerciseRow {
+        ExerciseRow {
+            id: "exr_1".into(),
+            session_id: "ses_1".into(),
+            seq: 0,
+            kind: kind.into(),
+            mode: mode.into(),
+            params: params.into(),
+            state: "completed".into(),
+            channels: "{}".into(),
+            started_at: "2026-01-05T09:00:00Z".into(),
+            ended_at: None,
+            metrics: None,
+        }
+    }
+
+    #[test]
+    fn a_prescription_is_read_on_the_dof_that_measures_its_movement() {
+        let mut p = Prescription::NONE;
+        p.set(ExerciseType::ShoulderFlexionExtension, 1.2, 2.4)
+            .unwrap();
+        p.set(ExerciseType::ElbowFlexionExtension, 0.3, 2.0)
+            .unwrap();
+
+        // 5-DoF device: shoulder_flexion_rad is measured above the horizontal (anatomical =
+        // DoF + 90°), so the prescription's 1.2..2.4 rad is 1.2 − π/2 .. 2.4 − π/2 there.
+        let half_pi = core::f64::consts::FRAC_PI_2;
+        let shoulder = plan_facts(
+            Some(DeviceModel::Overconstrained5Dof),
+            &row(
+                "shoulder_flexion_extension",
+                "passive",
+                r#"{"center_rad": 0.35, "amplitude_rad": 0.2, "frequency_hz": 0.3, "repetitions": 2}"#,
+            ),
+        )
+        .movement
+        .expect("a joint movement");
+        assert_eq!(shoulder.dof, "shoulder_flexion_rad");
+        assert_eq!(shoulder.movement, ExerciseType::ShoulderFlexionExtension);
+        let l = PrescribedLimit::of(&p, shoulder).unwrap();
+        assert!((l.min - (1.2 - half_pi)).abs() < 1e-12 && (l.max - (2.4 - half_pi)).abs() < 1e-12);
+        assert_eq!((l.min_anatomical_rad, l.max_anatomical_rad), (1.2, 2.4));
+        assert!((l.range() - 1.2).abs() < 1e-12);
+        // Its elbow is anatomical already.
+        let elbow = plan_facts(
+            Some(DeviceModel::Overconstrained5Dof),
+            &row(
+                "elbow_flexion_extension",
+                "active",
+                r#"{"center_rad": 1.9, "amplitude_rad": 0.3, "frequency_hz": 0.3, "repetitions": 2}"#,
+            ),
+        )
+        .movement
+        .unwrap();
+        assert_eq!((elbow.dof, elbow.offset_rad), ("elbow_rad", 0.0));
+        assert_eq!(PrescribedLimit::of(&p, elbow).unwrap().min, 0.3);
+        // AssistOn-Arm SH rhythm in abduction: the frontal elevation on flexion_rad, limited by
+        // shoulder_abduction_adduction (not prescribed here).
+        let sh = plan_facts(
+            Some(DeviceModel::AssistOnArm),
+            &row(
+                "sh_rhythm",
+                "passive",
+                r#"{"movement": "abduction", "form": "diagnostic", "amplitude_rad": 1.2, "frequency_hz": 0.18, "repetitions": 1}"#,
+            ),
+        )
+        .movement
+        .unwrap();
+        assert_eq!(sh.movement, ExerciseType::ShoulderAbductionAdduction);
+        assert_eq!((sh.dof, sh.offset_rad), ("flexion_rad", 0.0));
+        assert!(PrescribedLimit::of(&p, sh).is_none());
+        // GH mobilisation moves no joint.
+        let gh = plan_facts(
+            Some(DeviceModel::AssistOnArm),
+            &row("gh_mobilisation", "passive", r#"{}"#),
+        );
+        assert!(gh.movement.is_none());
+    }
 
     #[test]
     fn periods_take_timestamps_or_whole_days() {

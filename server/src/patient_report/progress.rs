@@ -10,14 +10,51 @@
 //! least-squares slope of value on time in weeks (`null` below two distinct times), `best` =
 //! the best point for the metric's `direction` (`higher`, `lower`, or `target`: closest to the
 //! metric's `target`; `null` for neutral metrics).
+//!
+//! Range of motion carries two "prescribed" ranges (see the [module docs](super)): each point's
+//! `prescribed` (alias `exercise_reference_range`) is what that exercise's reference asked for;
+//! the series' `prescription` is the patient's prescription (the therapist's limits of the
+//! movement, as they are now) on the DoF that measures the movement — joint exercises on their
+//! moved DoF, `sh_rhythm` (and the arm raise of `scapular_stabilisation`) on the elevation —
+//! in the DoF's coordinates (`anatomical` as prescribed), and the trend's
+//! `latest_of_prescription` = latest ÷ (max − min). Without a prescription for the movement
+//! these fields are absent.
 
 use std::collections::BTreeMap;
 
+use exoarm_control::exercise::prescription::{Prescription, movement_label};
 use serde_json::{Value, json};
 use time::OffsetDateTime;
 
 use super::catalogue::{Direction, METRICS, Metric, SH_RATIO_NORM, normative};
-use super::{ExerciseRecord, ReportData, SessionRecord, rfc3339};
+use super::{ExerciseRecord, MovementOnDof, PrescribedLimit, ReportData, SessionRecord, rfc3339};
+
+/// Where the patient prescription in the progress and the report comes from.
+pub const PRESCRIPTION_SOURCE: &str =
+    "patient record: the therapist's current prescription (anatomical limits)";
+
+/// A patient-prescription limit as the progress JSON shows it (`unit` of the DoF).
+pub fn limit_json(l: &PrescribedLimit, unit: &str) -> Value {
+    json!({
+        "movement": l.movement.as_str(),
+        "label": movement_label(l.movement),
+        "min": l.min,
+        "max": l.max,
+        "range": l.range(),
+        "unit": unit,
+        "anatomical": {"min_rad": l.min_anatomical_rad, "max_rad": l.max_anatomical_rad},
+        "source": PRESCRIPTION_SOURCE,
+    })
+}
+
+/// The whole prescription in its stored form (anatomical rad per movement).
+pub fn prescription_json(p: &Prescription) -> Value {
+    Value::Object(
+        p.iter()
+            .map(|(m, lo, hi)| (m.as_str().to_owned(), json!({"min_rad": lo, "max_rad": hi})))
+            .collect(),
+    )
+}
 
 /// One value of a series: one exercise.
 #[derive(Debug, Clone, PartialEq)]
@@ -104,9 +141,19 @@ pub struct Series {
     pub primary: bool,
     pub points: Vec<Point>,
     pub trend: Option<Trend>,
+    /// Range of motion only: the patient's prescription of the movement this DoF measures
+    /// (`None` without one, or when the series mixes movements).
+    pub prescription: Option<PrescribedLimit>,
 }
 
 impl Series {
+    /// Latest value as a share of the patient-prescription range.
+    pub fn latest_of_prescription(&self) -> Option<f64> {
+        let range = self.prescription?.range();
+        let latest = self.trend.as_ref()?.latest.1;
+        (range > 0.0).then(|| latest / range)
+    }
+
     pub fn unit(&self) -> &'static str {
         self.metric.unit_for(self.dof.as_deref())
     }
@@ -124,6 +171,7 @@ impl Series {
                 let mut o = json!({"at": rfc3339(p.at), "session_id": p.session_id, "exercise_id": p.exercise_id, "value": p.value});
                 if let Some(r) = p.prescribed {
                     o["prescribed"] = json!(r);
+                    o["exercise_reference_range"] = json!(r);
                 }
                 o
             }).collect::<Vec<_>>(),
@@ -131,6 +179,12 @@ impl Series {
         });
         if let Direction::Target(t) = self.metric.direction {
             v["target"] = json!(t);
+        }
+        if let Some(l) = &self.prescription {
+            v["prescription"] = limit_json(l, self.unit());
+            if v["trend"].is_object() {
+                v["trend"]["latest_of_prescription"] = json!(self.latest_of_prescription());
+            }
         }
         v
     }
@@ -155,6 +209,8 @@ pub struct RomSummary {
     pub trend: Trend,
     /// Prescribed movement of the latest exercise (the range of its reference), SI.
     pub latest_prescribed: Option<f64>,
+    /// The patient's prescription of the movement, in the DoF's coordinates.
+    pub prescription: Option<PrescribedLimit>,
 }
 
 impl RomSummary {
@@ -167,6 +223,14 @@ impl RomSummary {
         self.latest_prescribed
             .filter(|p| *p > 0.0)
             .map(|p| self.trend.latest.1 / p)
+    }
+
+    /// Latest range as a share of the patient-prescription range.
+    pub fn latest_of_prescription(&self) -> Option<f64> {
+        self.prescription
+            .map(|p| p.range())
+            .filter(|r| *r > 0.0)
+            .map(|r| self.trend.latest.1 / r)
     }
 }
 
@@ -181,13 +245,17 @@ pub struct Progress {
 
 type Key = (String, String, &'static str, Option<String>);
 
+/// What one series collects: whether its DoF is primary, its points, and (range of motion)
+/// the movements its exercises exercise on that DoF.
+type Group = (bool, Vec<Point>, Vec<MovementOnDof>);
+
 impl Progress {
     pub fn compute(data: &ReportData) -> Progress {
         let mut dose = Dose {
             sessions: data.sessions.len(),
             ..Dose::default()
         };
-        let mut grouped: BTreeMap<Key, (bool, Vec<Point>)> = BTreeMap::new();
+        let mut grouped: BTreeMap<Key, Group> = BTreeMap::new();
         // Primary DoFs seen per exercise type and mode (the union over its prescriptions).
         for (session, exercise) in data.exercises() {
             dose.exercises += 1;
@@ -205,22 +273,35 @@ impl Progress {
                     let prescribed = (metric.name == "range_of_motion")
                         .then(|| dof.and_then(|d| exercise.prescribed_range.get(d).copied()))
                         .flatten();
-                    let entry = grouped.entry(key).or_insert((false, Vec::new()));
+                    let entry = grouped
+                        .entry(key)
+                        .or_insert((false, Vec::new(), Vec::new()));
                     entry.0 |= primary;
                     entry.1.push(point(session, exercise, value, prescribed));
+                    if metric.name == "range_of_motion"
+                        && let Some(m) = exercise.movement.filter(|m| dof == Some(m.dof))
+                        && !entry.2.contains(&m)
+                    {
+                        entry.2.push(m);
+                    }
                 }
             }
         }
         let mut series: Vec<Series> = grouped
             .into_iter()
             .map(
-                |((exercise_type, mode, name, dof), (primary, mut points))| {
+                |((exercise_type, mode, name, dof), (primary, mut points, movements))| {
                     points.sort_by_key(|p| p.at);
                     let metric = METRICS
                         .iter()
                         .find(|m| m.name == name)
                         .unwrap_or(&METRICS[0]);
                     let trend = Trend::of(&points, metric.direction);
+                    // One movement on the DoF across the series, else no single prescription.
+                    let prescription = match movements.as_slice() {
+                        [m] => PrescribedLimit::of(&data.prescription, *m),
+                        _ => None,
+                    };
                     Series {
                         exercise_type,
                         mode,
@@ -229,6 +310,7 @@ impl Progress {
                         primary,
                         points,
                         trend,
+                        prescription,
                     }
                 },
             )
@@ -276,6 +358,7 @@ impl Progress {
                     dof: s.dof.clone()?,
                     trend: s.trend.clone()?,
                     latest_prescribed: s.points.last().and_then(|p| p.prescribed),
+                    prescription: s.prescription,
                 })
             })
             .collect()
@@ -289,7 +372,7 @@ impl Progress {
             .iter()
             .map(|r| {
                 let norm = normative(&r.dof);
-                json!({
+                let mut v = json!({
                     "exercise_type": r.exercise_type,
                     "mode": r.mode,
                     "dof": r.dof,
@@ -303,7 +386,14 @@ impl Progress {
                     "latest_of_normative": r.latest_of_normative(),
                     "latest_prescribed": r.latest_prescribed,
                     "latest_of_prescribed": r.latest_of_prescribed(),
-                })
+                    "latest_exercise_reference_range": r.latest_prescribed,
+                    "latest_of_exercise_reference_range": r.latest_of_prescribed(),
+                });
+                if let Some(l) = &r.prescription {
+                    v["prescription"] = limit_json(l, super::catalogue::dof_unit(&r.dof));
+                    v["latest_of_prescription"] = json!(r.latest_of_prescription());
+                }
+                v
             })
             .collect();
         let sh: Vec<Value> = self
@@ -338,8 +428,13 @@ impl Progress {
             .filter(|s| s.mode == "active_assisted")
             .map(|s| json!({"exercise_type": s.exercise_type, "mode": s.mode, "trend": s.trend.as_ref().map(Trend::to_json)}))
             .collect();
+        let mut patient =
+            json!({"id": p.id, "display_name": p.display_name, "affected_side": p.affected_side});
+        if !data.prescription.is_empty() {
+            patient["prescription"] = prescription_json(&data.prescription);
+        }
         json!({
-            "patient": {"id": p.id, "display_name": p.display_name, "affected_side": p.affected_side},
+            "patient": patient,
             "period": {
                 "from": data.period.from.map(rfc3339),
                 "to": data.period.to.map(rfc3339),

@@ -11,6 +11,7 @@ use exoarm_control::hardware::Hardware;
 use exoarm_control::runtime::{
     Command, CommandError, DeviceRuntime, DeviceState, SafetyKind, Sample,
 };
+use exoarm_control::sim::faults::{Fault, FaultSwitch};
 use tokio::sync::{broadcast, oneshot, watch};
 
 use super::loop_thread::{self, LoopMessage, LoopParts};
@@ -26,6 +27,8 @@ const COMMAND_RING_CAPACITY: usize = 64;
 const HUB_CAPACITY: usize = 256;
 /// How long an HTTP request waits for the loop to acknowledge a command.
 const COMMAND_TIMEOUT: Duration = Duration::from_secs(2);
+/// Heartbeat records older than this are forgotten.
+const HEARTBEAT_MEMORY: Duration = Duration::from_secs(10);
 
 /// What the hub fans out to WebSocket clients.
 #[derive(Debug, Clone)]
@@ -48,6 +51,9 @@ pub struct CurrentExercise {
     pub session_id: String,
     pub exercise_id: String,
     pub token: u64,
+    /// The login that started it ([`crate::auth::CurrentUser::login`]): only its heartbeats
+    /// feed the exercise's deadman.
+    pub owner: String,
 }
 
 /// Registered before the start command is sent, so the pump can record from the
@@ -71,14 +77,29 @@ pub enum SendError {
     QueueFull,
 }
 
+/// How a device's loop is set up besides its hardware.
+#[derive(Debug, Clone, Default)]
+pub struct SpawnOptions {
+    /// Fault injection into simulated hardware (tests); `None` for real hardware.
+    pub faults: Option<Arc<FaultSwitch>>,
+    /// Real-time scheduling of the loop thread.
+    pub realtime: super::scheduling::RealtimeSettings,
+    /// The device's position among the hosted ones (core pinning).
+    pub index: usize,
+}
+
 pub struct DeviceHandle {
     pub id: String,
     pub description: DeviceDescription,
     pub stats: Arc<LoopStats>,
     pub hub: broadcast::Sender<HubMessage>,
+    /// Fault injection into a simulated device (tests); `None` for real hardware.
+    faults: Option<Arc<FaultSwitch>>,
     /// The open therapy session using this device, if any.
     pub session: Mutex<Option<String>>,
     pub current: Mutex<Option<CurrentExercise>>,
+    /// When each login last sent a heartbeat over this device's telemetry WebSocket.
+    heartbeats: Mutex<HashMap<String, std::time::Instant>>,
     pub(crate) recordings: Mutex<HashMap<u64, RecordingSpec>>,
     pub(crate) pending: Mutex<HashMap<u64, oneshot::Sender<Result<(), CommandError>>>>,
     commands: Mutex<rtrb::Producer<(u64, Command)>>,
@@ -104,7 +125,13 @@ impl DeviceHandle {
         description: DeviceDescription,
         hardware: H,
         recorder: Recorder,
+        options: SpawnOptions,
     ) -> anyhow::Result<Arc<Self>> {
+        let SpawnOptions {
+            faults,
+            realtime,
+            index,
+        } = options;
         let runtime = DeviceRuntime::new(description.clone(), hardware);
         let (state_tx, state_rx) = watch::channel(runtime.state());
         let (cmd_tx, cmd_rx) = rtrb::RingBuffer::new(COMMAND_RING_CAPACITY);
@@ -117,8 +144,10 @@ impl DeviceHandle {
             description,
             stats: stats.clone(),
             hub,
+            faults: faults.clone(),
             session: Mutex::new(None),
             current: Mutex::new(None),
+            heartbeats: Mutex::new(HashMap::new()),
             recordings: Mutex::new(HashMap::new()),
             pending: Mutex::new(HashMap::new()),
             commands: Mutex::new(cmd_tx),
@@ -134,10 +163,19 @@ impl DeviceHandle {
             out: out_tx,
             stats,
             shutdown,
+            faults,
+            spin_ns: loop_thread::SPIN_NORMAL_NS,
         };
+        let loop_id = id.clone();
         let thread = std::thread::Builder::new()
             .name(format!("loop-{id}"))
-            .spawn(move || loop_thread::run(parts))?;
+            .spawn(move || {
+                let mut parts = parts;
+                if super::scheduling::apply(realtime, index, &loop_id).fifo {
+                    parts.spin_ns = loop_thread::SPIN_FIFO_NS;
+                }
+                loop_thread::run(parts)
+            })?;
         *handle.thread.lock().unwrap() = Some(thread);
         tokio::spawn(pump::run(handle.clone(), out_rx, state_tx, recorder));
         Ok(handle)
@@ -176,6 +214,58 @@ impl DeviceHandle {
                 self.pending.lock().unwrap().remove(&request_id);
                 Err(SendError::Timeout)
             }
+        }
+    }
+
+    /// Switches an injected fault on (or off with [`Fault::None`]); `false` on a device
+    /// without fault injection (real hardware).
+    pub fn inject_fault(&self, fault: Fault) -> bool {
+        match &self.faults {
+            Some(switch) => {
+                tracing::warn!(device = %self.id, fault = fault.as_str(), "fault injected");
+                switch.set(fault);
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// Pushes a command without waiting for its acknowledgement; `false` if the queue is full.
+    pub fn fire(&self, command: Command) -> bool {
+        // Request id 0 is never awaited (ids count from 1).
+        self.commands.lock().unwrap().push((0, command)).is_ok()
+    }
+
+    /// A heartbeat from `login`'s telemetry WebSocket: remembered (so an exercise this login
+    /// starts is armed at once, see [`Self::arm_deadman_for`]) and passed to the loop when
+    /// the running exercise is that login's.
+    pub fn heartbeat(&self, login: &str) {
+        let now = std::time::Instant::now();
+        {
+            let mut beats = self.heartbeats.lock().unwrap();
+            beats.retain(|_, t| now.duration_since(*t) < HEARTBEAT_MEMORY);
+            beats.insert(login.to_owned(), now);
+        }
+        let owned = self
+            .current
+            .lock()
+            .unwrap()
+            .as_ref()
+            .is_some_and(|c| c.owner == login);
+        if owned {
+            self.fire(Command::Heartbeat);
+        }
+    }
+
+    /// Right after `login` started an exercise: if that login is beating now (its dashboard
+    /// has the telemetry open), the deadman is armed from the first tick rather than from
+    /// its next heartbeat.
+    pub fn arm_deadman_for(&self, login: &str) {
+        let beating = self.heartbeats.lock().unwrap().get(login).is_some_and(|t| {
+            t.elapsed().as_secs_f64() < exoarm_control::runtime::DEADMAN_TIMEOUT_S
+        });
+        if beating {
+            self.fire(Command::Heartbeat);
         }
     }
 

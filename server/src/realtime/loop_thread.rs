@@ -16,6 +16,8 @@ use std::time::{Duration, Instant};
 
 use exoarm_control::hardware::Hardware;
 use exoarm_control::runtime::{Command, DeviceRuntime, DeviceState, Event, Sample};
+use exoarm_control::sim::faults::{CLOCK_BACKWARDS_S, Fault, FaultSwitch};
+use hdrhistogram::Histogram;
 
 use super::stats::{LoopStats, new_histogram};
 
@@ -38,6 +40,9 @@ const PUBLISH_EVERY_TICKS: u64 = 250;
 const MAX_CATCH_UP_PERIODS: u32 = 10;
 /// How long a shutdown waits for a running exercise to ramp to rest.
 const SHUTDOWN_RAMP: Duration = Duration::from_secs(3);
+/// How long an injected [`Fault::LoopOverrun`] keeps each tick busy: past
+/// `LATE_TICK_PERIODS` periods, so every tick is late.
+const INJECTED_OVERRUN: Duration = Duration::from_millis(6);
 /// Events one tick may emit before extra ones are dropped (and counted).
 const MAX_EVENTS_PER_TICK: usize = 8;
 
@@ -48,7 +53,20 @@ pub struct LoopParts<H: Hardware> {
     pub out: rtrb::Producer<LoopMessage>,
     pub stats: Arc<LoopStats>,
     pub shutdown: Arc<AtomicBool>,
+    /// Fault injection (simulated devices): the host faults (clock, overruns) act here.
+    pub faults: Option<Arc<FaultSwitch>>,
+    /// How long before each deadline the sleep stops trusting the OS and spins (yielding),
+    /// ns. Spinning buys precision with CPU: on SCHED_FIFO the OS wakes the thread on time
+    /// and a short spin suffices ([`SPIN_FIFO_NS`]); on the normal scheduler
+    /// [`SPIN_NORMAL_NS`].
+    pub spin_ns: u32,
 }
+
+/// Spin before a deadline on SCHED_FIFO, ns: its wake-up latency is tens of µs.
+pub const SPIN_FIFO_NS: u32 = 20_000;
+/// Spin before a deadline on the normal scheduler, ns (spin_sleep's own default is 125 µs;
+/// 16 loops × 12.5 % of a core each would fill a 2-core server with spinning).
+pub const SPIN_NORMAL_NS: u32 = 60_000;
 
 impl<H: Hardware> std::fmt::Debug for LoopParts<H> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -84,6 +102,63 @@ impl TickEvents {
     }
 }
 
+/// The current measurement window ([`LoopStats::open_window`], `exoarm bench`): a second
+/// pair of histograms, allocated at start and reset (zeroed, no allocation) when a new
+/// window is asked for.
+struct Window {
+    generation: u64,
+    compute: Histogram<u64>,
+    period_error: Histogram<u64>,
+    ticks: u64,
+    overruns: u64,
+    dropped_base: u64,
+}
+
+impl Window {
+    fn new() -> Self {
+        Self {
+            generation: 0,
+            compute: new_histogram(),
+            period_error: new_histogram(),
+            ticks: 0,
+            overruns: 0,
+            dropped_base: 0,
+        }
+    }
+
+    /// Opens the window last asked for, if it is a new one; `true` if it did (zeroing the
+    /// histograms takes a few tens of microseconds).
+    fn poll(&mut self, stats: &LoopStats) -> bool {
+        let requested = stats.window_requested();
+        if requested == self.generation {
+            return false;
+        }
+        self.compute.reset();
+        self.period_error.reset();
+        self.ticks = 0;
+        self.overruns = 0;
+        self.dropped_base = stats.dropped_messages.load(Relaxed);
+        self.generation = requested;
+        self.publish(stats);
+        true
+    }
+
+    fn publish(&self, stats: &LoopStats) {
+        if self.generation > 0 {
+            let dropped = stats
+                .dropped_messages
+                .load(Relaxed)
+                .saturating_sub(self.dropped_base);
+            stats.publish_window(
+                self.generation,
+                (self.ticks, self.overruns, dropped),
+                &self.compute,
+                &self.period_error,
+            );
+        }
+    }
+}
+
 fn send(out: &mut rtrb::Producer<LoopMessage>, stats: &LoopStats, msg: LoopMessage) {
     if out.push(msg).is_err() {
         stats.dropped_messages.fetch_add(1, Relaxed);
@@ -99,23 +174,35 @@ pub fn run<H: Hardware>(parts: LoopParts<H>) {
         mut out,
         stats,
         shutdown,
+        faults,
+        spin_ns,
     } = parts;
     stats
         .rate_hz
         .store((1.0 / PERIOD.as_secs_f64()).round() as u64, Relaxed);
-    let sleeper = spin_sleep::SpinSleeper::default();
+    let sleeper = spin_sleep::SpinSleeper::new(spin_ns);
     let mut compute_hist = new_histogram();
     let mut period_hist = new_histogram();
     let mut tick_events = TickEvents::new();
+    let mut window = Window::new();
 
     let epoch = Instant::now();
+    let epoch_unix_ns = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64);
+    stats.epoch_unix_ns.store(epoch_unix_ns, Relaxed);
     let mut deadline = epoch;
     let mut ticks: u64 = 0;
     let mut shutdown_started: Option<Instant> = None;
+    // An injected backwards clock moves device time back once per activation.
+    let mut clock_offset_s = 0.0;
+    let mut clock_moved_back = false;
 
     loop {
         let start = Instant::now();
-        period_hist.saturating_record(start.saturating_duration_since(deadline).as_nanos() as u64);
+        let late_ns = start.saturating_duration_since(deadline).as_nanos() as u64;
+        period_hist.saturating_record(late_ns);
+        window.period_error.saturating_record(late_ns);
 
         while let Ok((request_id, command)) = commands.pop() {
             runtime.command(request_id, command, &mut |e| {
@@ -123,7 +210,16 @@ pub fn run<H: Hardware>(parts: LoopParts<H>) {
             });
         }
 
-        let now_s = start.duration_since(epoch).as_secs_f64();
+        let host_fault = faults.as_ref().map_or(Fault::None, |f| f.get());
+        if host_fault == Fault::ClockBackwards {
+            if !clock_moved_back {
+                clock_offset_s -= CLOCK_BACKWARDS_S;
+                clock_moved_back = true;
+            }
+        } else {
+            clock_moved_back = false;
+        }
+        let now_s = start.duration_since(epoch).as_secs_f64() + clock_offset_s;
         let sample = runtime.tick(now_s, &mut |e| tick_events.push(e));
         send(&mut out, &stats, LoopMessage::Sample(sample));
         for slot in tick_events.events.iter_mut().take(tick_events.len) {
@@ -139,11 +235,18 @@ pub fn run<H: Hardware>(parts: LoopParts<H>) {
             tick_events.overflow = 0;
         }
 
-        compute_hist.saturating_record(start.elapsed().as_nanos() as u64);
+        if host_fault == Fault::LoopOverrun {
+            sleeper.sleep(INJECTED_OVERRUN);
+        }
+        let compute_ns = start.elapsed().as_nanos() as u64;
+        compute_hist.saturating_record(compute_ns);
+        window.compute.saturating_record(compute_ns);
         ticks += 1;
+        window.ticks += 1;
         stats.ticks.store(ticks, Relaxed);
         if ticks.is_multiple_of(PUBLISH_EVERY_TICKS) {
             stats.publish(&compute_hist, &period_hist);
+            window.publish(&stats);
         }
 
         // The async side is gone (server stopped without a clean shutdown, e.g. a dropped
@@ -162,6 +265,7 @@ pub fn run<H: Hardware>(parts: LoopParts<H>) {
                 runtime.command(0, Command::Estop, &mut |_| {});
                 let _ = runtime.tick(start.elapsed().as_secs_f64() + now_s, &mut |_| {});
                 stats.publish(&compute_hist, &period_hist);
+                window.publish(&stats);
                 return;
             }
         }
@@ -170,8 +274,16 @@ pub fn run<H: Hardware>(parts: LoopParts<H>) {
         let now = Instant::now();
         if now >= deadline {
             stats.overruns.fetch_add(1, Relaxed);
+            window.overruns += 1;
             if now.duration_since(deadline) > PERIOD * MAX_CATCH_UP_PERIODS {
                 deadline = now;
+            }
+            window.poll(&stats);
+        } else if window.poll(&stats) {
+            // A new window was opened: the reset took time, sleep only what is left.
+            let now = Instant::now();
+            if now < deadline {
+                sleeper.sleep(deadline - now);
             }
         } else {
             sleeper.sleep(deadline - now);

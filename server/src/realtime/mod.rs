@@ -6,7 +6,9 @@
 
 pub mod device;
 pub mod loop_thread;
+pub mod scheduling;
 pub mod stats;
 
-pub use device::{CurrentExercise, DeviceHandle, Devices, HubMessage, RecordingSpec};
+pub use device::{CurrentExercise, DeviceHandle, Devices, HubMessage, RecordingSpec, SpawnOptions};
 pub use loop_thread::LoopMessage;
+pub use scheduling::RealtimeSettings;

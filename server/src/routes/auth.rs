@@ -1,3 +1,5 @@
+use std::time::Instant;
+
 use axum::extract::State;
 use axum::http::{HeaderMap, StatusCode, header};
 use axum::response::{IntoResponse, Response};
@@ -5,8 +7,9 @@ use axum::routing::{get, post};
 use axum::{Json, Router};
 use serde_json::json;
 
+use crate::audit::{self, ClientAddr};
 use crate::auth::{CurrentUser, password, session};
-use crate::db;
+use crate::db::{self, audit::NewEntry};
 use crate::error::{ApiError, ApiResult};
 use crate::json::{Fields, JsonObject};
 use crate::state::AppState;
@@ -18,12 +21,44 @@ pub fn router() -> Router<AppState> {
         .route("/auth/me", get(me))
 }
 
-async fn login(State(state): State<AppState>, JsonObject(body): JsonObject) -> ApiResult<Response> {
+/// An audit entry of a login attempt: the name tried, never the password.
+fn login_entry(
+    action: &'static str,
+    username: &str,
+    status: StatusCode,
+    client: Option<std::net::IpAddr>,
+) -> NewEntry {
+    NewEntry {
+        username: Some(username.chars().take(64).collect()),
+        action,
+        method: "POST".into(),
+        target: "/api/v1/auth/login".into(),
+        status: status.as_u16(),
+        client: client.map(|c| c.to_string()),
+        ..NewEntry::default()
+    }
+}
+
+async fn login(
+    State(state): State<AppState>,
+    ClientAddr(client): ClientAddr,
+    JsonObject(body): JsonObject,
+) -> ApiResult<Response> {
     let mut f = Fields::new(&body);
     let username = f.required_str("username");
     let pw = f.required_str("password");
     let (username, pw) = f.finish(username.zip(pw))?;
 
+    // Refused before the password is looked at: a locked-out guesser learns nothing.
+    if let Err(refusal) = state.login_throttle.check(username, client, Instant::now()) {
+        let e = ApiError::TooManyRequests {
+            retry_after_s: refusal.retry_after_s(),
+        };
+        let mut entry = login_entry("auth.login_throttled", username, e.status(), client);
+        entry.detail = Some(format!("{refusal:?}"));
+        audit::write(&state, entry).await;
+        return Err(e);
+    }
     let user = db::users::by_username(&state.pool, username).await?;
     let stored = user
         .as_ref()
@@ -38,10 +73,24 @@ async fn login(State(state): State<AppState>, JsonObject(body): JsonObject) -> A
         Some(u) if ok && !u.disabled => u,
         _ => {
             tracing::info!(username, "failed login");
-            return Err(ApiError::BadCredentials);
+            state
+                .login_throttle
+                .failed(username, client, Instant::now());
+            let e = ApiError::BadCredentials;
+            audit::write(
+                &state,
+                login_entry("auth.login_failed", username, e.status(), client),
+            )
+            .await;
+            return Err(e);
         }
     };
+    state.login_throttle.succeeded(username);
     let token = session::create(&state.pool, &user.id).await?;
+    let mut entry = login_entry("auth.login", &user.username, StatusCode::OK, client);
+    entry.user_id = Some(user.id.clone());
+    entry.role = Some(user.role().as_str());
+    audit::write(&state, entry).await;
     let body =
         json!({"user": {"id": user.id, "username": user.username, "role": user.role().as_str()}});
     Ok((
@@ -51,9 +100,31 @@ async fn login(State(state): State<AppState>, JsonObject(body): JsonObject) -> A
         .into_response())
 }
 
-async fn logout(State(state): State<AppState>, headers: HeaderMap) -> ApiResult<Response> {
+async fn logout(
+    State(state): State<AppState>,
+    ClientAddr(client): ClientAddr,
+    headers: HeaderMap,
+) -> ApiResult<Response> {
     if let Some(token) = session::token_from_headers(&headers) {
+        let user = session::authenticate(&state.pool, &token).await?;
         session::revoke(&state.pool, &token).await?;
+        if let Some(user) = user {
+            audit::write(
+                &state,
+                NewEntry {
+                    user_id: Some(user.id),
+                    username: Some(user.username),
+                    role: Some(user.role.as_str()),
+                    action: "auth.logout",
+                    method: "POST".into(),
+                    target: "/api/v1/auth/logout".into(),
+                    status: StatusCode::NO_CONTENT.as_u16(),
+                    client: client.map(|c| c.to_string()),
+                    detail: None,
+                },
+            )
+            .await;
+        }
     }
     Ok((
         StatusCode::NO_CONTENT,

@@ -6,9 +6,7 @@
 //! blocking pool. The handlers know no experiment by name: the control crate's
 //! [`EXPERIMENTS`] and [`characterization::run`] are the source of truth.
 
-use std::collections::HashMap;
-
-use axum::extract::{FromRequest, Path, Query, Request, State};
+use axum::extract::{FromRequest, Path, Request, State};
 use axum::http::header;
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
@@ -19,6 +17,7 @@ use serde_json::Value;
 use crate::auth::CurrentUser;
 use crate::characterization_report::{render_csv, render_html};
 use crate::error::{ApiError, ApiResult};
+use crate::json::{QueryParams, is_json_content_type, not_json, read_body};
 use crate::state::AppState;
 
 pub fn router() -> Router<AppState> {
@@ -35,22 +34,12 @@ impl<S: Send + Sync> FromRequest<S> for ParamsBody {
     type Rejection = ApiError;
 
     async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
-        let is_json = req
-            .headers()
-            .get(header::CONTENT_TYPE)
-            .and_then(|v| v.to_str().ok())
-            .is_some_and(|ct| ct.starts_with("application/json") || ct.contains("+json"));
-        let bytes = axum::body::Bytes::from_request(req, state)
-            .await
-            .map_err(|e| ApiError::MalformedBody(format!("could not read the body: {e}")))?;
+        let (bytes, content_type) = read_body(req, state).await?;
         if bytes.iter().all(u8::is_ascii_whitespace) {
             return Ok(Self(ExperimentParams::new()));
         }
-        if !is_json {
-            return Err(ApiError::MalformedBody(
-                "expected an empty body or a JSON object with Content-Type: application/json"
-                    .into(),
-            ));
+        if !content_type.as_deref().is_some_and(is_json_content_type) {
+            return Err(not_json(content_type.as_deref(), false));
         }
         match serde_json::from_slice::<Value>(&bytes) {
             Ok(Value::Object(map)) => Ok(Self(map)),
@@ -93,9 +82,9 @@ async fn run_one(
 async fn report(
     _user: CurrentUser,
     State(state): State<AppState>,
-    Query(query): Query<HashMap<String, String>>,
+    query: QueryParams,
 ) -> ApiResult<Response> {
-    let csv = match query.get("format").map(String::as_str) {
+    let csv = match query.get("format") {
         None | Some("html") => false,
         Some("csv") => true,
         Some(_) => return Err(ApiError::field("format", "must be \"html\" or \"csv\"")),

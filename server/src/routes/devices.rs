@@ -4,11 +4,11 @@ use axum::{Json, Router};
 use exoarm_control::runtime::{Command, CommandError, DeviceState};
 use serde_json::{Value, json};
 
-use super::exercise_catalog::exercises_json;
+use super::exercise_catalog::{exercises_json, narrow_to_prescription};
 use super::kinematics::kin_error;
 use crate::auth::CurrentUser;
 use crate::error::{ApiError, ApiResult};
-use crate::json::{Fields, JsonObject};
+use crate::json::{Fields, JsonObject, QueryParams};
 use crate::realtime::DeviceHandle;
 use crate::realtime::device::SendError;
 use crate::state::AppState;
@@ -139,13 +139,27 @@ async fn loop_stats(
 
 /// Every exercise type × mode this device's model runs, with each parameter's unit, range
 /// and default (the dashboard builds its forms from it), or why it is not available.
+///
+/// `?patient_id=` narrows the joint exercises' `center_rad` and `amplitude_rad` ranges to that
+/// patient's prescription (422 on `patient_id` if there is no such patient).
 async fn exercises(
     _user: CurrentUser,
     State(state): State<AppState>,
     Path(id): Path<String>,
+    query: QueryParams,
 ) -> ApiResult<Json<Value>> {
     let d = device(&state, &id)?;
     let mut v = exercises_json(&d.description);
+    if let Some(patient_id) = query.get("patient_id") {
+        let patient = crate::db::patients::by_id(&state.pool, patient_id)
+            .await?
+            .ok_or_else(|| {
+                ApiError::field("patient_id", format!("no patient with id `{patient_id}`"))
+            })?;
+        let limits = patient.prescription_limits()?;
+        narrow_to_prescription(&mut v, &d.description, limits.prescription());
+        v["patient_id"] = json!(patient_id);
+    }
     v["device_id"] = json!(d.id);
     Ok(Json(v))
 }

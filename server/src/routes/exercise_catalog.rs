@@ -65,6 +65,72 @@ pub fn exercises_json(description: &DeviceDescription) -> Value {
     json!({"model": description.model.as_str(), "exercises": exercises})
 }
 
+/// Narrows a catalogue ([`exercises_json`]) to a patient's prescription: for each joint type
+/// with a limit, `center_rad` to the prescribed range (converted from anatomical angles to the
+/// device's DoF) and `amplitude_rad` to half its width, both within the device's own ranges;
+/// a mode whose centre range becomes empty is marked unavailable on `params.center_rad`. The
+/// validator does not read this: a start is checked against the prescription itself
+/// (`check_prescription`), this only keeps the dashboard's form within it.
+pub fn narrow_to_prescription(
+    catalogue: &mut Value,
+    description: &DeviceDescription,
+    prescription: &exoarm_control::exercise::Prescription,
+) {
+    use exoarm_control::exercise::{joint, prescription::movement_label};
+    let Some(exercises) = catalogue["exercises"].as_array_mut() else {
+        return;
+    };
+    for exercise in exercises {
+        let Some(ty) = exercise["type"].as_str().and_then(ExerciseType::parse) else {
+            continue;
+        };
+        let Some((min, max)) = prescription.limit(ty) else {
+            continue;
+        };
+        if joint::moved_dof(description.model, ty).is_none() {
+            continue;
+        }
+        let off = joint::anatomical_offset_rad(description.model, ty);
+        let (lo, hi) = (min - off, max - off);
+        let Some(modes) = exercise["modes"].as_array_mut() else {
+            continue;
+        };
+        for mode in modes.iter_mut().filter(|m| m["available"] == true) {
+            let Some(params) = mode["parameters"].as_array_mut() else {
+                continue;
+            };
+            let bound = |p: &Value, k: &str| p[k].as_f64();
+            let center = params.iter_mut().find(|p| p["name"] == "center_rad");
+            let Some(center) = center else { continue };
+            let (Some(cmin), Some(cmax)) = (bound(center, "minimum"), bound(center, "maximum"))
+            else {
+                continue;
+            };
+            let (nmin, nmax) = (cmin.max(lo), cmax.min(hi));
+            if nmin >= nmax {
+                *mode = json!({
+                    "mode": mode["mode"],
+                    "available": false,
+                    "field": "params.center_rad",
+                    "reason": format!(
+                        "the patient's prescribed range {:.1}° .. {:.1}° of {} does not overlap what this device allows ({:.1}° .. {:.1}°, anatomical)",
+                        min.to_degrees(), max.to_degrees(), movement_label(ty), (cmin + off).to_degrees(), (cmax + off).to_degrees()
+                    ),
+                });
+                continue;
+            }
+            center["minimum"] = json!(nmin);
+            center["maximum"] = json!(nmax);
+            center["prescribed"] = json!({"min_rad": min, "max_rad": max});
+            if let Some(amplitude) = params.iter_mut().find(|p| p["name"] == "amplitude_rad")
+                && let Some(amax) = bound(amplitude, "maximum")
+            {
+                amplitude["maximum"] = json!(amax.min(0.5 * (nmax - nmin)));
+            }
+        }
+    }
+}
+
 /// Name of the OpenAPI component holding the parameters of `ty`.
 pub fn params_schema_name(ty: ExerciseType) -> String {
     format!("Params_{}", ty.as_str())

@@ -4,7 +4,7 @@ use axum::extract::{Path, State};
 use axum::http::StatusCode;
 use axum::routing::post;
 use axum::{Json, Router};
-use exoarm_control::exercise::{ExerciseType, Mode, plan_exercise};
+use exoarm_control::exercise::{ExerciseType, Mode, check_prescription, plan_exercise};
 use exoarm_control::runtime::Command;
 use serde_json::{Map, Value, json};
 
@@ -92,6 +92,13 @@ async fn start(
             return Err(ApiError::Validation(problems));
         }
     };
+    // The patient's prescription limits (the third of human range, device range, prescription).
+    let limits = db::patients::by_id(&state.pool, &session.patient_id)
+        .await?
+        .ok_or_else(|| ApiError::not_found("patient", &session.patient_id))?
+        .prescription_limits()?;
+    check_prescription(&plan, limits.prescription())
+        .map_err(|e| ApiError::Validation(vec![FieldProblem::from(e)]))?;
 
     let state_now = device.state();
     if state_now.as_str() != "idle" {
@@ -114,6 +121,7 @@ async fn start(
             session_id: session_id.clone(),
             exercise_id: String::new(),
             token,
+            owner: user.login.clone(),
         });
     }
     let release = |device: &DeviceHandle| {
@@ -169,6 +177,7 @@ async fn start(
         db::sessions::set_exercise_state(&state.pool, &row.id, "aborted").await?;
         return Err(command_error(e));
     }
+    device.arm_deadman_for(&user.login);
     tracing::info!(device = %device.id, exercise = %row.id, kind = kind.as_str(), mode = mode.as_str(), "exercise started");
     Ok((StatusCode::CREATED, Json(exercise_json(&row))))
 }

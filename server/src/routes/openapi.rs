@@ -27,22 +27,145 @@ fn problem_responses(codes: &[u16]) -> Value {
     Value::Object(m)
 }
 
+/// One problem+json response with its own description.
+fn problem_response(description: &str) -> Value {
+    json!({"description": description, "content": {"application/problem+json": {"schema": {"$ref": "#/components/schemas/Problem"}}}})
+}
+
 fn reason(code: u16) -> &'static str {
     match code {
-        400 => "Malformed body",
+        400 => "Malformed body (missing, not JSON, not an object)",
         401 => "Not authenticated",
         403 => "Role not allowed",
         404 => "Unknown id",
         409 => "Conflict (device busy, wrong state)",
+        413 => "Body too large (over 256 KiB)",
+        415 => "Body not sent as application/json",
+        429 => "Too many failed logins (Retry-After says when to try again)",
         422 => "Invalid (out of range, unreachable, unsafe)",
+        426 => "Not a WebSocket handshake (the response names Upgrade: websocket)",
         503 => "Device loop unavailable",
         _ => "Error",
     }
 }
 
-/// One operation: summary, optional JSON request schema, success status and schema, error codes.
+/// A string with a character that is not white space (Unicode `White_Space`, what Rust's
+/// `str::trim` drops), written out: `\s` differs between regex dialects.
+const NOT_BLANK: &str = "[^\\t\\n\\u000b\\f\\r \\u0085\\u00a0\\u1680\\u2000-\\u200a\\u2028\\u2029\\u202f\\u205f\\u3000]";
+
+/// The refusals of every operation with a JSON request body ([`crate::json::JsonObject`]).
+const BODY_ERRORS: [u16; 4] = [400, 413, 415, 422];
+
+/// `schema`, or JSON null.
+fn or_null(schema: Value) -> Value {
+    json!({"anyOf": [schema, {"type": "null"}]})
+}
+
+fn accepts_null(schema: &Value) -> bool {
+    let typed_null = match &schema["type"] {
+        Value::String(t) => t == "null",
+        Value::Array(ts) => ts.iter().any(|t| t == "null"),
+        _ => false,
+    };
+    typed_null
+        || ["anyOf", "oneOf"]
+            .iter()
+            .filter_map(|k| schema[*k].as_array())
+            .any(|alternatives| alternatives.iter().any(accepts_null))
+}
+
+/// Every optional property of an object schema also accepts null, read as absent — as
+/// [`crate::json::Fields`] reads request bodies (`{"seed": null}` is `{}`).
+fn optional_nullable(mut schema: Value) -> Value {
+    let required: Vec<String> = schema["required"]
+        .as_array()
+        .map(|r| {
+            r.iter()
+                .filter_map(|n| n.as_str().map(str::to_owned))
+                .collect()
+        })
+        .unwrap_or_default();
+    if let Some(properties) = schema.get_mut("properties").and_then(Value::as_object_mut) {
+        for (name, property) in properties.iter_mut() {
+            if !required.contains(name) && !accepts_null(property) {
+                *property = or_null(property.take());
+            }
+        }
+    }
+    schema
+}
+
+/// The JSON Schema of every override [`crate::json::merge_overrides`] accepts for the default
+/// `value`: any subset of its keys (no others), each value of the same shape (numbers,
+/// booleans, strings, arrays of the same length); never null.
+fn shape_schema(value: &Value) -> Value {
+    match value {
+        Value::Object(m) => json!({"type": "object", "additionalProperties": false,
+            "properties": m.iter().map(|(k, v)| (k.clone(), shape_schema(v))).collect::<serde_json::Map<_, _>>()}),
+        Value::Array(items) => {
+            let shapes: Vec<Value> = items.iter().map(shape_schema).collect();
+            let mut a = json!({"type": "array", "minItems": items.len(), "maxItems": items.len()});
+            match shapes.first() {
+                Some(first) if shapes.iter().all(|s| s == first) => a["items"] = first.clone(),
+                _ => {
+                    a["prefixItems"] = Value::Array(shapes);
+                    a["items"] = json!(false);
+                }
+            }
+            a
+        }
+        Value::Number(_) => json!({"type": "number"}),
+        Value::Bool(_) => json!({"type": "boolean"}),
+        Value::String(_) => json!({"type": "string"}),
+        Value::Null => json!({"not": {}}),
+    }
+}
+
+/// The optional `geometry` overrides of a kinematics request, from the mechanism's defaults.
+fn geometry_schema<T: serde::Serialize>(default: T) -> Value {
+    let mut s = shape_schema(&serde_json::to_value(default).unwrap_or_default());
+    s["description"] = json!(
+        "overrides of the default geometry (GET /devices/{id} shows it): any subset of its keys, each of the same shape; values are then checked (422 on geometry.<key>)"
+    );
+    s
+}
+
+/// `{"<name>": number}` with only these names.
+fn named_numbers(names: &[&str], description: &str) -> Value {
+    let properties: serde_json::Map<String, Value> =
+        names.iter().map(|n| ((*n).to_owned(), num())).collect();
+    json!({"type": "object", "additionalProperties": false, "properties": properties, "description": description})
+}
+
+/// The whole-arm joint vector `{"<joint>": value}`: the 11 joints, within the default
+/// geometry's joint limits.
+fn arm_joints_schema(description: &str) -> Value {
+    use exoarm_control::kinematics::arm;
+    let limits = arm::joint_limits(&arm::ArmGeometry::default());
+    let properties: serde_json::Map<String, Value> = arm::ARM_JOINT_NAMES
+        .iter()
+        .zip(limits)
+        .map(|(n, (lo, hi))| {
+            (
+                (*n).to_owned(),
+                json!({"type": "number", "minimum": lo, "maximum": hi}),
+            )
+        })
+        .collect();
+    json!({"type": "object", "additionalProperties": false, "properties": properties,
+        "description": format!("{description}; limits of the default geometry (a geometry override of joint_limits moves them)")})
+}
+
+/// One operation: summary, optional JSON request schema, success status and schema, error codes
+/// (an operation with a request body also answers [`BODY_ERRORS`]).
 fn op(summary: &str, request: Option<Value>, ok: u16, response: Value, errors: &[u16]) -> Value {
-    let mut responses = problem_responses(errors);
+    let mut codes = errors.to_vec();
+    if request.is_some() {
+        codes.extend(BODY_ERRORS);
+    }
+    codes.sort_unstable();
+    codes.dedup();
+    let mut responses = problem_responses(&codes);
     responses[ok.to_string()] = if ok == 204 {
         json!({"description": "No content"})
     } else {
@@ -86,7 +209,7 @@ fn mat(rows: usize, cols: usize) -> Value {
 
 /// A kinematics endpoint: POST JSON, 400 malformed, 401, 422 unreachable/singular/invalid.
 fn kin(summary: &str, request: Value, response: Value) -> Value {
-    json!({"post": op(summary, Some(request), 200, response, &[400, 401, 422])})
+    json!({"post": op(summary, Some(optional_nullable(request)), 200, response, &[400, 401, 422])})
 }
 
 fn r(name: &str) -> Value {
@@ -96,7 +219,15 @@ fn r(name: &str) -> Value {
 /// The `/kinematics/*` operations (kept apart: one `json!` for the whole document
 /// would exceed the macro recursion limit).
 fn kinematics_paths() -> Vec<(&'static str, Value)> {
-    vec![
+    use exoarm_control::kinematics::{arm, oc5, rrp3, schmidt};
+    let rrp3_g = geometry_schema(rrp3::Rrp3Geometry::default());
+    let schmidt_g = geometry_schema(schmidt::SchmidtGeometry::default());
+    let arm_g = geometry_schema(arm::ArmGeometry::default());
+    let oc5_g = geometry_schema(oc5::Oc5Geometry::default());
+    let joints = arm_joints_schema("joint values by name (a joint not given takes its home value)");
+    let seed =
+        arm_joints_schema("the start of the iteration (a joint not given takes its home value)");
+    let mut paths = vec![
         (
             "/kinematics/rrp3/inverse",
             kin(
@@ -109,7 +240,7 @@ fn kinematics_paths() -> Vec<(&'static str, Value)> {
             "/kinematics/rrp3/forward",
             kin(
                 "3RRP forward kinematics (closed form)",
-                json!({"type": "object", "required": ["q_rad"], "properties": {"q_rad": vec3(), "geometry": obj()}}),
+                json!({"type": "object", "required": ["q_rad"], "properties": {"q_rad": vec3(), "geometry": rrp3_g}}),
                 json!({"type": "object", "required": ["x_m", "z_m", "theta_rad", "s_m"], "properties": {"x_m": num(), "z_m": num(), "theta_rad": num(), "s_m": vec3()}}),
             ),
         ),
@@ -125,7 +256,7 @@ fn kinematics_paths() -> Vec<(&'static str, Value)> {
             "/kinematics/rrp3/workspace",
             kin(
                 "3RRP translational workspace and manipulability ratio on a grid (Fig. 4.1a, 4.2)",
-                json!({"type": "object", "properties": {"theta_rad": num(), "grid_n": {"type": "integer", "minimum": 3, "maximum": 201}, "geometry": obj()}}),
+                json!({"type": "object", "properties": {"theta_rad": num(), "grid_n": {"type": "integer", "minimum": 3, "maximum": 201}, "geometry": rrp3_g}}),
                 obj(),
             ),
         ),
@@ -133,7 +264,7 @@ fn kinematics_paths() -> Vec<(&'static str, Value)> {
             "/kinematics/schmidt/forward",
             kin(
                 "Schmidt coupling: elbow translation and its Jacobian",
-                json!({"type": "object", "required": ["sigma_rad", "alpha3_rad"], "properties": {"sigma_rad": vecn(2), "alpha3_rad": num(), "geometry": obj()}}),
+                json!({"type": "object", "required": ["sigma_rad", "alpha3_rad"], "properties": {"sigma_rad": vecn(2), "alpha3_rad": num(), "geometry": schmidt_g}}),
                 json!({"type": "object", "required": ["y_m", "z_m", "alpha3_rad", "jacobian"], "properties": {"y_m": num(), "z_m": num(), "alpha3_rad": num(), "jacobian": mat(3, 3)}}),
             ),
         ),
@@ -149,7 +280,7 @@ fn kinematics_paths() -> Vec<(&'static str, Value)> {
             "/kinematics/arm/forward",
             kin(
                 "Whole AssistOn-Arm chain: hand position and orientation",
-                json!({"type": "object", "required": ["joints"], "properties": {"joints": {"type": "object", "additionalProperties": num()}, "geometry": obj()}}),
+                json!({"type": "object", "required": ["joints"], "properties": {"joints": joints, "geometry": arm_g}}),
                 r("ArmPose"),
             ),
         ),
@@ -157,7 +288,7 @@ fn kinematics_paths() -> Vec<(&'static str, Value)> {
             "/kinematics/arm/inverse",
             kin(
                 "Whole-arm numeric inverse (damped least squares, joint limits respected)",
-                json!({"type": "object", "required": ["position_m", "rotation"], "properties": {"position_m": vec3(), "rotation": mat(3, 3), "seed": {"type": "object", "additionalProperties": num()}, "geometry": obj()}}),
+                json!({"type": "object", "required": ["position_m", "rotation"], "properties": {"position_m": vec3(), "rotation": mat(3, 3), "seed": seed, "geometry": arm_g}}),
                 json!({"type": "object", "required": ["joints", "iterations", "residual"], "properties": {"joints": {"type": "object", "additionalProperties": num()}, "iterations": {"type": "integer"}, "residual": num()}}),
             ),
         ),
@@ -165,7 +296,7 @@ fn kinematics_paths() -> Vec<(&'static str, Value)> {
             "/kinematics/arm/jacobian",
             kin(
                 "Whole-arm 6×11 Jacobian (rows vx vy vz wx wy wz)",
-                json!({"type": "object", "required": ["joints"], "properties": {"joints": {"type": "object", "additionalProperties": num()}, "geometry": obj()}}),
+                json!({"type": "object", "required": ["joints"], "properties": {"joints": joints, "geometry": arm_g}}),
                 json!({"type": "object", "required": ["jacobian"], "properties": {"jacobian": mat(6, 11), "rows": {"type": "array", "items": {"type": "string"}}, "columns": {"type": "array", "items": {"type": "string"}}}}),
             ),
         ),
@@ -173,7 +304,7 @@ fn kinematics_paths() -> Vec<(&'static str, Value)> {
             "/kinematics/arm/workspace",
             kin(
                 "Hand workspace by sampling joint space",
-                json!({"type": "object", "properties": {"samples": {"type": "integer", "minimum": 1, "maximum": 20000}, "seed": {"type": "integer", "minimum": 0}, "geometry": obj()}}),
+                json!({"type": "object", "properties": {"samples": {"type": "integer", "minimum": 1, "maximum": 20000}, "seed": {"type": "integer", "minimum": 0}, "geometry": arm_g}}),
                 obj(),
             ),
         ),
@@ -183,7 +314,7 @@ fn kinematics_paths() -> Vec<(&'static str, Value)> {
                 "Overconstrained 5-DoF manipulator: inverse kinematics of both spherical manipulators",
                 json!({"type": "object", "required": ["upper", "lower"], "properties": {
                 "upper": {"type": "object", "required": ["zeta_rad", "psi_rad", "xi_rad"], "properties": {"zeta_rad": num(), "psi_rad": num(), "xi_rad": num()}},
-                "lower": {"type": "object", "required": ["varphi_rad", "sigma_rad"], "properties": {"varphi_rad": num(), "sigma_rad": num()}}, "geometry": obj()}}),
+                "lower": {"type": "object", "required": ["varphi_rad", "sigma_rad"], "properties": {"varphi_rad": num(), "sigma_rad": num()}}, "geometry": oc5_g}}),
                 json!({"type": "object", "required": ["upper", "lower", "singular"], "properties": {"upper": obj(), "lower": obj(), "singular": {"type": "boolean"}}}),
             ),
         ),
@@ -191,11 +322,48 @@ fn kinematics_paths() -> Vec<(&'static str, Value)> {
             "/kinematics/oc5/workspace",
             kin(
                 "Overconstrained 5-DoF manipulator: reachable range of each exercise movement",
-                json!({"type": "object", "properties": {"step_deg": {"type": "number", "minimum": 0.1, "maximum": 10}, "geometry": obj()}}),
+                json!({"type": "object", "properties": {"step_deg": {"type": "number", "minimum": 0.1, "maximum": 10}, "geometry": oc5_g}}),
                 obj(),
             ),
         ),
-    ]
+    ];
+    for (path, operation) in &mut paths {
+        if let Some(example) = kinematics_example(path) {
+            operation["post"]["requestBody"]["content"]["application/json"]["example"] = example;
+        }
+    }
+    paths
+}
+
+/// A request that succeeds with the default geometry, for the operations where one is rare
+/// among arbitrary numbers (most poses are out of reach or singular).
+fn kinematics_example(path: &str) -> Option<Value> {
+    use exoarm_control::kinematics::{arm, rrp3};
+    let centre = json!({"x_m": 0.0, "z_m": 0.0, "theta_rad": 0.0});
+    match path {
+        "/kinematics/rrp3/inverse" | "/kinematics/rrp3/jacobian" => Some(centre),
+        "/kinematics/rrp3/forward" => {
+            let g = rrp3::Rrp3Geometry::default();
+            let pose = rrp3::TaskPose {
+                x_m: 0.0,
+                z_m: 0.0,
+                theta_rad: 0.0,
+            };
+            rrp3::inverse(&g, &pose)
+                .ok()
+                .map(|j| json!({"q_rad": j.q_rad}))
+        }
+        "/kinematics/schmidt/forward" => Some(json!({"sigma_rad": [0.5, -1.2], "alpha3_rad": 0.4})),
+        "/kinematics/arm/inverse" => {
+            let g = arm::ArmGeometry::default();
+            arm::forward(&g, &arm::home(&g)).ok().map(|p| {
+                let r = p.rotation;
+                json!({"position_m": [p.position_m.x, p.position_m.y, p.position_m.z],
+                       "rotation": (0..3).map(|i| (0..3).map(|j| r[(i, j)]).collect::<Vec<f64>>()).collect::<Vec<_>>()})
+            })
+        }
+        _ => None,
+    }
 }
 
 /// The `/characterization/*` operations (digital-twin experiments and their report).
@@ -203,8 +371,8 @@ fn characterization_paths() -> Vec<(&'static str, Value)> {
     let mut run = op(
         "Run a digital-twin characterization experiment on the simulated device: results table \
          (thesis figure, twin figure, ratio, improved controller) and raw data",
-        Some(json!({"type": "object", "additionalProperties": true,
-            "description": "Parameters of the experiment (SI units, the unit in each name); missing keys take the thesis's set-up. An empty body means all defaults."})),
+        Some(json!({"type": "object",
+            "description": "Parameters of the experiment (SI units, the unit in each name); missing keys take the thesis's set-up. An empty body means all defaults. Each experiment takes its own keys (the result's data.params lists them, defaults filled in): an unknown key or a value out of range is a 422 naming it."})),
         200,
         r("CharacterizationResult"),
         &[400, 401, 404, 422],
@@ -219,8 +387,9 @@ fn characterization_paths() -> Vec<(&'static str, Value)> {
             "200": {"description": "The report", "content": {
                 "text/html": {"schema": {"type": "string"}},
                 "text/csv": {"schema": {"type": "string", "description": "header experiment,name,unit,thesis,twin,ratio,improved"}}}},
-            "401": {"description": "Not authenticated"},
-            "422": {"description": "Unknown format"}}
+            "401": problem_response("Not authenticated"),
+            "422": problem_response("Unknown format (or a query parameter given twice)"),
+            "503": problem_response("The experiments did not finish within the response timeout (60 s)")}
     });
     vec![
         ("/characterization/{experiment}", json!({"post": run})),
@@ -234,8 +403,9 @@ fn period_params() -> Vec<Value> {
         .iter()
         .map(|name| {
             json!({"name": name, "in": "query", "required": false,
-                "description": "RFC 3339 timestamp or date YYYY-MM-DD (a `to` date includes its whole day); sessions starting in [from, to]",
-                "schema": {"type": "string"}})
+                "description": "RFC 3339 timestamp or date YYYY-MM-DD (a `to` date includes its whole day); sessions starting in [from, to]; `to` before `from` is a 422; an empty value is no bound",
+                "schema": {"anyOf": [{"type": "string", "format": "date-time"}, {"type": "string", "format": "date"},
+                    {"type": "string", "pattern": "^\\s*$", "description": "empty: no bound"}]}})
         })
         .collect()
 }
@@ -278,6 +448,190 @@ fn report_paths() -> Vec<(&'static str, Value)> {
     ]
 }
 
+/// `/patients/{id}` (read and edit) and `/patients/{id}/sessions`.
+fn patient_paths() -> Vec<(&'static str, Value)> {
+    let patch = op(
+        "Edit a patient: a partial update of display_name, affected_side, birth_year, sex, height_m, mass_kg, upper_arm_length_m, forearm_length_m, notes and prescription (which replaces the whole object). Absent fields are kept; null clears an optional field (display_name and affected_side cannot be cleared; a null or {} prescription removes every limit). The rules are those of the create; any invalid field is a 422 naming it (e.g. prescription.elbow_flexion_extension.max_rad) and nothing changes. Therapists and admins only. Returns the updated patient.",
+        Some(r("PatientPatch")),
+        200,
+        r("Patient"),
+        &[400, 401, 403, 404, 422],
+    );
+    let sessions = op(
+        "A patient's sessions, newest first, each with its number of exercises, their distinct types (in the order first run) and the exercise minutes (sum of the exercises' metrics.duration_s, as the report's therapy dose; a running exercise counts 0). Any role.",
+        None,
+        200,
+        json!({"type": "array", "items": r("PatientSession")}),
+        &[401, 404],
+    );
+    vec![
+        (
+            "/patients/{id}",
+            with_params(
+                json!({"get": op("One patient", None, 200, r("Patient"), &[401, 404]), "patch": patch}),
+                &["id"],
+            ),
+        ),
+        (
+            "/patients/{id}/sessions",
+            with_params(json!({"get": sessions}), &["id"]),
+        ),
+    ]
+}
+
+/// `/users*` and `/audit` (administrators only; issue 8).
+fn admin_paths() -> Vec<(&'static str, Value)> {
+    let admin_errors = [401, 403];
+    let list = op(
+        "Every user account (never a password hash). Admins only.",
+        None,
+        200,
+        json!({"type": "array", "items": r("UserAccount")}),
+        &admin_errors,
+    );
+    let create = op(
+        "Create a user: username (3-64 of letters, digits, . _ -), role, password (12-128 characters, stored as argon2id). Admins only.",
+        Some(r("NewUser")),
+        201,
+        r("UserAccount"),
+        &[400, 401, 403, 409, 422],
+    );
+    let update = op(
+        "Change a user's role and/or disable (true: every login session of the account ends at once) or enable them. The last enabled admin cannot be disabled or demoted (409). Admins only.",
+        Some(r("UserPatch")),
+        200,
+        r("UserAccount"),
+        &[400, 401, 403, 404, 409, 422],
+    );
+    let password = op(
+        "Set a new password (12-128 characters); every login session of the account ends. Admins only.",
+        Some(
+            json!({"type": "object", "required": ["password"], "additionalProperties": false,
+            "properties": {"password": {"type": "string", "minLength": 12, "maxLength": 128}}}),
+        ),
+        204,
+        obj(),
+        &[400, 401, 403, 404, 422],
+    );
+    let mut audit = op(
+        "The audit log, newest first: logins and failures, access denials, reads and writes of patient data, device commands, user administration; with user, time, method, path, status and client address (never a password, token or body). Admins only.",
+        None,
+        200,
+        r("AuditPage"),
+        &[401, 403, 422],
+    );
+    audit["parameters"] = json!([
+        {"name": "limit", "in": "query", "required": false, "schema": {"type": "integer", "minimum": 1, "maximum": 1000, "default": 100}},
+        {"name": "before_id", "in": "query", "required": false, "description": "page: entries older than this id (the previous page's next_before_id)", "schema": {"type": "integer", "minimum": 1}},
+        {"name": "user_id", "in": "query", "required": false, "schema": {"type": "string"}},
+        {"name": "action", "in": "query", "required": false, "schema": {"type": "string"}}]);
+    vec![
+        ("/users", json!({"get": list, "post": create})),
+        (
+            "/users/{id}",
+            with_params(json!({"patch": update}), &["id"]),
+        ),
+        (
+            "/users/{id}/password",
+            with_params(json!({"post": password}), &["id"]),
+        ),
+        ("/audit", json!({"get": audit})),
+    ]
+}
+
+fn admin_schemas() -> Vec<(&'static str, Value)> {
+    let s = json!({"type": "string"});
+    let ns = json!({"type": ["string", "null"]});
+    let role = json!({"enum": ["therapist", "clinician", "admin"]});
+    vec![
+        (
+            "UserAccount",
+            json!({"type": "object", "required": ["id", "username", "role", "disabled", "created_at"],
+            "properties": {"id": s, "username": s, "role": role, "disabled": {"type": "boolean"}, "created_at": s}}),
+        ),
+        (
+            "NewUser",
+            json!({"type": "object", "required": ["username", "role", "password"], "properties": {
+            "username": {"type": "string", "minLength": 3, "maxLength": 64, "pattern": "^[A-Za-z0-9._-]+$"},
+            "role": role, "password": {"type": "string", "minLength": 12, "maxLength": 128}}}),
+        ),
+        (
+            "UserPatch",
+            json!({"type": "object", "additionalProperties": false, "properties": {
+            "role": role, "disabled": {"type": "boolean"}}}),
+        ),
+        (
+            "AuditEntry",
+            json!({"type": "object", "required": ["id", "at", "action", "method", "target", "status"], "properties": {
+            "id": {"type": "integer"}, "at": s, "user_id": ns, "username": ns, "role": ns, "action": s,
+            "method": s, "target": s, "status": {"type": "integer"}, "client": ns, "detail": ns}}),
+        ),
+        (
+            "AuditPage",
+            json!({"type": "object", "required": ["entries", "next_before_id"], "properties": {
+            "entries": {"type": "array", "items": r("AuditEntry")},
+            "next_before_id": {"type": ["integer", "null"]}}}),
+        ),
+    ]
+}
+
+fn patient_schemas() -> Vec<(&'static str, Value)> {
+    use exoarm_control::exercise::prescription::{MOVEMENTS, movement_label, normative_range};
+    let s = json!({"type": "string"});
+    let ns = json!({"type": ["string", "null"]});
+    let nn = json!({"type": ["number", "null"]});
+    let limits: serde_json::Map<String, Value> = MOVEMENTS
+        .iter()
+        .filter_map(|m| {
+            let (lo, hi) = normative_range(*m)?;
+            let bound = json!({"type": "number", "minimum": lo, "maximum": hi});
+            Some((
+                m.as_str().to_owned(),
+                json!({"type": "object", "required": ["min_rad", "max_rad"], "additionalProperties": false,
+                       "description": format!("{}: min_rad < max_rad, both within the human range {:.0}°..{:.0}°", movement_label(*m), lo.to_degrees(), hi.to_degrees()),
+                       "properties": {"min_rad": bound, "max_rad": bound}}),
+            ))
+        })
+        .collect();
+    let prescription = json!({"type": "object", "additionalProperties": false, "properties": limits,
+        "description": "Per-movement prescription limits, anatomical angles in rad: shoulder flexion 0 = arm hanging (+ forward; the 5-DoF device's shoulder_flexion_rad is measured above the transverse plane, so anatomical = device + 90°); shoulder abduction = what that exercise type elevates or turns on the device (AssistOn-Arm: elevation in the frontal plane, 0 = hanging; 5-DoF device: horizontal abduction from the sagittal plane), hence its range is the union of both human ranges; elbow 0 = extended; pronation/supination and internal/external rotation 0 = neutral. Any subset of the five movements; {} = no limits. Enforced when an exercise starts (POST /sessions/{id}/exercises) and in a simulation with patient_id: the exercise's movement on its joint (a joint exercise's sine excursion center_rad ± amplitude_rad, not the lead-in from the home posture; sh_rhythm and the arm raise of scapular_stabilisation from the arm hanging to amplitude) must lie within the limit of that movement, else 422 on params.amplitude_rad (params.center_rad when the centre itself is outside)."});
+    // The create's field schemas; the optional ones may also be null (cleared).
+    let create = schemas()["NewPatient"]["properties"].clone();
+    let mut patch_props = serde_json::Map::new();
+    for key in crate::domain::PatientPatch::FIELDS {
+        let schema = match key {
+            "display_name" | "affected_side" => create[key].clone(),
+            "prescription" => json!({"oneOf": [r("Prescription"), {"type": "null"}]}),
+            _ => json!({"oneOf": [create[key].clone(), {"type": "null"}]}),
+        };
+        patch_props.insert(key.to_owned(), schema);
+    }
+    vec![
+        ("Prescription", prescription),
+        (
+            "PatientPatch",
+            json!({"type": "object", "description": "Any subset of the patient's editable fields, each with the rules of NewPatient; id, created_at and updated_at are read-only and ignored; other keys are a 422.", "properties": patch_props}),
+        ),
+        (
+            "Patient",
+            json!({"type": "object", "required": ["id", "display_name", "affected_side", "created_at", "prescription"], "properties": {
+                "id": s, "display_name": s, "affected_side": {"enum": ["left", "right"]}, "birth_year": {"type": ["integer", "null"]}, "sex": ns,
+                "height_m": nn, "mass_kg": nn, "upper_arm_length_m": nn, "forearm_length_m": nn, "notes": ns, "created_at": s,
+                "prescription": r("Prescription"),
+                "updated_at": {"type": ["string", "null"], "description": "last edit (RFC 3339); null if never edited"}}}),
+        ),
+        (
+            "PatientSession",
+            json!({"type": "object", "required": ["id", "device_id", "device_model", "state", "started_at", "ended_at", "exercise_count", "exercise_types", "exercise_minutes"], "properties": {
+                "id": s, "device_id": s, "device_model": s, "state": {"enum": ["open", "closed", "interrupted"]},
+                "started_at": s, "ended_at": ns,
+                "exercise_count": {"type": "integer", "description": "exercises run in the session, whatever their end state (a start the device refused, aborted without metrics, is left out)"},
+                "exercise_types": {"type": "array", "items": s, "description": "distinct types, in the order first run"},
+                "exercise_minutes": {"type": "number", "description": "sum of the exercises' metrics.duration_s / 60"}}}),
+        ),
+    ]
+}
+
 fn report_schemas() -> Vec<(&'static str, Value)> {
     let s = json!({"type": "string"});
     let n = json!({"type": "number"});
@@ -306,13 +660,22 @@ fn report_schemas() -> Vec<(&'static str, Value)> {
                 "target": n,
                 "points": {"type": "array", "items": {"type": "object", "required": ["at", "session_id", "exercise_id", "value"], "properties": {
                     "at": s, "session_id": s, "exercise_id": s, "value": n,
-                    "prescribed": {"type": "number", "description": "range_of_motion only: the range of the exercise's reference on that DoF"}}}},
-                "trend": {"oneOf": [r("Trend"), {"type": "null"}]}}}),
+                    "prescribed": {"type": "number", "description": "range_of_motion only: the range of the exercise's reference on that DoF (alias of exercise_reference_range, kept for compatibility)"},
+                    "exercise_reference_range": {"type": "number", "description": "range_of_motion only: the range of the exercise's reference (the patient's target) on that DoF"}}}},
+                "prescription": r("PrescribedLimit"),
+                "trend": {"oneOf": [r("Trend"), {"type": "null"}], "description": "with the series' prescription also latest_of_prescription = latest ÷ (prescription max − min)"}}}),
+        ),
+        (
+            "PrescribedLimit",
+            json!({"type": "object", "required": ["movement", "min", "max", "range", "unit", "anatomical"], "description": "range_of_motion only, present only when the patient has a prescription for the movement the DoF measures (a joint exercise's moved DoF; the elevation of sh_rhythm and scapular_stabilisation): the patient's current prescription in the DoF's coordinates and unit (anatomical − 90° for the 5-DoF device's shoulder_flexion_rad), the anatomical limits as prescribed",
+                "properties": {"movement": s, "label": s, "min": n, "max": n, "range": n, "unit": s,
+                    "anatomical": {"type": "object", "properties": {"min_rad": n, "max_rad": n}}, "source": s}}),
         ),
         (
             "Progress",
             json!({"type": "object", "required": ["patient", "period", "dose", "sessions", "series", "range_of_motion", "sh_ratio", "assistance", "safety_events"], "properties": {
-                "patient": {"type": "object", "properties": {"id": s, "display_name": s, "affected_side": s}},
+                "patient": {"type": "object", "properties": {"id": s, "display_name": s, "affected_side": s,
+                    "prescription": {"type": "object", "description": "the patient's current prescription as stored (anatomical rad per movement); absent without one"}}},
                 "period": {"type": "object", "properties": {"from": {"type": ["string", "null"]}, "to": {"type": ["string", "null"]},
                     "first_session_at": {"type": ["string", "null"]}, "last_session_at": {"type": ["string", "null"]}}},
                 "generated_at": s,
@@ -324,7 +687,10 @@ fn report_schemas() -> Vec<(&'static str, Value)> {
                     "exercise_type": s, "mode": s, "dof": s, "unit": s, "first": n, "latest": n, "best": nn, "slope_per_week": nn,
                     "normative": {"type": ["object", "null"], "description": "human range of the movement (device-facts Tables 4.1/4.2), DoF coordinates, SI", "properties": {
                         "movement": s, "min": n, "max": n, "range": n, "source": s}},
-                    "latest_of_normative": nn, "latest_prescribed": nn, "latest_of_prescribed": nn}}},
+                    "latest_of_normative": nn, "latest_prescribed": nn, "latest_of_prescribed": nn,
+                    "latest_exercise_reference_range": nn, "latest_of_exercise_reference_range": nn,
+                    "prescription": r("PrescribedLimit"),
+                    "latest_of_prescription": {"type": ["number", "null"], "description": "latest ÷ (prescription max − min); with prescription only"}}}},
                 "sh_ratio": {"type": "object", "properties": {"norm": n, "series": {"type": "array", "items": {"type": "object", "properties": {
                     "exercise_type": s, "mode": s, "points": {"type": "array"}, "first_deviation": nn, "latest_deviation": nn,
                     "trend": {"oneOf": [r("Trend"), {"type": "null"}]}}}}}},
@@ -369,8 +735,66 @@ fn characterization_schemas() -> Vec<(&'static str, Value)> {
     ]
 }
 
+/// The body of `POST /simulations`.
+fn simulation_request() -> Value {
+    use exoarm_control::patient::PatientParams;
+    let healthy = PatientParams::preset("healthy")
+        .and_then(|p| serde_json::to_value(p).ok())
+        .unwrap_or_default();
+    let mut patient = shape_schema(&healthy);
+    patient["description"] = json!(
+        "the simulated patient: a preset (default healthy) and any of its parameters beside it (each of the shape of the preset's; the merged values are then checked, 422 on patient.<key>)"
+    );
+    let presets: Vec<&str> = PatientParams::PRESETS.to_vec();
+    patient["properties"]["preset"] = or_null(json!({"enum": presets}));
+    patient["properties"]["patient_id"] = or_null(
+        json!({"type": "string", "description": "the same as the top-level patient_id (give one)"}),
+    );
+    optional_nullable(
+        json!({"type": "object", "required": ["device_model", "exercise"], "properties": {
+        "device_model": {"enum": ["assiston_arm", "overconstrained_5dof"]},
+        "patient": patient,
+        "patient_id": {"type": "string", "description": "a stored patient (also accepted as patient.patient_id): the exercise must keep within that patient's prescription limits, as in a live session (422 on exercise.params.amplitude_rad or exercise.params.center_rad otherwise); unknown id: 422 on the field"},
+        "exercise": {"$ref": "#/components/schemas/NewExercise"},
+        "seed": {"type": "integer", "minimum": 0, "maximum": 9.0e15, "default": 1}}}),
+    )
+}
+
+/// The names of the DoFs (`actuators`: of the actuators) of every device model: a device
+/// accepts its own (422 on `dofs.<name>` for another's).
+fn device_names(actuators: bool) -> Vec<&'static str> {
+    use exoarm_control::device::{DeviceDescription, DeviceModel};
+    let mut names = Vec::new();
+    for model in DeviceModel::ALL {
+        let d = DeviceDescription::for_model(model);
+        let of_model: Vec<&'static str> = if actuators {
+            d.actuator_names().to_vec()
+        } else {
+            d.dofs.iter().map(|s| s.name).collect()
+        };
+        for n in of_model {
+            if !names.contains(&n) {
+                names.push(n);
+            }
+        }
+    }
+    names
+}
+
 pub fn document() -> Value {
     let authed = [401];
+    let dev_dofs = named_numbers(
+        &device_names(false),
+        "DoF values by name (this device's DoFs, each within its min..max of GET /devices/{id}; a DoF not given keeps its home value)",
+    );
+    let dev_actuators = named_numbers(
+        &device_names(true),
+        "actuator positions by name (this device's actuators; one not given keeps its home value)",
+    );
+    let dev_seed = named_numbers(
+        &device_names(false),
+        "a DoF pose near the answer, by name (this device's DoFs; default home)",
+    );
     let obj = json!({"type": "object"});
     let exercise_control = |s: &str| {
         with_params(
@@ -381,7 +805,7 @@ pub fn document() -> Value {
     let mut doc = json!({
         "openapi": "3.1.0",
         "info": {"title": "exoarm", "version": env!("CARGO_PKG_VERSION"),
-                 "description": "Therapy-session server for upper-limb rehabilitation exoskeletons. SI units; the unit is in each field name."},
+                 "description": "Therapy-session server for upper-limb rehabilitation exoskeletons. SI units; the unit is in each field name. Errors are application/problem+json. In a JSON body an optional field given as null is the same as one left out."},
         "servers": [{"url": "/api/v1"}],
         "security": [{"session": []}],
         "paths": {
@@ -389,9 +813,15 @@ pub fn document() -> Value {
                 "security": [],
                 "summary": "Log in; sets the session cookie",
                 "requestBody": {"required": true, "content": {"application/json": {"schema": r("Login")}}},
-                "responses": {"200": {"description": "OK", "content": {"application/json": {"schema": {"type": "object", "properties": {"user": r("User")}}}}},
-                               "400": {"description": "Malformed body"}, "401": {"description": "Wrong username or password"}, "422": {"description": "Missing field"}}}},
-            "/auth/logout": {"post": op("Log out (revokes the session server-side)", None, 204, obj.clone(), &[])},
+                "responses": {"200": {"description": "OK", "content": {"application/json": {"schema": {"type": "object", "required": ["user"], "properties": {"user": r("User")}}}}},
+                               "400": problem_response(reason(400)), "401": problem_response("Wrong username or password (or the account is disabled)"),
+                               "413": problem_response(reason(413)), "415": problem_response(reason(415)),
+                               "422": problem_response("Missing field, or not a string"),
+                               "429": problem_response("Too many failed logins for this account (5 in 15 min) or from this address (20); Retry-After gives the seconds to wait")}}},
+            "/auth/logout": {"post": {
+                "security": [],
+                "summary": "Log out: revokes the session of the cookie sent, if any (without one, or with an expired one, there is nothing to revoke: 204 all the same); clears the cookie",
+                "responses": {"204": {"description": "No content"}}}},
             "/auth/me": {"get": op("The current user", None, 200, r("User"), &authed)},
             "/devices": {"get": op("Hosted devices", None, 200, json!({"type": "array", "items": r("Device")}), &authed)},
             "/devices/{id}": with_params(json!({"get": op("One device with its geometry and limits", None, 200, r("Device"), &[401, 404])}), &["id"]),
@@ -401,20 +831,23 @@ pub fn document() -> Value {
             "/devices/{id}/exercises": with_params(json!({"get": op("Every exercise type × mode of this device's model: the parameters (unit, range, default) of each available combination, or why it is not available",
                 None, 200, r("DeviceExercises"), &[401, 404])}), &["id"]),
             "/devices/{id}/kinematics/inverse": with_params(json!({"post": op("Actuator positions for a DoF pose of this device (DoFs not given keep their home value)",
-                Some(json!({"type": "object", "required": ["dofs"], "properties": {"dofs": {"type": "object", "additionalProperties": {"type": "number"}}}})),
+                Some(json!({"type": "object", "required": ["dofs"], "properties": {"dofs": dev_dofs}})),
                 200, json!({"type": "object", "required": ["actuators"], "properties": {"actuators": {"type": "object", "additionalProperties": {"type": "number"}}}}), &[400, 401, 404, 422])}), &["id"]),
             "/devices/{id}/kinematics/forward": with_params(json!({"post": op("The DoF pose for actuator positions (seed: a pose near the answer)",
-                Some(json!({"type": "object", "required": ["actuators"], "properties": {"actuators": {"type": "object", "additionalProperties": {"type": "number"}}, "seed": {"type": "object", "additionalProperties": {"type": "number"}}}})),
+                Some(optional_nullable(json!({"type": "object", "required": ["actuators"], "properties": {"actuators": dev_actuators, "seed": dev_seed}}))),
                 200, json!({"type": "object", "required": ["dofs"], "properties": {"dofs": {"type": "object", "additionalProperties": {"type": "number"}}}}), &[400, 401, 404, 422])}), &["id"]),
             "/devices/{id}/telemetry": with_params(json!({"get": {
-                "summary": "Live telemetry WebSocket (upgrade); query rate_hz 1..1000, default 50",
-                "parameters": [{"name": "rate_hz", "in": "query", "required": false, "schema": {"type": "integer", "minimum": 1, "maximum": 1000}}],
-                "responses": {"101": {"description": "Switching protocols"}, "401": {"description": "Not authenticated"}, "404": {"description": "Unknown device"}, "422": {"description": "Bad rate_hz"}}}}), &["id"]),
+                "summary": "Live telemetry WebSocket (a GET with the WebSocket handshake headers: Connection: Upgrade, Upgrade: websocket, Sec-WebSocket-Version: 13, Sec-WebSocket-Key); query rate_hz 1..1000, default 50. Checked in this order: login (401), device (404), rate_hz (422), then the handshake: a plain GET is a 426, a handshake without Sec-WebSocket-Key a 400.",
+                "parameters": [{"name": "rate_hz", "in": "query", "required": false, "schema": {"type": "integer", "minimum": 1, "maximum": 1000, "default": 50}}],
+                "responses": {"101": {"description": "Switching protocols: the telemetry WebSocket"},
+                    "400": problem_response("A malformed WebSocket handshake (no Sec-WebSocket-Key)"),
+                    "401": problem_response(reason(401)), "404": problem_response("Unknown device"),
+                    "422": problem_response("Bad rate_hz (or a query parameter given twice)"),
+                    "426": problem_response(reason(426))}}}), &["id"]),
             "/patients": {
                 "get": op("Patients", None, 200, json!({"type": "array", "items": r("Patient")}), &authed),
                 "post": op("Create a patient", Some(r("NewPatient")), 201, r("Patient"), &[400, 401, 403, 422]),
             },
-            "/patients/{id}": with_params(json!({"get": op("One patient", None, 200, r("Patient"), &[401, 404])}), &["id"]),
             "/sessions": {"post": op("Open a session of a patient on a device", Some(r("NewSession")), 201, r("Session"), &[400, 401, 403, 409, 422])},
             "/sessions/{id}": with_params(json!({"get": op("A session with its exercises and safety events", None, 200, r("Session"), &[401, 404])}), &["id"]),
             "/sessions/{id}/close": with_params(json!({"post": op("Close a session (stops a running exercise)", None, 200, r("Session"), &[401, 403, 404, 409])}), &["id"]),
@@ -425,13 +858,9 @@ pub fn document() -> Value {
             "/sessions/{id}/exercises/{eid}/telemetry.csv": with_params(json!({"get": {
                 "summary": "Every recorded control-loop sample of the exercise",
                 "responses": {"200": {"description": "CSV: t_s, ref.<dof>, pos.<dof>, force.<name>, phase, rep", "content": {"text/csv": {"schema": {"type": "string"}}}},
-                               "401": {"description": "Not authenticated"}, "404": {"description": "Unknown id"}}}}), &["id", "eid"]),
+                               "401": problem_response(reason(401)), "404": problem_response("Unknown session, or no such exercise in it")}}}), &["id", "eid"]),
             "/simulations": {"post": op("Run an exercise headless against a simulated device, faster than real time (same control code as a session)",
-                Some(json!({"type": "object", "required": ["device_model", "exercise"], "properties": {
-                    "device_model": {"enum": ["assiston_arm", "overconstrained_5dof"]},
-                    "patient": {"type": "object", "properties": {"preset": {"enum": ["healthy", "mild_hemiparesis", "severe_hemiparesis", "spastic"]}}},
-                    "exercise": {"$ref": "#/components/schemas/NewExercise"},
-                    "seed": {"type": "integer", "minimum": 0}}})),
+                Some(simulation_request()),
                 200, json!({"type": "object", "required": ["id", "metrics", "samples", "sim_time_s", "wall_time_s"], "properties": {
                     "id": {"type": "string"}, "metrics": {"type": "object"}, "samples": {"type": "integer"}, "sim_time_s": {"type": "number"},
                     "wall_time_s": {"type": "number"}, "speedup": {"type": "number"}, "outcome": {"type": ["string", "null"]}, "events": {"type": "array"}}}),
@@ -440,7 +869,7 @@ pub fn document() -> Value {
             "/simulations/{id}/telemetry.csv": with_params(json!({"get": {
                 "summary": "Every simulated control-loop sample (same columns as a session's telemetry)",
                 "responses": {"200": {"description": "CSV", "content": {"text/csv": {"schema": {"type": "string"}}}},
-                               "401": {"description": "Not authenticated"}, "404": {"description": "Unknown id"}}}}), &["id"]),
+                               "401": problem_response(reason(401)), "404": problem_response("Unknown simulation")}}}), &["id"]),
             "/openapi.json": {"get": {"security": [], "summary": "This document", "responses": {"200": {"description": "OK", "content": {"application/json": {"schema": obj}}}}}},
         },
         "components": {
@@ -455,12 +884,26 @@ pub fn document() -> Value {
                 .map(|ty| (params_schema_name(ty), params_schema(ty))),
         );
     }
+    doc["paths"]["/devices/{id}/exercises"]["get"]["parameters"] = json!([{
+        "name": "patient_id", "in": "query", "required": false, "schema": {"type": "string"},
+        "description": "narrow each joint exercise's center_rad (and amplitude_rad maximum) to this patient's prescription, converted to the device's DoF; the parameter then also carries `prescribed: {min_rad, max_rad}` (anatomical). 422 on patient_id if there is no such patient."}]);
+    if let Some(r422) = doc["paths"]["/devices/{id}/exercises"]["get"]["responses"].as_object_mut()
+    {
+        r422.extend(
+            problem_responses(&[422])
+                .as_object()
+                .cloned()
+                .unwrap_or_default(),
+        );
+    }
     if let Some(paths) = doc["paths"].as_object_mut() {
         paths.extend(
             kinematics_paths()
                 .into_iter()
                 .chain(characterization_paths())
                 .chain(report_paths())
+                .chain(patient_paths())
+                .chain(admin_paths())
                 .map(|(k, v)| (k.to_owned(), v)),
         );
     }
@@ -469,10 +912,57 @@ pub fn document() -> Value {
             characterization_schemas()
                 .into_iter()
                 .chain(report_schemas())
+                .chain(patient_schemas())
+                .chain(admin_schemas())
                 .map(|(k, v)| (k.to_owned(), v)),
         );
     }
+    request_bodies_read_null_as_absent(&mut doc);
+    // A start and a simulation that succeed (on either device model): few arbitrary parameter
+    // sets pass every rule of an exercise plan.
+    let elbow = json!({"type": "elbow_flexion_extension", "mode": "passive",
+        "params": {"center_rad": 1.9, "amplitude_rad": 0.3, "frequency_hz": 0.25, "repetitions": 2}});
+    doc["paths"]["/sessions/{id}/exercises"]["post"]["requestBody"]["content"]["application/json"]
+        ["example"] = elbow.clone();
+    doc["paths"]["/simulations"]["post"]["requestBody"]["content"]["application/json"]["example"] =
+        json!({"device_model": "assiston_arm", "patient": {"preset": "healthy"}, "exercise": elbow});
     doc
+}
+
+/// The component schemas of request bodies, as the handlers read them: an optional field given
+/// as null is absent ([`optional_nullable`]); `params` of a new exercise is required when
+/// every type has required parameters; `Rrp3Pose.geometry` overrides the 3RRP defaults.
+fn request_bodies_read_null_as_absent(doc: &mut Value) {
+    let Some(schemas) = doc["components"]["schemas"].as_object_mut() else {
+        return;
+    };
+    let every_type_needs_params = ExerciseType::ALL.into_iter().all(|ty| {
+        schemas
+            .get(&params_schema_name(ty))
+            .and_then(|s| s["required"].as_array())
+            .is_some_and(|r| !r.is_empty())
+    });
+    if every_type_needs_params
+        && let Some(required) = schemas
+            .get_mut("NewExercise")
+            .and_then(|s| s["required"].as_array_mut())
+    {
+        required.push(json!("params"));
+    }
+    if let Some(pose) = schemas.get_mut("Rrp3Pose") {
+        pose["properties"]["geometry"] =
+            geometry_schema(exoarm_control::kinematics::rrp3::Rrp3Geometry::default());
+    }
+    let names: Vec<String> = ["Rrp3Pose", "NewPatient", "UserPatch", "NewExercise"]
+        .into_iter()
+        .map(str::to_owned)
+        .chain(ExerciseType::ALL.into_iter().map(params_schema_name))
+        .collect();
+    for name in names {
+        if let Some(schema) = schemas.get_mut(&name) {
+            *schema = optional_nullable(schema.take());
+        }
+    }
 }
 
 fn schemas() -> Value {
@@ -500,14 +990,12 @@ fn schemas() -> Value {
             "tick_compute_us": {"$ref": "#/components/schemas/Percentiles"}, "period_error_us": {"$ref": "#/components/schemas/Percentiles"}}},
         "Percentiles": {"type": "object", "required": ["p50", "p99", "max"], "properties": {"p50": num, "p99": num, "max": num}},
         "NewPatient": {"type": "object", "required": ["display_name", "affected_side"], "properties": {
-            "display_name": {"type": "string", "minLength": 1, "maxLength": 100}, "affected_side": {"enum": ["left", "right"]},
+            "display_name": {"type": "string", "minLength": 1, "maxLength": 100, "pattern": NOT_BLANK,
+                "description": "leading and trailing white space is dropped; what is left must not be empty"}, "affected_side": {"enum": ["left", "right"]},
             "birth_year": {"type": "integer", "minimum": 1900, "maximum": 2026}, "sex": {"enum": ["female", "male", "other"]},
             "height_m": {"type": "number", "minimum": 1.0, "maximum": 2.3}, "mass_kg": {"type": "number", "minimum": 25, "maximum": 250},
             "upper_arm_length_m": {"type": "number", "minimum": 0.155, "maximum": 0.465}, "forearm_length_m": {"type": "number", "minimum": 0.2, "maximum": 0.31},
             "notes": {"type": "string", "maxLength": 2000}}},
-        "Patient": {"type": "object", "required": ["id", "display_name", "affected_side", "created_at"], "properties": {
-            "id": s, "display_name": s, "affected_side": {"enum": ["left", "right"]}, "birth_year": {"type": ["integer", "null"]}, "sex": ns,
-            "height_m": nn, "mass_kg": nn, "upper_arm_length_m": nn, "forearm_length_m": nn, "notes": ns, "created_at": s}},
         "NewSession": {"type": "object", "required": ["patient_id", "device_id"], "properties": {"patient_id": s, "device_id": s}},
         "Session": {"type": "object", "required": ["id", "patient_id", "device_id", "state", "started_at"], "properties": {
             "id": s, "patient_id": s, "device_id": s, "device_model": s, "state": {"enum": ["open", "closed", "interrupted"]},
@@ -542,7 +1030,7 @@ fn schemas() -> Value {
                         "parameters": {"type": "array", "items": {"$ref": "#/components/schemas/ExerciseParameter"}}}},
                     {"type": "object", "required": ["mode", "available", "reason"], "properties": {
                         "mode": s, "available": {"const": false},
-                        "field": {"enum": ["type", "mode"], "description": "the request field a start with this combination is refused on (422)"},
+                        "field": {"enum": ["type", "mode", "params.center_rad"], "description": "the request field a start with this combination is refused on (422); params.center_rad only with ?patient_id=, when the patient's prescription leaves no centre this device allows"},
                         "reason": s}}]}}}}}}},
     })
 }

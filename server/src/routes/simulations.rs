@@ -4,6 +4,10 @@
 //! The patient (`exoarm_control::patient`) is strapped into the simulated device; the
 //! device's gravity-compensation springs are preloaded for that patient's arm mass, as a
 //! therapist sets them for the patient on the real device (000 §2.5).
+//!
+//! With a `patient_id` (top level, or inside `patient`) the stored patient's prescription
+//! limits apply as they do to a live session (`exoarm_control::exercise::check_prescription`):
+//! an exercise leaving them is a 422 on `exercise.params.amplitude_rad` (or `center_rad`).
 
 use std::time::Instant;
 
@@ -13,7 +17,7 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 use axum::{Json, Router};
 use exoarm_control::device::{DeviceDescription, DeviceModel};
-use exoarm_control::exercise::plan_exercise;
+use exoarm_control::exercise::{check_prescription, plan_exercise};
 use exoarm_control::patient::PatientParams;
 use exoarm_control::sim::simulated_patient_hardware;
 use exoarm_control::simulation::run_exercise;
@@ -120,9 +124,42 @@ async fn create(
     if !(0.0..=9.0e15).contains(&seed) || seed.fract() != 0.0 {
         f.problem("seed", "must be a whole number from 0 to 9e15");
     }
+    // Optional: a stored patient whose prescription limits the simulation obeys, given at the
+    // top level or inside `patient` (beside the preset and its overrides).
+    let top_patient_id = f.optional_str("patient_id");
     let mut problems = f.into_problems();
-
-    let patient = patient_params(patient, &mut problems);
+    let mut rest = patient.clone();
+    rest.remove("patient_id");
+    let (patient_id, patient_field) = match patient.get("patient_id") {
+        None | Some(Value::Null) => (top_patient_id, "patient_id"),
+        Some(Value::String(id)) => {
+            if top_patient_id.is_some_and(|top| top != id) {
+                problems.push(FieldProblem::new(
+                    "patient.patient_id",
+                    "differs from the top-level patient_id; give one",
+                ));
+            }
+            (Some(id.as_str()), "patient.patient_id")
+        }
+        Some(_) => {
+            problems.push(FieldProblem::new("patient.patient_id", "must be a string"));
+            (None, "patient.patient_id")
+        }
+    };
+    let limits = match patient_id {
+        None => None,
+        Some(id) => match db::patients::by_id(&state.pool, id).await? {
+            Some(row) => Some(row.prescription_limits()?),
+            None => {
+                problems.push(FieldProblem::new(
+                    patient_field,
+                    format!("no patient with id `{id}`"),
+                ));
+                None
+            }
+        },
+    };
+    let patient = patient_params(&rest, &mut problems);
 
     let exercise = exercise.unwrap_or(&empty);
     let mut ef = Fields::new(exercise);
@@ -143,6 +180,11 @@ async fn create(
             None
         }
     };
+    if let (Some(plan), Some(limits)) = (plan, limits)
+        && let Err(e) = check_prescription(&plan, limits.prescription())
+    {
+        problems.extend(prefixed(vec![FieldProblem::from(e)], "exercise"));
+    }
     if let Some(p) = plan.filter(|p| p.expected_duration_s() > MAX_SIMULATED_S) {
         problems.push(FieldProblem::new(
             "exercise.params",
@@ -210,10 +252,14 @@ async fn create(
     )
     .await?;
     tracing::info!(simulation = %id, samples = result.samples, sim_time_s = result.sim_time_s, wall_time_s, "simulation finished");
+    let mut patient_json = json!({"preset": preset, "simulated": true});
+    if let Some(id) = patient_id {
+        patient_json["patient_id"] = json!(id);
+    }
     Ok(Json(json!({
         "id": id,
         "device_model": model.as_str(),
-        "patient": {"preset": preset, "simulated": true},
+        "patient": patient_json,
         "outcome": outcome,
         "metrics": metrics,
         "samples": result.samples,

@@ -1,16 +1,17 @@
 use axum::Router;
 use axum::extract::ws::WebSocketUpgrade;
-use axum::extract::{Path, Query, State};
+use axum::extract::ws::rejection::WebSocketUpgradeRejection;
+use axum::extract::{Path, State};
 use axum::http::header;
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
-use serde::Deserialize;
 
 use super::devices::device;
 use super::sessions::load_session;
 use crate::auth::CurrentUser;
 use crate::db;
 use crate::error::{ApiError, ApiResult};
+use crate::json::QueryParams;
 use crate::state::AppState;
 use crate::telemetry::csv::{self, ChannelLayout};
 use crate::telemetry::ws;
@@ -49,20 +50,19 @@ async fn telemetry_csv(
         .into_response())
 }
 
-#[derive(Debug, Deserialize)]
-struct WsQuery {
-    rate_hz: Option<String>,
-}
-
+/// `GET /devices/{id}/telemetry`: 404 for an unknown device and 422 for a bad `rate_hz` come
+/// first; then a request that is not a WebSocket handshake is a 426 (`Upgrade: websocket`),
+/// one whose handshake is malformed (no `Sec-WebSocket-Key`) a 400 — all problem+json, unlike
+/// axum's bare-text rejections.
 async fn telemetry_ws(
-    _user: CurrentUser,
+    user: CurrentUser,
     State(state): State<AppState>,
     Path(id): Path<String>,
-    Query(query): Query<WsQuery>,
-    upgrade: WebSocketUpgrade,
+    query: QueryParams,
+    upgrade: Result<WebSocketUpgrade, WebSocketUpgradeRejection>,
 ) -> ApiResult<Response> {
     let device = device(&state, &id)?.clone();
-    let rate_hz = match query.rate_hz.as_deref() {
+    let rate_hz = match query.get("rate_hz") {
         None => ws::DEFAULT_RATE_HZ,
         Some(s) => match s.parse::<u32>() {
             Ok(r) if (1..=1000).contains(&r) => r,
@@ -74,6 +74,18 @@ async fn telemetry_ws(
             }
         },
     };
+    let upgrade = upgrade.map_err(|rejection| match rejection {
+        WebSocketUpgradeRejection::WebSocketKeyHeaderMissing(_) => ApiError::MalformedBody(
+            "a malformed WebSocket handshake: Sec-WebSocket-Key is missing".into(),
+        ),
+        other => ApiError::UpgradeRequired(format!(
+            "this is a WebSocket endpoint: open it with a WebSocket handshake \
+             (Connection: Upgrade, Upgrade: websocket, Sec-WebSocket-Version: 13) ({})",
+            other.body_text()
+        )),
+    })?;
     let shutdown = state.shutdown.clone();
-    Ok(upgrade.on_upgrade(move |socket| ws::serve(socket, device, rate_hz, shutdown)))
+    // Heartbeats count for the deadman only from logins that may operate the device.
+    let login = user.role.can_operate().then_some(user.login);
+    Ok(upgrade.on_upgrade(move |socket| ws::serve(socket, device, rate_hz, login, shutdown)))
 }

@@ -4,6 +4,11 @@
 //! commits whatever has queued up in one transaction, so a burst from many
 //! devices costs one fsync, and jobs of one device stay in order.
 
+use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use hdrhistogram::Histogram;
 use sqlx::SqlitePool;
 use tokio::sync::mpsc;
 use tokio::task::JoinHandle;
@@ -36,7 +41,101 @@ pub enum WriteJob {
 /// Handle to the writer task; dropping every sender lets it drain and finish.
 #[derive(Debug, Clone)]
 pub struct Recorder {
-    jobs: mpsc::UnboundedSender<WriteJob>,
+    jobs: mpsc::UnboundedSender<(Instant, WriteJob)>,
+    stats: Arc<RecorderStats>,
+}
+
+/// What the writer has done since it started (read by `exoarm bench`).
+#[derive(Debug)]
+pub struct RecorderStats {
+    pub jobs_queued: AtomicU64,
+    pub samples_queued: AtomicU64,
+    pub jobs_committed: AtomicU64,
+    pub samples_committed: AtomicU64,
+    /// Bytes of packed chunk data committed (payload only, no SQLite overhead).
+    pub chunk_bytes_committed: AtomicU64,
+    pub transactions: AtomicU64,
+    pub failed_transactions: AtomicU64,
+    /// ns per transaction, begin to commit (the fsync included).
+    commit_ns: Mutex<Histogram<u64>>,
+    /// ns per job, handed to [`Recorder::send`] to committed.
+    job_latency_ns: Mutex<Histogram<u64>>,
+}
+
+impl Default for RecorderStats {
+    fn default() -> Self {
+        Self {
+            jobs_queued: AtomicU64::new(0),
+            samples_queued: AtomicU64::new(0),
+            jobs_committed: AtomicU64::new(0),
+            samples_committed: AtomicU64::new(0),
+            chunk_bytes_committed: AtomicU64::new(0),
+            transactions: AtomicU64::new(0),
+            failed_transactions: AtomicU64::new(0),
+            commit_ns: Mutex::new(crate::realtime::stats::new_histogram()),
+            job_latency_ns: Mutex::new(crate::realtime::stats::new_histogram()),
+        }
+    }
+}
+
+/// A copy of [`RecorderStats`] at one moment; [`RecorderSnapshot::since`] gives a window.
+#[derive(Debug, Clone)]
+pub struct RecorderSnapshot {
+    pub jobs_queued: u64,
+    pub samples_queued: u64,
+    pub jobs_committed: u64,
+    pub samples_committed: u64,
+    pub chunk_bytes_committed: u64,
+    pub transactions: u64,
+    pub failed_transactions: u64,
+    /// ns per transaction.
+    pub commit_ns: Histogram<u64>,
+    /// ns per job, queued to committed.
+    pub job_latency_ns: Histogram<u64>,
+}
+
+impl RecorderStats {
+    pub fn snapshot(&self) -> RecorderSnapshot {
+        RecorderSnapshot {
+            jobs_queued: self.jobs_queued.load(Relaxed),
+            samples_queued: self.samples_queued.load(Relaxed),
+            jobs_committed: self.jobs_committed.load(Relaxed),
+            samples_committed: self.samples_committed.load(Relaxed),
+            chunk_bytes_committed: self.chunk_bytes_committed.load(Relaxed),
+            transactions: self.transactions.load(Relaxed),
+            failed_transactions: self.failed_transactions.load(Relaxed),
+            commit_ns: self.commit_ns.lock().unwrap().clone(),
+            job_latency_ns: self.job_latency_ns.lock().unwrap().clone(),
+        }
+    }
+}
+
+impl RecorderSnapshot {
+    /// What happened between `earlier` and this snapshot (counters and histograms).
+    pub fn since(&self, earlier: &RecorderSnapshot) -> RecorderSnapshot {
+        let mut commit_ns = self.commit_ns.clone();
+        let _ = commit_ns.subtract(&earlier.commit_ns);
+        let mut job_latency_ns = self.job_latency_ns.clone();
+        let _ = job_latency_ns.subtract(&earlier.job_latency_ns);
+        RecorderSnapshot {
+            jobs_queued: self.jobs_queued - earlier.jobs_queued,
+            samples_queued: self.samples_queued - earlier.samples_queued,
+            jobs_committed: self.jobs_committed - earlier.jobs_committed,
+            samples_committed: self.samples_committed - earlier.samples_committed,
+            chunk_bytes_committed: self.chunk_bytes_committed - earlier.chunk_bytes_committed,
+            transactions: self.transactions - earlier.transactions,
+            failed_transactions: self.failed_transactions - earlier.failed_transactions,
+            commit_ns,
+            job_latency_ns,
+        }
+    }
+}
+
+fn samples_of(job: &WriteJob) -> u64 {
+    match job {
+        WriteJob::Chunk { n_samples, .. } => (*n_samples).max(0) as u64,
+        _ => 0,
+    }
 }
 
 /// Most jobs committed in one transaction.
@@ -44,29 +143,73 @@ const MAX_JOBS_PER_TRANSACTION: usize = 256;
 
 impl Recorder {
     pub fn spawn(pool: SqlitePool) -> (Self, JoinHandle<()>) {
-        let (jobs, mut rx) = mpsc::unbounded_channel::<WriteJob>();
+        let (jobs, mut rx) = mpsc::unbounded_channel::<(Instant, WriteJob)>();
+        let stats = Arc::new(RecorderStats::default());
+        let writer_stats = stats.clone();
         let task = tokio::spawn(async move {
+            let stats = writer_stats;
             let mut batch = Vec::with_capacity(MAX_JOBS_PER_TRANSACTION);
             while rx.recv_many(&mut batch, MAX_JOBS_PER_TRANSACTION).await > 0 {
-                if let Err(e) = write_batch(&pool, &batch).await {
-                    tracing::error!(error = ?e, jobs = batch.len(), "telemetry write failed");
+                let began = Instant::now();
+                match write_batch(&pool, &batch).await {
+                    Ok(()) => stats.committed(&batch, began),
+                    Err(e) => {
+                        stats.failed_transactions.fetch_add(1, Relaxed);
+                        tracing::error!(error = ?e, jobs = batch.len(), "telemetry write failed");
+                    }
                 }
                 batch.clear();
             }
         });
-        (Self { jobs }, task)
+        (Self { jobs, stats }, task)
     }
 
     pub fn send(&self, job: WriteJob) {
-        if self.jobs.send(job).is_err() {
+        // Counted before it is sent, so `queued - committed` is never negative.
+        self.stats.jobs_queued.fetch_add(1, Relaxed);
+        self.stats
+            .samples_queued
+            .fetch_add(samples_of(&job), Relaxed);
+        if self.jobs.send((Instant::now(), job)).is_err() {
             tracing::error!("telemetry writer has stopped; a job was dropped");
         }
     }
+
+    /// The writer's counters and latency histograms.
+    pub fn stats(&self) -> &Arc<RecorderStats> {
+        &self.stats
+    }
 }
 
-async fn write_batch(pool: &SqlitePool, jobs: &[WriteJob]) -> sqlx::Result<()> {
+impl RecorderStats {
+    fn committed(&self, batch: &[(Instant, WriteJob)], began: Instant) {
+        let now = Instant::now();
+        let mut samples = 0;
+        let mut bytes = 0;
+        {
+            let mut latency = self.job_latency_ns.lock().unwrap();
+            for (queued, job) in batch {
+                latency.saturating_record(now.duration_since(*queued).as_nanos() as u64);
+                samples += samples_of(job);
+                if let WriteJob::Chunk { data, .. } = job {
+                    bytes += data.len() as u64;
+                }
+            }
+        }
+        self.commit_ns
+            .lock()
+            .unwrap()
+            .saturating_record(now.duration_since(began).as_nanos() as u64);
+        self.transactions.fetch_add(1, Relaxed);
+        self.jobs_committed.fetch_add(batch.len() as u64, Relaxed);
+        self.samples_committed.fetch_add(samples, Relaxed);
+        self.chunk_bytes_committed.fetch_add(bytes, Relaxed);
+    }
+}
+
+async fn write_batch(pool: &SqlitePool, jobs: &[(Instant, WriteJob)]) -> sqlx::Result<()> {
     let mut tx = pool.begin().await?;
-    for job in jobs {
+    for (_, job) in jobs {
         match job {
             WriteJob::Chunk {
                 exercise_id,

@@ -5,6 +5,9 @@
 //! it kept at most [`MAX_MESSAGES_PER_S`] times a second. A client that falls
 //! behind the hub loses the oldest batches (`Lagged`), never slows the loop or
 //! the other clients.
+//!
+//! Client → server: `{"type":"heartbeat"}`. A therapist's or admin's heartbeats feed the
+//! deadman of the exercise their login started (see `DeviceHandle::heartbeat`).
 
 use std::fmt::Write;
 use std::sync::Arc;
@@ -21,6 +24,8 @@ use crate::realtime::{DeviceHandle, HubMessage};
 pub const DEFAULT_RATE_HZ: u32 = 50;
 /// Telemetry messages per second at most (contract: about 20).
 pub const MAX_MESSAGES_PER_S: u32 = 20;
+/// How early before its grid slot a message may go (half the pump's 20 ms batch interval).
+const EARLY: Duration = Duration::from_millis(10);
 
 /// Keeps samples at `rate_hz` of device time.
 #[derive(Debug)]
@@ -131,10 +136,18 @@ fn hub_text(msg: &HubMessage) -> Option<String> {
     Some(v.to_string())
 }
 
+/// `{"type":"heartbeat"}` (contract), with any whitespace or extra fields.
+fn is_heartbeat(text: &str) -> bool {
+    text.len() <= 1024
+        && serde_json::from_str::<serde_json::Value>(text)
+            .is_ok_and(|v| v.get("type").and_then(|t| t.as_str()) == Some("heartbeat"))
+}
+
 pub async fn serve(
     socket: WebSocket,
     device: Arc<DeviceHandle>,
     rate_hz: u32,
+    login: Option<String>,
     mut shutdown: watch::Receiver<bool>,
 ) {
     let (mut tx, mut rx) = socket.split();
@@ -142,7 +155,10 @@ pub async fn serve(
     let mut decimator = Decimator::new(rate_hz);
     let flush_every = Duration::from_secs(1) / MAX_MESSAGES_PER_S;
     let mut pending: Vec<Sample> = Vec::new();
-    let mut last_flush = Instant::now();
+    // Messages go out on a grid of `flush_every`, each up to `EARLY` before its slot: the
+    // pump hands over a batch every 20 ms, so waiting for the slot itself would add a whole
+    // batch interval (a message every 60 ms instead of 50). On average `MAX_MESSAGES_PER_S`.
+    let mut next_flush = Instant::now();
     let mut seq: u64 = 0;
 
     let hello = serde_json::json!({"type": "state", "state": device.state().as_str()}).to_string();
@@ -154,11 +170,16 @@ pub async fn serve(
             msg = hub.recv() => match msg {
                 Ok(HubMessage::Samples(batch)) => {
                     pending.extend(batch.iter().filter(|s| decimator.keep(s.t_s)).copied());
-                    if !pending.is_empty() && last_flush.elapsed() >= flush_every {
+                    let now = Instant::now();
+                    if !pending.is_empty() && now + EARLY >= next_flush {
                         seq += 1;
                         let text = telemetry_message(seq, &device, &pending);
                         pending.clear();
-                        last_flush = Instant::now();
+                        next_flush += flush_every;
+                        if next_flush + flush_every < now {
+                            // After a quiet spell (no samples), restart the grid from now.
+                            next_flush = now + flush_every;
+                        }
                         if tx.send(Message::Text(text.into())).await.is_err() {
                             return;
                         }
@@ -178,7 +199,13 @@ pub async fn serve(
             },
             incoming = rx.next() => match incoming {
                 Some(Ok(Message::Close(_))) | None | Some(Err(_)) => return,
-                // Heartbeats are accepted; the deadman that acts on them is a later step.
+                Some(Ok(Message::Text(text))) => {
+                    if let Some(login) = &login
+                        && is_heartbeat(&text)
+                    {
+                        device.heartbeat(login);
+                    }
+                }
                 Some(Ok(_)) => {}
             },
             _ = shutdown.changed() => {
