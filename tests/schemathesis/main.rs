@@ -46,7 +46,8 @@
 //! availability on the device model, the patient's prescription), `POST /sessions` (ids of
 //! patients and devices that do not exist), `PATCH /patients/{id}` (a prescription's minimum
 //! below its maximum), `POST /characterization/{experiment}` (which parameters apply depends
-//! on the experiment in the path), `GET /patients/{id}/progress|report` (`to` before `from`).
+//! on the experiment in the path), `GET /patients/{id}/progress|report` (`to` before `from`),
+//! `GET /devices/{id}/exercises` (a `patient_id` naming no patient: 422 naming the field).
 //! A plain GET of the telemetry WebSocket may be answered 426.
 //!
 //! **Bounded time.** 20 examples per operation: about a minute on two cores. The slow

@@ -1,5 +1,7 @@
-//! Optional real-time scheduling of the loop threads: `SCHED_FIFO` at a configured priority
-//! and pinning each loop to a core. Both need privileges a plain process usually lacks
+//! Real-time scheduling of the loop threads: always the smallest timer slack (Linux
+//! `PR_SET_TIMERSLACK`, 1 ns: the kernel's default lets a sleep end up to 50 µs late, to
+//! batch wake-ups, and needs no privilege to change for the calling thread); optionally
+//! `SCHED_FIFO` at a configured priority and pinning each loop to a core. Both need privileges a plain process usually lacks
 //! (`CAP_SYS_NICE` or an `rtprio` limit for FIFO); when refused, the loop runs at normal
 //! priority and says so once in the log — the deadline-based sleep keeps it on time on an
 //! idle machine either way (see `BENCHMARKS.md`).
@@ -20,6 +22,8 @@ pub struct RealtimeSettings {
 pub struct Applied {
     pub fifo: bool,
     pub core: Option<usize>,
+    /// The thread's timer slack is 1 ns (Linux; `false` elsewhere or when refused).
+    pub exact_timers: bool,
 }
 
 /// Applies `settings` to the calling thread (the loop thread, before its first tick), for
@@ -28,7 +32,16 @@ pub fn apply(settings: RealtimeSettings, index: usize, device: &str) -> Applied 
     let mut applied = Applied {
         fifo: false,
         core: None,
+        exact_timers: false,
     };
+    match set_exact_timers() {
+        Ok(()) => applied.exact_timers = true,
+        Err(e) => tracing::warn!(
+            device,
+            error = %e,
+            "timer slack not reduced: each sleep may end up to 50 µs late (the final spin absorbs it)"
+        ),
+    }
     if let Some(priority) = settings.fifo_priority {
         match set_fifo(priority.get()) {
             Ok(()) => {
@@ -68,6 +81,16 @@ pub fn apply(settings: RealtimeSettings, index: usize, device: &str) -> Applied 
     applied
 }
 
+#[cfg(target_os = "linux")]
+fn set_exact_timers() -> Result<(), String> {
+    rustix::thread::set_current_timer_slack(std::num::NonZeroU64::new(1)).map_err(|e| e.to_string())
+}
+
+#[cfg(not(target_os = "linux"))]
+fn set_exact_timers() -> Result<(), String> {
+    Err("timer slack is a Linux setting".into())
+}
+
 #[cfg(unix)]
 fn set_fifo(priority: u8) -> Result<(), String> {
     use thread_priority::unix::{
@@ -94,14 +117,26 @@ mod tests {
     use super::*;
 
     #[test]
-    fn defaults_change_nothing() {
-        let a = apply(RealtimeSettings::default(), 0, "test");
+    fn defaults_ask_for_no_privilege_and_reduce_the_timer_slack() {
+        // A thread of its own: the changed slack must not leak into the test runner.
+        let applied = std::thread::spawn(|| {
+            let applied = apply(RealtimeSettings::default(), 0, "test");
+            #[cfg(target_os = "linux")]
+            assert_eq!(
+                rustix::thread::current_timer_slack().expect("PR_GET_TIMERSLACK"),
+                1,
+                "the thread's timer slack, ns"
+            );
+            applied
+        })
+        .join()
+        .expect("no panic");
+        assert!(!applied.fifo);
+        assert_eq!(applied.core, None);
         assert_eq!(
-            a,
-            Applied {
-                fifo: false,
-                core: None
-            }
+            applied.exact_timers,
+            cfg!(target_os = "linux"),
+            "PR_SET_TIMERSLACK needs no privilege"
         );
     }
 

@@ -987,7 +987,8 @@ fn schemas() -> Value {
             "force_channels": {"type": "array", "items": {"type": "object", "properties": {"name": s, "unit": s}}}}},
         "LoopReport": {"type": "object", "required": ["rate_hz", "ticks", "overruns", "tick_compute_us", "period_error_us"], "properties": {
             "rate_hz": {"type": "integer"}, "ticks": {"type": "integer"}, "overruns": {"type": "integer"}, "dropped_messages": {"type": "integer"},
-            "tick_compute_us": {"$ref": "#/components/schemas/Percentiles"}, "period_error_us": {"$ref": "#/components/schemas/Percentiles"}}},
+            "tick_compute_us": {"$ref": "#/components/schemas/Percentiles"}, "period_error_us": {"$ref": "#/components/schemas/Percentiles"},
+            "epoch_unix_ns": {"type": "integer", "minimum": 0, "description": "wall-clock time of the loop's epoch, ns since the Unix epoch: a sample's wall time is epoch_unix_ns + t_s·10⁹"}}},
         "Percentiles": {"type": "object", "required": ["p50", "p99", "max"], "properties": {"p50": num, "p99": num, "max": num}},
         "NewPatient": {"type": "object", "required": ["display_name", "affected_side"], "properties": {
             "display_name": {"type": "string", "minLength": 1, "maxLength": 100, "pattern": NOT_BLANK,
