@@ -83,6 +83,7 @@ fn the_running_loop_thread_never_allocates() {
         shutdown: shutdown.clone(),
         faults: Some(switch),
         spin_ns: loop_thread::SPIN_NORMAL_NS,
+        phase: loop_thread::phase_for(0),
     };
     let loop_thread = std::thread::spawn(move || {
         TRACKED.with(|t| t.set(true));

@@ -157,6 +157,12 @@ pub fn cpu_rows(cpu: &CpuUsage, rows: &mut Vec<Row>) {
             fmt_num(cpu.process_cores)
         ),
     ));
+    if let (Some(other), Some(steal)) = (cpu.other_processes_cores, cpu.steal_percent) {
+        rows.push(Row::new(
+            "machine: other processes, hypervisor steal",
+            format!("{} cores, {} % of CPU time", fmt_num(other), fmt_num(steal)),
+        ));
+    }
 }
 
 pub fn ws_rows(ws: &serde_json::Value, rows: &mut Vec<Row>, latency_target: bool) {

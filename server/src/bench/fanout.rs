@@ -113,9 +113,9 @@ async fn measure(
     cpu_rows(&cpu, &mut rows);
     let notes = vec![
         "latency: each sample's arrival (client wall clock) minus its loop time (epoch_unix_ns from \
-         GET /devices/{id}/loop + t_s); includes the pump's 20 ms drain interval and the WebSocket \
-         batching (at most 20 messages/s, so a frame carries 2–3 samples and its oldest has waited \
-         up to ~60 ms); newest_sample_latency_ms is the freshest sample of each frame"
+         GET /devices/{id}/loop + t_s); includes the pump's 5 ms drain interval and the WebSocket \
+         batching (about 20 messages/s, so a frame carries 2–3 samples and its oldest has waited \
+         up to 40 ms); newest_sample_latency_ms is the freshest sample of each frame"
             .to_owned(),
         "missed samples: decimation slots (1/50 s) without a sample, from gaps in t_s; seq gaps: \
          telemetry messages lost between server and client"

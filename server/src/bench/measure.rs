@@ -252,6 +252,22 @@ pub struct CpuSample {
     process_ns: u64,
     /// `schedstat` (ns run time, precise) or `stat` (utime + stime, 10 ms ticks).
     source: &'static str,
+    /// The machine's `cpu` line of `/proc/stat`: (busy, steal, total) in clock ticks.
+    machine: Option<(u64, u64, u64)>,
+}
+
+/// `(busy, steal, total)` clock ticks of all CPUs from `/proc/stat`'s first line (user nice
+/// system idle iowait irq softirq steal …): busy excludes idle, iowait and steal.
+fn machine_ticks(stat: &str) -> Option<(u64, u64, u64)> {
+    let line = stat.lines().next()?.strip_prefix("cpu ")?;
+    let f: Vec<u64> = line
+        .split_whitespace()
+        .take(8)
+        .map(|x| x.parse().ok())
+        .collect::<Option<_>>()?;
+    let [user, nice, system, idle, iowait, irq, softirq, steal] = f.try_into().ok()?;
+    let busy = user + nice + system + irq + softirq;
+    Some((busy, steal, busy + idle + iowait + steal))
 }
 
 /// Linux reports utime/stime in clock ticks of `sysconf(_SC_CLK_TCK)`, 100 Hz on every
@@ -328,6 +344,9 @@ impl CpuSample {
             fifo_loops,
             process_ns,
             source,
+            machine: std::fs::read_to_string("/proc/stat")
+                .ok()
+                .and_then(|s| machine_ticks(&s)),
         }
     }
 }
@@ -352,6 +371,13 @@ pub struct CpuUsage {
     pub load_generator_cores: f64,
     /// utime + stime of the whole process (10 ms resolution), cores.
     pub process_cores: f64,
+    /// What other processes on the machine used meanwhile (all CPUs' busy time minus this
+    /// process's), cores: other engineers' builds on a shared machine.
+    pub other_processes_cores: Option<f64>,
+    /// Share of the machine's CPU time the hypervisor gave to other guests (`steal`), %:
+    /// time in which no thread of this machine ran, whatever its priority — the loops'
+    /// stalls that `SCHED_FIFO` cannot prevent.
+    pub steal_percent: Option<f64>,
 }
 
 impl CpuUsage {
@@ -393,7 +419,31 @@ impl CpuUsage {
             server_cores: cores(server),
             load_generator_cores: cores(other),
             process_cores: cores(b.process_ns.saturating_sub(a.process_ns)),
+            other_processes_cores: a.machine.zip(b.machine).map(|(m0, m1)| {
+                let busy_s = m1.0.saturating_sub(m0.0) as f64 * CLOCK_TICK_NS as f64 / 1e9;
+                let process_s = b.process_ns.saturating_sub(a.process_ns) as f64 / 1e9;
+                round3(((busy_s - process_s) / window_s).max(0.0))
+            }),
+            steal_percent: a.machine.zip(b.machine).map(|(m0, m1)| {
+                let total = m1.2.saturating_sub(m0.2).max(1) as f64;
+                round3(100.0 * m1.1.saturating_sub(m0.1) as f64 / total)
+            }),
         }
+    }
+}
+
+#[cfg(test)]
+mod machine_tests {
+    use super::machine_ticks;
+
+    #[test]
+    fn the_cpu_line_splits_into_busy_steal_and_total() {
+        let stat = "cpu  276999 77 29089 49787 1876 0 812 23768 0 0\ncpu0 1 2 3 4 5 6 7 8 0 0\n";
+        let (busy, steal, total) = machine_ticks(stat).expect("a cpu line");
+        assert_eq!(busy, 276_999 + 77 + 29_089 + 812);
+        assert_eq!(steal, 23_768);
+        assert_eq!(total, busy + 49_787 + 1_876 + 23_768);
+        assert_eq!(machine_ticks("intr 1 2 3"), None);
     }
 }
 

@@ -165,6 +165,7 @@ impl DeviceHandle {
             shutdown,
             faults,
             spin_ns: loop_thread::SPIN_NORMAL_NS,
+            phase: loop_thread::phase_for(index),
         };
         let loop_id = id.clone();
         let thread = std::thread::Builder::new()

@@ -60,6 +60,38 @@ pub struct LoopParts<H: Hardware> {
     /// and a short spin suffices ([`SPIN_FIFO_NS`]); on the normal scheduler
     /// [`SPIN_NORMAL_NS`].
     pub spin_ns: u32,
+    /// Where in each period this loop's deadlines fall ([`phase_for`]): loops of several
+    /// devices spread over the period instead of all waking at once on a small server.
+    pub phase: Duration,
+}
+
+/// The deadline phase of the `index`-th device's loop: `index · φ⁻¹` of a period, modulo
+/// one period (φ the golden ratio), which keeps any number of loops well apart — the first
+/// 16 all at least 1/30 of a period (34 µs) from their nearest neighbour.
+pub fn phase_for(index: usize) -> Duration {
+    const INVERSE_GOLDEN_RATIO: f64 = 0.618_033_988_749_895;
+    let fraction = (index as f64 * INVERSE_GOLDEN_RATIO).fract();
+    PERIOD.mul_f64(fraction)
+}
+
+/// The instant all loops' deadline grids count from (the first loop's start), so that
+/// their phases are relative to one another.
+fn schedule_origin() -> Instant {
+    static ORIGIN: std::sync::OnceLock<Instant> = std::sync::OnceLock::new();
+    *ORIGIN.get_or_init(Instant::now)
+}
+
+/// The first deadline at or after `now` on the grid `origin + phase + k·PERIOD`.
+fn first_deadline(origin: Instant, phase: Duration, now: Instant) -> Instant {
+    let start = origin + phase;
+    if now <= start {
+        return start;
+    }
+    let periods = now
+        .duration_since(start)
+        .as_nanos()
+        .div_ceil(PERIOD.as_nanos());
+    start + PERIOD * u32::try_from(periods).unwrap_or(u32::MAX)
 }
 
 /// Spin before a deadline on SCHED_FIFO, ns: its wake-up latency is tens of µs.
@@ -176,6 +208,7 @@ pub fn run<H: Hardware>(parts: LoopParts<H>) {
         shutdown,
         faults,
         spin_ns,
+        phase,
     } = parts;
     stats
         .rate_hz
@@ -186,7 +219,9 @@ pub fn run<H: Hardware>(parts: LoopParts<H>) {
     let mut tick_events = TickEvents::new();
     let mut window = Window::new();
 
-    let epoch = Instant::now();
+    // Device time starts at the loop's first deadline (on its phase of the shared grid).
+    let epoch = first_deadline(schedule_origin(), phase, Instant::now());
+    sleeper.sleep(epoch.saturating_duration_since(Instant::now()));
     let epoch_unix_ns = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_nanos() as u64);
@@ -288,5 +323,39 @@ pub fn run<H: Hardware>(parts: LoopParts<H>) {
         } else {
             sleeper.sleep(deadline - now);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn phases_stay_within_a_period_and_sixteen_loops_stay_apart() {
+        let mut phases: Vec<u128> = (0..16).map(|i| phase_for(i).as_nanos()).collect();
+        assert_eq!(phases[0], 0);
+        assert!(phases.iter().all(|&p| p < PERIOD.as_nanos()));
+        phases.sort_unstable();
+        let mut gaps: Vec<u128> = phases.windows(2).map(|w| w[1] - w[0]).collect();
+        gaps.push(PERIOD.as_nanos() + phases[0] - phases[15]);
+        let smallest = *gaps.iter().min().unwrap();
+        assert!(
+            smallest >= PERIOD.as_nanos() / 30,
+            "the closest two of 16 loops are {smallest} ns apart"
+        );
+    }
+
+    #[test]
+    fn the_first_deadline_is_the_next_point_of_the_grid() {
+        let origin = Instant::now();
+        let phase = Duration::from_micros(300);
+        assert_eq!(first_deadline(origin, phase, origin), origin + phase);
+        let now = origin + Duration::from_micros(2_450);
+        assert_eq!(
+            first_deadline(origin, phase, now),
+            origin + Duration::from_micros(3_300)
+        );
+        let on_grid = origin + Duration::from_micros(1_300);
+        assert_eq!(first_deadline(origin, phase, on_grid), on_grid);
     }
 }

@@ -14,8 +14,10 @@ use super::recorder::{Recorder, WriteJob};
 use crate::realtime::{DeviceHandle, HubMessage, LoopMessage, RecordingSpec};
 use crate::time_fmt::now_rfc3339;
 
-/// How often the ring is drained; also the WebSocket batching granularity.
-const DRAIN_INTERVAL: Duration = Duration::from_millis(20);
+/// How often the ring is drained: the longest a sample waits before WebSocket clients see
+/// it (they batch further, to about 20 messages a second: `ws.rs`). 5 ms keeps that wait
+/// small beside the batching; 200 wake-ups a second per device cost little.
+pub const DRAIN_INTERVAL: Duration = Duration::from_millis(5);
 /// Samples per stored chunk: a quarter of a second at 1 kHz.
 pub const CHUNK_SAMPLES: usize = 250;
 

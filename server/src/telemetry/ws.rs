@@ -24,7 +24,9 @@ use crate::realtime::{DeviceHandle, HubMessage};
 pub const DEFAULT_RATE_HZ: u32 = 50;
 /// Telemetry messages per second at most (contract: about 20).
 pub const MAX_MESSAGES_PER_S: u32 = 20;
-/// How early before its grid slot a message may go (half the pump's 20 ms batch interval).
+/// How early before its grid slot a message may go: kept samples come on their own grid
+/// (every 20 ms at 50 Hz), so without it a sample landing just before a slot would wait a
+/// whole sample interval. The average stays `MAX_MESSAGES_PER_S`.
 const EARLY: Duration = Duration::from_millis(10);
 
 /// Keeps samples at `rate_hz` of device time.
@@ -155,9 +157,11 @@ pub async fn serve(
     let mut decimator = Decimator::new(rate_hz);
     let flush_every = Duration::from_secs(1) / MAX_MESSAGES_PER_S;
     let mut pending: Vec<Sample> = Vec::new();
-    // Messages go out on a grid of `flush_every`, each up to `EARLY` before its slot: the
-    // pump hands over a batch every 20 ms, so waiting for the slot itself would add a whole
-    // batch interval (a message every 60 ms instead of 50). On average `MAX_MESSAGES_PER_S`.
+    // Messages go out on a grid of `flush_every`, each up to `EARLY` before its slot, and only
+    // when a batch has just added a kept sample: the message then ends with a fresh sample,
+    // and its oldest is at most one grid step older (at 50 Hz: 40 ms, messages of 3 and 2
+    // samples alternating). Flushing at the slot itself would send samples that waited for
+    // it. On average `MAX_MESSAGES_PER_S`.
     let mut next_flush = Instant::now();
     let mut seq: u64 = 0;
 
@@ -169,9 +173,10 @@ pub async fn serve(
         tokio::select! {
             msg = hub.recv() => match msg {
                 Ok(HubMessage::Samples(batch)) => {
+                    let before = pending.len();
                     pending.extend(batch.iter().filter(|s| decimator.keep(s.t_s)).copied());
                     let now = Instant::now();
-                    if !pending.is_empty() && now + EARLY >= next_flush {
+                    if pending.len() > before && now + EARLY >= next_flush {
                         seq += 1;
                         let text = telemetry_message(seq, &device, &pending);
                         pending.clear();
