@@ -13,7 +13,7 @@ use exoarm_control::kinematics::rrp3::{self, Rrp3Geometry, TaskPose};
 use exoarm_control::metrics::MetricsAccumulator;
 use exoarm_control::patient::PatientParams;
 use exoarm_control::sim::{AssistOnArmSim, simulated_patient_hardware};
-use exoarm_control::{Command, DeviceRuntime};
+use exoarm_control::{Command, DeviceRuntime, DeviceState};
 
 /// Hardware that reports the same frame (with a force reading that changes in the last bit,
 /// so the supervisor does not take it for a frozen sensor): isolates the runtime's own cost.
@@ -73,13 +73,15 @@ fn full_tick(c: &mut Criterion) {
     let patient = PatientParams::preset("mild_hemiparesis").unwrap();
     let hardware = simulated_patient_hardware(&description, patient, 1);
     let mut metrics = MetricsAccumulator::for_token(&description, &plan, 1);
-    let mut rt = DeviceRuntime::new(description, hardware);
+    let mut rt = DeviceRuntime::new(description.clone(), hardware);
     let mut t = 0.0;
     for _ in 0..600 {
         rt.tick(t, &mut |_| {});
         t += 1e-3;
     }
-    rt.command(1, Command::Start { token: 1, plan }, &mut |_| {});
+    let mut token = 1;
+    rt.command(1, Command::Start { token, plan }, &mut |_| {});
+    let (mut ticks, mut not_running) = (0u64, 0u64);
     c.bench_function(
         "assiston_full_tick (plant + patient + controller + supervisor + metrics)",
         |b| {
@@ -89,11 +91,26 @@ fn full_tick(c: &mut Criterion) {
                     black_box(e);
                 });
                 metrics.push(&s);
+                ticks += 1;
+                if s.state != DeviceState::Running {
+                    not_running += 1;
+                    // The 200 repetitions (800 s of exercise) can end within one run of the
+                    // benchmark at a few µs per tick: start the plan again once the device is
+                    // back at rest, so that (nearly) every measured tick is a running one.
+                    if s.state == DeviceState::Idle {
+                        token += 1;
+                        rt.command(token, Command::Start { token, plan }, &mut |_| {});
+                        metrics = MetricsAccumulator::for_token(&description, &plan, token);
+                    }
+                }
                 black_box(s)
             })
         },
     );
-    assert_eq!(rt.state(), exoarm_control::runtime::DeviceState::Running);
+    assert!(
+        not_running * 100 <= ticks,
+        "{not_running} of {ticks} measured ticks were not running an exercise"
+    );
 }
 
 fn bench(c: &mut Criterion) {

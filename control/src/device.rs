@@ -32,6 +32,14 @@ impl DeviceModel {
         }
     }
 
+    /// The model's force/torque channels (`DeviceDescription::force_channels`).
+    pub fn force_channels(self) -> &'static [ForceChannelSpec] {
+        match self {
+            DeviceModel::AssistOnArm => &ASSISTON_FORCES,
+            DeviceModel::Overconstrained5Dof => &OC5_FORCES,
+        }
+    }
+
     /// Inverse of [`DeviceModel::as_str`].
     pub fn parse(s: &str) -> Option<Self> {
         Self::ALL.into_iter().find(|m| m.as_str() == s)
@@ -82,6 +90,10 @@ pub struct ForceChannelSpec {
     /// Magnitude at which the channel saturates, in `unit`: a reading there no longer says
     /// what the true value is (the supervisor stops). Motor channels: the drive's peak torque.
     pub full_scale: f64,
+    /// Smallest step the channel reports, in `unit` (its ADC's LSB): every reading is a whole
+    /// multiple of it (`sim::adc::quantise`). F/T sensors: the precision 000 gives; motor
+    /// channels: [`drive_torque_resolution`] of their peak.
+    pub resolution: f64,
 }
 
 /// Full scale of the 3RRP end-effector F/T sensor's forces, N. 000 gives its precision
@@ -94,6 +106,19 @@ pub const RRP3_FT_FULL_SCALE_NM: f64 = 72.8;
 /// Full scale of the handle torque sensor, N·m (assumed: the healthy wrist produces up to
 /// about 10 N·m in flexion; 000 gives the precision, 2.65 mN·m, only).
 pub const HANDLE_FULL_SCALE_NM: f64 = 12.0;
+/// Resolution of the F/T sensors' forces (3RRP end effector), N: their precision, 0.1 N
+/// (000 §3, device-facts "Force/torque sensors").
+pub const FT_RESOLUTION_N: f64 = 0.1;
+/// Resolution of the F/T sensors' torques (3RRP end effector and handle), N·m: their precision,
+/// 0.00265 N·m (000 §3, device-facts "Force/torque sensors").
+pub const FT_RESOLUTION_NM: f64 = 0.00265;
+
+/// Resolution of a drive-reported torque whose peak is `peak`: assumed a signed 16-bit reading
+/// over ±peak (an LSB of peak / 32768), as drives report torque (e.g. CiA 402's INT16 torque
+/// actual value); neither thesis prints the drives' reporting format.
+pub const fn drive_torque_resolution(peak: f64) -> f64 {
+    peak / 32768.0
+}
 
 /// Every kinematic parameter in use (serialised under `"geometry"` of `GET /devices/{id}`).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -399,31 +424,37 @@ static ASSISTON_FORCES: [ForceChannelSpec; 9] = [
         name: "ee_fx_n",
         unit: "n",
         full_scale: RRP3_FT_FULL_SCALE_N,
+        resolution: FT_RESOLUTION_N,
     },
     ForceChannelSpec {
         name: "ee_fz_n",
         unit: "n",
         full_scale: RRP3_FT_FULL_SCALE_N,
+        resolution: FT_RESOLUTION_N,
     },
     ForceChannelSpec {
         name: "ee_ty_nm",
         unit: "nm",
         full_scale: RRP3_FT_FULL_SCALE_NM,
+        resolution: FT_RESOLUTION_NM,
     },
     ForceChannelSpec {
         name: "motor_q1_nm",
         unit: "nm",
         full_scale: 638.0 / 3.0,
+        resolution: drive_torque_resolution(638.0 / 3.0),
     },
     ForceChannelSpec {
         name: "motor_q2_nm",
         unit: "nm",
         full_scale: 638.0 / 3.0,
+        resolution: drive_torque_resolution(638.0 / 3.0),
     },
     ForceChannelSpec {
         name: "motor_q3_nm",
         unit: "nm",
         full_scale: 638.0 / 3.0,
+        resolution: drive_torque_resolution(638.0 / 3.0),
     },
     // Torque sensor in the handle (000 §3: force/torque sensing at the 3RRP end effector and
     // the handle): what the hand applies about the forearm–wrist module's axes.
@@ -431,16 +462,19 @@ static ASSISTON_FORCES: [ForceChannelSpec; 9] = [
         name: "handle_pronation_nm",
         unit: "nm",
         full_scale: HANDLE_FULL_SCALE_NM,
+        resolution: FT_RESOLUTION_NM,
     },
     ForceChannelSpec {
         name: "handle_wrist_flexion_nm",
         unit: "nm",
         full_scale: HANDLE_FULL_SCALE_NM,
+        resolution: FT_RESOLUTION_NM,
     },
     ForceChannelSpec {
         name: "handle_wrist_deviation_nm",
         unit: "nm",
         full_scale: HANDLE_FULL_SCALE_NM,
+        resolution: FT_RESOLUTION_NM,
     },
 ];
 
@@ -574,26 +608,31 @@ static OC5_FORCES: [ForceChannelSpec; 5] = [
         name: "motor_shoulder_flexion_nm",
         unit: "nm",
         full_scale: 60.0,
+        resolution: drive_torque_resolution(60.0),
     },
     ForceChannelSpec {
         name: "motor_shoulder_abduction_nm",
         unit: "nm",
         full_scale: 60.0,
+        resolution: drive_torque_resolution(60.0),
     },
     ForceChannelSpec {
         name: "motor_ie_rotation_nm",
         unit: "nm",
         full_scale: 60.0,
+        resolution: drive_torque_resolution(60.0),
     },
     ForceChannelSpec {
         name: "motor_elbow_nm",
         unit: "nm",
         full_scale: 60.0,
+        resolution: drive_torque_resolution(60.0),
     },
     ForceChannelSpec {
         name: "motor_pronation_nm",
         unit: "nm",
         full_scale: 60.0,
+        resolution: drive_torque_resolution(60.0),
     },
 ];
 
@@ -659,7 +698,7 @@ impl DeviceDescription {
                 Self {
                     model,
                     dofs: &ASSISTON_DOFS,
-                    force_channels: &ASSISTON_FORCES,
+                    force_channels: model.force_channels(),
                     geometry: Geometry {
                         rrp3: Some(Rrp3Geometry::default()),
                         oc5: None,
@@ -698,7 +737,7 @@ impl DeviceDescription {
                 Self {
                     model,
                     dofs: &OC5_DOFS,
-                    force_channels: &OC5_FORCES,
+                    force_channels: model.force_channels(),
                     geometry: Geometry {
                         rrp3: None,
                         oc5: Some(Oc5Geometry::default()),

@@ -4,7 +4,7 @@
 #![allow(clippy::needless_range_loop)] // DoF and axis indices run over several arrays
 
 use exoarm_control::MAX_DOFS;
-use exoarm_control::device::assiston;
+use exoarm_control::device::{DeviceModel, assiston};
 use exoarm_control::hardware::{ActuatorCommand, Hardware, SensorFrame};
 use exoarm_control::kinematics::rrp3::{self, TaskPose};
 use exoarm_control::sim::{
@@ -13,6 +13,12 @@ use exoarm_control::sim::{
 use nalgebra::Vector3;
 
 const H: f64 = 1e-3;
+
+/// What force channel `channel` reports for `value`: whole steps of its resolution.
+fn reported(channel: usize, value: f64) -> f64 {
+    let spec = DeviceModel::AssistOnArm.force_channels()[channel];
+    exoarm_control::sim::adc::quantise(value, spec.resolution)
+}
 
 /// Constant generalized forces plus optional springs toward targets.
 #[derive(Clone, Copy)]
@@ -388,7 +394,10 @@ fn estop_zeroes_motor_torque_in_the_same_write_and_leaves_the_joints_limp() {
     sim.write(0.0, &cmd);
     sim.read(0.01, &mut f);
     assert!(sim.motor_torque_nm()[assiston::ABDUCTION] == 10.0);
-    assert!(f.force[assiston::MOTOR_Q1] == 5.0);
+    assert_eq!(
+        f.force[assiston::MOTOR_Q1],
+        reported(assiston::MOTOR_Q1, 5.0)
+    );
     sim.write(0.01, &ActuatorCommand::DISABLED);
     assert!(sim.motor_torque_nm().iter().all(|t| *t == 0.0));
     assert_eq!(sim.applied_torque_nm(), [0.0; 3]);
@@ -542,7 +551,10 @@ fn peak_torque_saturates() {
     );
     sim.read(H, &mut f);
     assert!((f.force[assiston::MOTOR_Q1] - 638.0 / 3.0).abs() < 1e-9);
-    assert!((f.force[assiston::MOTOR_Q1 + 1] + 1.0).abs() < 1e-12);
+    assert_eq!(
+        f.force[assiston::MOTOR_Q1 + 1],
+        reported(assiston::MOTOR_Q1 + 1, -1.0)
+    );
     let m = sim.motor_torque_nm();
     assert_eq!(m[assiston::ABDUCTION], -338.0);
     assert_eq!(m[assiston::IE_ROTATION], 100.0);

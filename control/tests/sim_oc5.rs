@@ -149,7 +149,15 @@ fn torque_step_gives_the_acceleration_of_the_mass_matrix() {
             ((a - expected) / expected).abs() < 0.01,
             "DoF {j}: {a} vs {expected} rad/s²"
         );
-        assert!((f.force[j] - 1.0).abs() < 1e-9, "applied {}", f.force[j]);
+        // The drive reports the applied 1 N·m in whole steps of its resolution.
+        let lsb =
+            exoarm_control::device::DeviceModel::Overconstrained5Dof.force_channels()[j].resolution;
+        assert_eq!(
+            f.force[j],
+            exoarm_control::sim::adc::quantise(1.0, lsb),
+            "applied {}",
+            f.force[j]
+        );
     }
     // Every DoF has a positive, bounded inertia.
     for j in 0..5 {

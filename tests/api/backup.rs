@@ -100,20 +100,24 @@ async fn a_backup_taken_while_an_exercise_records_restores_into_a_working_server
         .unwrap()
         .to_owned();
     let patient = body(client.get(&format!("/api/v1/patients/{patient_id}")).await).await;
-    let r = client.start_exercise(&session, &circle(0.01, 4.0)).await;
+    let r = client.start_exercise(&session, &circle(0.01, 6.0)).await;
     assert_eq!(r.status(), StatusCode::CREATED);
     let eid = body(r).await["id"].as_str().unwrap().to_owned();
-    tokio::time::sleep(Duration::from_millis(600)).await;
+    // Until the first chunk (a second of samples) is stored.
+    let waited = std::time::Instant::now();
+    while live_samples(&app.pool, &eid).await == 0 && waited.elapsed() < Duration::from_secs(5) {
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
 
-    // The backup, while the exercise records: a few pages a step with pauses, so the
-    // recorder commits chunks between the steps.
+    // The backup, while the exercise records: a few pages a step with pauses, longer in all
+    // than a chunk, so the recorder commits chunks between the steps.
     let live = database_file(&app.pool).await;
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("clinic-backup.db");
     let samples_before = live_samples(&app.pool, &eid).await;
     let options = BackupOptions {
-        pages_per_step: 4,
-        pause_between_steps: Duration::from_millis(40),
+        pages_per_step: 2,
+        pause_between_steps: Duration::from_millis(100),
         ..BackupOptions::default()
     };
     let report = backup(&live, &file, &options).await.expect("the backup");

@@ -5,9 +5,9 @@
 //! every telemetry sample committed before a kill reads back (the CSV parses, `t_s` strictly
 //! increases, no partial row, as many rows as the stored chunks hold, and earlier exercises
 //! keep exactly what they had); `PRAGMA integrity_check` is `ok`; the device is idle and
-//! still. The pump stores a chunk every 250 samples (`telemetry::pump::CHUNK_SAMPLES`, a
-//! quarter of a second at 1 kHz) and the recorder commits it at once, so a run shorter than
-//! that may legitimately leave no sample: only runs of 400 ms or more must have some.
+//! still. The pump stores a chunk every 1000 samples (`telemetry::pump::CHUNK_SAMPLES`, a
+//! second at 1 kHz) and the recorder commits it at once, so a run shorter than that may
+//! legitimately leave no sample: only runs of 1400 ms or more must have some.
 //!
 //! `EXOARM_CRASH_ITERATIONS` (default 20) and `EXOARM_CRASH_SEED` (default: the clock,
 //! printed) reproduce a run.
@@ -27,8 +27,8 @@ use crate::exercises::circle;
 use crate::helpers::{Client, PASSWORD, body};
 
 const USERNAME: &str = "crash-therapist";
-/// Runs at least this long must have stored samples (a chunk is 250 ms of samples).
-const MUST_STORE_AFTER_MS: u64 = 400;
+/// Runs at least this long must have stored samples (a chunk is 1000 ms of samples).
+const MUST_STORE_AFTER_MS: u64 = 1400;
 /// "Still": every DoF moves less than this in 100 ms (the killed exercise's circle, 10 mm at
 /// 0.5 Hz, moves the GH centre 3 mm in 100 ms).
 const STILL_M: f64 = 0.0005;
@@ -149,7 +149,8 @@ async fn run(iterations: u64, seed: u64, database: &Path, log: &Path) -> anyhow:
         let session = body(r).await["id"].as_str().unwrap().to_owned();
         let (exercise, refused) = start_exercise(&client, &session).await?;
         let running = Instant::now();
-        let planned_ms = rng.between(200, 1200);
+        // Up to two chunks and a bit: runs that stored none, one or two chunks.
+        let planned_ms = rng.between(200, 2400);
         tokio::time::sleep(Duration::from_millis(planned_ms)).await;
         let s = client.session(&session).await;
         ensure!(

@@ -23,6 +23,14 @@ use super::KinematicsError;
 /// Prong directions of the end effector relative to `theta` (kinematics.md §1).
 pub const PRONG_ANGLES_RAD: [f64; 3] = [PI / 3.0, PI, -PI / 3.0];
 
+/// `(sin, cos)` of [`PRONG_ANGLES_RAD`], the values `f64::sin_cos` gives (a test checks them
+/// bit for bit): the forward kinematics used to evaluate them on every call.
+const PRONG_SIN_COS: [(f64, f64); 3] = [
+    (0.8660254037844386, 0.5000000000000001),
+    (1.2246467991473532e-16, -1.0),
+    (-0.8660254037844386, 0.5000000000000001),
+];
+
 /// Arm angles at the home pose, on the branch used for reporting (000 §2.3.1, "homing position").
 pub const HOME_Q_RAD: [f64; 3] = [PI / 3.0, PI, 5.0 * PI / 3.0];
 
@@ -102,9 +110,22 @@ pub struct Rrp3Joints {
 }
 
 /// Wraps an angle to `(-pi, pi]`.
+#[inline]
 pub fn wrap_pi(angle_rad: f64) -> f64 {
-    let r = angle_rad.rem_euclid(2.0 * PI);
-    if r > PI { r - 2.0 * PI } else { r }
+    const TWO_PI: f64 = 2.0 * PI;
+    // `rem_euclid` is `fmod` (a slow software routine) plus a shift of negative results; for
+    // `|angle| < 2π` — every call in the tick — `angle % 2π == angle` exactly, so the shift
+    // alone gives the same bits without the `fmod`.
+    let r = if angle_rad.abs() < TWO_PI {
+        if angle_rad < 0.0 {
+            angle_rad + TWO_PI
+        } else {
+            angle_rad
+        }
+    } else {
+        angle_rad.rem_euclid(TWO_PI)
+    };
+    if r > PI { r - TWO_PI } else { r }
 }
 
 fn check_geometry(geometry: &Rrp3Geometry) -> Result<(), KinematicsError> {
@@ -176,14 +197,47 @@ pub fn inverse_reachable(
     geometry: &Rrp3Geometry,
     pose: &TaskPose,
 ) -> Result<Rrp3Joints, KinematicsError> {
+    solve_arms(geometry, pose).map(|(joints, _)| joints)
+}
+
+/// Intermediate terms of the closed-form inverse kinematics of one arm at a pose
+/// (kinematics.md §1): prong direction `d = (cos a, sin a)`, normal `n = (sin a, −cos a)`.
+/// Kept so that the simulator's dynamics at the same pose need no trigonometry of their own.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct ArmTerms {
+    /// Prong angle `a_i = theta + phi_i`, rad.
+    pub(crate) a_rad: f64,
+    /// `sin a_i`.
+    pub(crate) sin_a: f64,
+    /// `cos a_i`.
+    pub(crate) cos_a: f64,
+    /// `K_i = S · n_i`, m.
+    pub(crate) k_m: f64,
+    /// `S · d_i`, m.
+    pub(crate) sd_m: f64,
+}
+
+/// [`inverse_reachable`] with each arm's intermediate terms.
+fn solve_arms(
+    geometry: &Rrp3Geometry,
+    pose: &TaskPose,
+) -> Result<(Rrp3Joints, [ArmTerms; 3]), KinematicsError> {
     check_geometry(geometry)?;
     check_pose_finite(pose)?;
     let mut q_rad = [0.0; 3];
     let mut s_m = [0.0; 3];
+    let mut arms = [ArmTerms {
+        a_rad: 0.0,
+        sin_a: 0.0,
+        cos_a: 0.0,
+        k_m: 0.0,
+        sd_m: 0.0,
+    }; 3];
+    let prongs = prong_sin_cos(pose.theta_rad);
     for i in 0..3 {
         let l = geometry.arm_lengths_m[i];
         let a = pose.theta_rad + PRONG_ANGLES_RAD[i];
-        let (sin_a, cos_a) = a.sin_cos();
+        let (sin_a, cos_a) = prongs[i];
         // d = (cos a, sin a) along the prong, n = (sin a, -cos a) normal to it.
         let k = pose.x_m * sin_a - pose.z_m * cos_a; // K_i = S · n_i
         if k.abs() >= l {
@@ -192,14 +246,60 @@ pub fn inverse_reachable(
         let along = (l * l - k * k).sqrt();
         let tip_x = k * sin_a + along * cos_a;
         let tip_z = -k * cos_a + along * sin_a;
-        let s = along - (pose.x_m * cos_a + pose.z_m * sin_a);
+        let sd = pose.x_m * cos_a + pose.z_m * sin_a; // S · d_i
+        let s = along - sd;
         if s <= MIN_SLIDER_FRACTION * l {
             return Err(KinematicsError::Unreachable { arm: i });
         }
         q_rad[i] = HOME_Q_RAD[i] + wrap_pi(tip_z.atan2(tip_x) - HOME_Q_RAD[i]);
         s_m[i] = s;
+        arms[i] = ArmTerms {
+            a_rad: a,
+            sin_a,
+            cos_a,
+            k_m: k,
+            sd_m: sd,
+        };
     }
-    Ok(Rrp3Joints { q_rad, s_m })
+    Ok((Rrp3Joints { q_rad, s_m }, arms))
+}
+
+/// [`inverse_reachable`] and [`inverse_jacobian_at`] in one pass (bit-identical to calling
+/// both: the closure matrices reuse the inverse kinematics' `sin a_i`, `cos a_i`), with the
+/// arms' intermediate terms. The outer error is the inverse kinematics'; the inner one the
+/// Jacobian's (a pose can be reachable and singular).
+#[allow(clippy::type_complexity)]
+pub(crate) fn inverse_with_inverse_jacobian(
+    geometry: &Rrp3Geometry,
+    pose: &TaskPose,
+) -> Result<
+    (
+        Rrp3Joints,
+        [ArmTerms; 3],
+        Result<Matrix3<f64>, KinematicsError>,
+    ),
+    KinematicsError,
+> {
+    let (joints, arms) = solve_arms(geometry, pose)?;
+    let mut a = Matrix3::zeros();
+    let mut b = Vector3::zeros();
+    for i in 0..3 {
+        let t = &arms[i];
+        a[(i, 0)] = t.sin_a;
+        a[(i, 1)] = -t.cos_a;
+        a[(i, 2)] = -joints.s_m[i];
+        b[i] = -geometry.arm_lengths_m[i] * (joints.q_rad[i] - t.a_rad).cos();
+    }
+    let j_inv = check_singular(geometry, &a, &b).map(|()| {
+        let mut j_inv = a;
+        for i in 0..3 {
+            for c in 0..3 {
+                j_inv[(i, c)] /= b[i];
+            }
+        }
+        j_inv
+    });
+    Ok((joints, arms, j_inv))
 }
 
 /// Forward kinematics (kinematics.md §1, closed form): pose and slider lengths for arm angles.
@@ -210,6 +310,19 @@ pub fn forward(
     geometry: &Rrp3Geometry,
     q_rad: [f64; 3],
 ) -> Result<(TaskPose, [f64; 3]), KinematicsError> {
+    forward_with_prongs(geometry, q_rad).map(|(pose, s_m, _)| (pose, s_m))
+}
+
+/// `(sin a_i, cos a_i)` of the prong angles `a_i = theta + phi_i` at a solved pose.
+pub(crate) type ProngSinCos = [(f64, f64); 3];
+
+/// [`forward`] with the prong angles' `(sin, cos)` at the returned `theta` — the values
+/// [`jacobian_at`] would compute again from the same angles (see [`jacobian_at_prongs`]):
+/// the runtime runs both every tick at the same pose.
+pub(crate) fn forward_with_prongs(
+    geometry: &Rrp3Geometry,
+    q_rad: [f64; 3],
+) -> Result<(TaskPose, [f64; 3], ProngSinCos), KinematicsError> {
     const NAMES: [&str; 3] = ["q_rad[0]", "q_rad[1]", "q_rad[2]"];
     check_geometry(geometry)?;
     for (i, q) in q_rad.iter().enumerate() {
@@ -223,7 +336,7 @@ pub fn forward(
         let l = geometry.arm_lengths_m[i];
         let (sq, cq) = q_rad[i].sin_cos();
         tips[i] = (l * cq, l * sq);
-        let (sp, cp) = PRONG_ANGLES_RAD[i].sin_cos();
+        let (sp, cp) = PRONG_SIN_COS[i];
         // Summing (tip_i - S) · n_i = 0 over the arms eliminates S because sum n_i = 0.
         a_sum += tips[i].0 * cp + tips[i].1 * sp;
         b_sum += tips[i].0 * sp - tips[i].1 * cp;
@@ -232,7 +345,11 @@ pub fn forward(
         .arm_lengths_m
         .iter()
         .fold(0.0_f64, |m, l| m.max(*l));
-    if a_sum.hypot(b_sum) < SINGULAR_TOLERANCE * l_max {
+    let tolerance = SINGULAR_TOLERANCE * l_max;
+    // `hypot(a, b) >= max(|a|, |b|)` (rounding is monotone and the maximum is representable),
+    // so the `hypot` — a slow libm routine — only decides when both sums are below the
+    // tolerance; same result for every input, NaN included.
+    if a_sum.abs().max(b_sum.abs()) < tolerance && a_sum.hypot(b_sum) < tolerance {
         return Err(KinematicsError::Singular);
     }
     let theta0 = (-b_sum).atan2(a_sum);
@@ -241,9 +358,10 @@ pub fn forward(
         // S solves n_i · S = n_i · tip_i (consistent, rank 2); the three normals are 120° apart,
         // so N^T N = 1.5 I and the least-squares solution is S = (2/3) sum n_i (n_i · tip_i).
         let mut normals = [(0.0, 0.0); 3];
+        let prongs = prong_sin_cos(candidate);
         let (mut sx, mut sz) = (0.0, 0.0);
         for i in 0..3 {
-            let (sin_a, cos_a) = (candidate + PRONG_ANGLES_RAD[i]).sin_cos();
+            let (sin_a, cos_a) = prongs[i];
             normals[i] = (sin_a, -cos_a);
             let rhs = normals[i].0 * tips[i].0 + normals[i].1 * tips[i].1;
             sx += normals[i].0 * rhs;
@@ -270,7 +388,7 @@ pub fn forward(
                 z_m: sz,
                 theta_rad: candidate,
             };
-            return Ok((pose, s_m));
+            return Ok((pose, s_m, prongs));
         }
     }
     Err(KinematicsError::Unreachable { arm: first_bad_arm })
@@ -286,11 +404,37 @@ fn closure_matrices(
     pose: &TaskPose,
     joints: &Rrp3Joints,
 ) -> (Matrix3<f64>, Vector3<f64>) {
+    closure_matrices_with(geometry, pose, joints, &prong_sin_cos(pose.theta_rad))
+}
+
+/// `(sin, cos)` of the prong angles `theta + phi_i`: one `sin_cos(theta)` and the angle-sum
+/// identities with the constant [`PRONG_SIN_COS`] instead of three `sin_cos` (a libm call of
+/// ≈ 120 instructions each; the kinematics run three times a tick). Equal to
+/// `(theta + phi_i).sin_cos()` to round-off (a few 1e-16, no larger than the rounding of the
+/// sum `theta + phi_i` itself), not bit for bit; every kinematic routine uses this one, so
+/// they stay consistent with each other.
+#[inline]
+fn prong_sin_cos(theta_rad: f64) -> ProngSinCos {
+    let (s, c) = theta_rad.sin_cos();
+    let mut out = [(0.0, 0.0); 3];
+    for (o, &(sp, cp)) in out.iter_mut().zip(&PRONG_SIN_COS) {
+        *o = (s * cp + c * sp, c * cp - s * sp);
+    }
+    out
+}
+
+/// [`closure_matrices`] with the prong angles' `(sin, cos)` given.
+fn closure_matrices_with(
+    geometry: &Rrp3Geometry,
+    pose: &TaskPose,
+    joints: &Rrp3Joints,
+    prongs: &ProngSinCos,
+) -> (Matrix3<f64>, Vector3<f64>) {
     let mut a = Matrix3::zeros();
     let mut b = Vector3::zeros();
     for i in 0..3 {
         let ang = pose.theta_rad + PRONG_ANGLES_RAD[i];
-        let (sin_a, cos_a) = ang.sin_cos();
+        let (sin_a, cos_a) = prongs[i];
         a[(i, 0)] = sin_a;
         a[(i, 1)] = -cos_a;
         a[(i, 2)] = -joints.s_m[i];
@@ -315,6 +459,21 @@ pub fn jacobian_at(
     joints: &Rrp3Joints,
 ) -> Result<Matrix3<f64>, KinematicsError> {
     let (a, b) = closure_matrices(geometry, pose, joints);
+    check_singular(geometry, &a, &b)?;
+    let a_inv = a.try_inverse().ok_or(KinematicsError::Singular)?;
+    Ok(a_inv * Matrix3::from_diagonal(&b))
+}
+
+/// [`jacobian_at`] with the prong angles' `(sin, cos)` at `pose.theta_rad` given, as
+/// [`forward_with_prongs`] returns them (bit-identical to [`jacobian_at`]: the same
+/// `sin_cos` of the same angles, not recomputed).
+pub(crate) fn jacobian_at_prongs(
+    geometry: &Rrp3Geometry,
+    pose: &TaskPose,
+    joints: &Rrp3Joints,
+    prongs: &ProngSinCos,
+) -> Result<Matrix3<f64>, KinematicsError> {
+    let (a, b) = closure_matrices_with(geometry, pose, joints, prongs);
     check_singular(geometry, &a, &b)?;
     let a_inv = a.try_inverse().ok_or(KinematicsError::Singular)?;
     Ok(a_inv * Matrix3::from_diagonal(&b))
@@ -478,6 +637,27 @@ pub fn translational_workspace(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn prong_sines_from_the_angle_sums_match_sin_cos_to_round_off() {
+        for k in -4000..=4000 {
+            let theta = k as f64 * 1e-3;
+            let p = prong_sin_cos(theta);
+            for i in 0..3 {
+                let (s, c) = (theta + PRONG_ANGLES_RAD[i]).sin_cos();
+                assert!(
+                    (p[i].0 - s).abs() <= 1e-15,
+                    "{theta} {i}: {} vs {s}",
+                    p[i].0
+                );
+                assert!(
+                    (p[i].1 - c).abs() <= 1e-15,
+                    "{theta} {i}: {} vs {c}",
+                    p[i].1
+                );
+            }
+        }
+    }
     use approx::assert_abs_diff_eq;
 
     #[test]
@@ -738,6 +918,43 @@ mod tests {
             json,
             serde_json::json!({"x_m": 0.0, "z_m": 0.0, "reachable": true, "manipulability_ratio": 1.0})
         );
+    }
+
+    #[test]
+    fn prong_sines_and_cosines_are_those_of_the_prong_angles() {
+        for i in 0..3 {
+            let (s, c) = PRONG_ANGLES_RAD[i].sin_cos();
+            assert_eq!(PRONG_SIN_COS[i].0.to_bits(), s.to_bits(), "sin, prong {i}");
+            assert_eq!(PRONG_SIN_COS[i].1.to_bits(), c.to_bits(), "cos, prong {i}");
+        }
+    }
+
+    #[test]
+    fn wrap_pi_is_rem_euclid_bit_for_bit() {
+        let reference = |a: f64| {
+            let r = a.rem_euclid(2.0 * PI);
+            if r > PI { r - 2.0 * PI } else { r }
+        };
+        let mut a: f64 = -20.0;
+        while a < 20.0 {
+            for x in [a, -a, a.next_up(), a.next_down()] {
+                assert_eq!(wrap_pi(x).to_bits(), reference(x).to_bits(), "{x}");
+            }
+            a += 0.0137;
+        }
+        for x in [
+            0.0,
+            -0.0,
+            PI,
+            -PI,
+            2.0 * PI,
+            -2.0 * PI,
+            1e300,
+            f64::NAN,
+            f64::INFINITY,
+        ] {
+            assert_eq!(wrap_pi(x).to_bits(), reference(x).to_bits(), "{x}");
+        }
     }
 
     #[test]

@@ -340,17 +340,26 @@ impl MetricsAccumulator {
                 // The exercise starts at rest: its first reading is the limb's resting load.
                 self.force_at_start = [sample.force[x], sample.force[z]];
             }
-            let f = (sample.force[x] - self.force_at_start[0])
-                .hypot(sample.force[z] - self.force_at_start[1]);
-            if f.is_finite() {
-                self.peak_force_n = self.peak_force_n.max(f);
+            let (dx, dz) = (
+                sample.force[x] - self.force_at_start[0],
+                sample.force[z] - self.force_at_start[1],
+            );
+            // `hypot(dx, dz) <= √2 · max(|dx|, |dz|)`: below the peak by that bound (with room
+            // for `hypot`'s sub-ulp error) it cannot raise the peak, so the slow libm `hypot`
+            // is skipped. The same peak for every input (a NaN in one term makes `max` take the
+            // other; both NaN give a NaN bound, and a NaN `hypot` never counted).
+            if 1.5 * dx.abs().max(dz.abs()) >= self.peak_force_n {
+                let f = dx.hypot(dz);
+                if f.is_finite() {
+                    self.peak_force_n = self.peak_force_n.max(f);
+                }
             }
         }
 
         if let Some((bin, mean)) = self.binner.push(sample.t_s, &sample.position) {
             self.close_bin(bin, &mean);
         }
-        if let Some(bin) = self.binner.pending().map(|(b, _)| b) {
+        if let Some(bin) = self.binner.current_bin() {
             match self.last_rep {
                 Some(r) if r != sample.rep && self.rep_bins.len() < self.rep_bins.capacity() => {
                     self.rep_bins.push(bin);

@@ -221,6 +221,12 @@ impl<const N: usize> Binner<N> {
         closed
     }
 
+    /// Index of the bin being accumulated (`pending()`'s index without working out its
+    /// means: the metrics ask for it on every sample).
+    pub(crate) fn current_bin(&self) -> Option<u64> {
+        self.bin
+    }
+
     /// The bin being accumulated and its means so far.
     pub(crate) fn pending(&self) -> Option<(u64, [f64; N])> {
         let bin = self.bin?;

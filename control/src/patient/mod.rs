@@ -57,6 +57,8 @@ pub use params::{
     STANDARD_GRAVITY_M_PER_S2, SegmentParams, SpasticityParams, TissueParams, VoluntaryParams,
 };
 
+use core::cell::Cell;
+
 use crate::MAX_DOFS;
 use crate::device::{DeviceDescription, DeviceModel, assiston, oc5};
 use crate::sim::body::{Body, BodyState};
@@ -145,6 +147,23 @@ pub struct Patient {
     rng: SplitMix64,
     noise: [f64; MAX_DOFS],
     noise_bin: Option<f64>,
+    /// The limb's weight (generalized forces) at the last sanitised position
+    /// [`Body::added_inertia`] saw: a plant asks for the inertia and then the forces at the same
+    /// position every substep, and both need the same segment pose (four `sin_cos`, the axes).
+    /// A `Cell` because `added_inertia` takes `&self`; no lock, no allocation.
+    weight_at: Cell<Option<WeightAt>>,
+}
+
+/// The weight's generalized forces at one sanitised position.
+#[derive(Debug, Clone, Copy)]
+struct WeightAt {
+    q: [f64; MAX_DOFS],
+    gravity: [f64; MAX_DOFS],
+}
+
+/// Whether two position arrays hold the same bits (the same inputs give the same weight).
+fn same_bits(a: &[f64; MAX_DOFS], b: &[f64; MAX_DOFS]) -> bool {
+    a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
 }
 
 fn end_range(q: f64, lo: f64, hi: f64, margin: f64, k_end: f64) -> f64 {
@@ -203,6 +222,7 @@ impl Patient {
             rng: SplitMix64::new(seed),
             noise: [0.0; MAX_DOFS],
             noise_bin: None,
+            weight_at: Cell::new(None),
         }
     }
 
@@ -296,13 +316,6 @@ impl Patient {
             return;
         }
         let bin = (t_s / NOISE_STEP_S).floor();
-        let tau = self.params.voluntary.motor_noise_time_constant_s;
-        let a = if tau > 0.0 {
-            (-NOISE_STEP_S / tau).exp()
-        } else {
-            0.0
-        };
-        let b = (1.0 - a * a).max(0.0).sqrt();
         // Steps to advance: None = draw afresh from the stationary law.
         let steps = match self.noise_bin {
             Some(last) if bin <= last => Some(0usize),
@@ -310,7 +323,16 @@ impl Patient {
             _ => None,
         };
         match steps {
+            // Most calls stay within the current noise step (several substeps per step).
+            Some(0) => {}
             Some(steps) => {
+                let tau = self.params.voluntary.motor_noise_time_constant_s;
+                let a = if tau > 0.0 {
+                    (-NOISE_STEP_S / tau).exp()
+                } else {
+                    0.0
+                };
+                let b = (1.0 - a * a).max(0.0).sqrt();
                 for _ in 0..steps {
                     for dof in 0..self.dof_count {
                         if self.roles[dof] != Role::None {
@@ -332,21 +354,27 @@ impl Patient {
         }
     }
 
+    /// The weight's generalized forces at `pose`.
+    fn weight(&self, pose: &Pose) -> [f64; MAX_DOFS] {
+        let mut gravity = [0.0; MAX_DOFS];
+        pose.add_gravity(self.model, &self.params.segments, &mut gravity);
+        gravity
+    }
+
     /// The generalized force split by origin (see [`ForceComponents`]); advances the motor
     /// noise like [`Body::generalized_force`]. Allocation-free.
     pub fn components(&mut self, state: &BodyState, out: &mut ForceComponents) {
         *out = ForceComponents::default();
         let (q, v) = self.sanitized(state);
         self.advance_noise(state.t_s);
-        let p = self.params;
+        let p = &self.params;
         let n = self.dof_count;
 
-        // Weight.
-        Pose::new(self.model, &p.segments, &q).add_gravity(
-            self.model,
-            &p.segments,
-            &mut out.gravity,
-        );
+        // Weight (computed by `added_inertia` if it saw this position).
+        out.gravity = match self.weight_at.get() {
+            Some(w) if same_bits(&w.q, &q) => w.gravity,
+            _ => self.weight(&Pose::new(self.model, &p.segments, &q)),
+        };
 
         // Joint tissue and spasticity.
         let t = &p.tissue;
@@ -468,14 +496,16 @@ impl Body for Patient {
     fn added_inertia(&self, position: &[f64; MAX_DOFS], inertia: &mut [f64; MAX_DOFS]) {
         *inertia = [0.0; MAX_DOFS];
         let q = self.sanitized_position(position);
-        Pose::new(self.model, &self.params.segments, &q).inertia(
-            self.model,
-            &self.params.segments,
-            inertia,
-        );
+        let pose = Pose::new(self.model, &self.params.segments, &q);
+        pose.inertia(self.model, &self.params.segments, inertia);
         for x in inertia.iter_mut() {
             *x = finite_or_zero(*x);
         }
+        // The forces at this position come next (see `weight_at`).
+        self.weight_at.set(Some(WeightAt {
+            q,
+            gravity: self.weight(&pose),
+        }));
     }
 
     fn observe_target(&mut self, t_s: f64, target: &[f64; MAX_DOFS]) {
@@ -556,5 +586,44 @@ pub fn subluxation_m(g: &params::GirdleParams, vertical_load_n: f64) -> f64 {
         vertical_load_n.max(0.0) / g.vertical_stiffness_n_per_m
     } else {
         0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_forces_do_not_depend_on_whether_added_inertia_saw_the_position() {
+        let d = DeviceDescription::for_model(DeviceModel::AssistOnArm);
+        let params = PatientParams::preset("mild_hemiparesis").unwrap();
+        let mut state = BodyState {
+            t_s: 0.25,
+            position: [f64::NAN; MAX_DOFS],
+            velocity: [f64::NAN; MAX_DOFS],
+        };
+        for i in 0..d.dofs.len() {
+            state.position[i] = d.home[i] + 0.05 * (i as f64 + 1.0).sin();
+            state.velocity[i] = 0.3 * (i as f64).cos();
+        }
+        let mut elsewhere = state.position;
+        elsewhere[assiston::FLEXION] += 0.1;
+        let (mut a, mut b, mut c) = (
+            Patient::new(&d, params, 3),
+            Patient::new(&d, params, 3),
+            Patient::new(&d, params, 3),
+        );
+        let mut inertia = [0.0; MAX_DOFS];
+        a.added_inertia(&state.position, &mut inertia);
+        c.added_inertia(&elsewhere, &mut inertia);
+        let (mut fa, mut fb, mut fc) = ([0.0; MAX_DOFS], [0.0; MAX_DOFS], [0.0; MAX_DOFS]);
+        a.generalized_force(&state, &mut fa);
+        b.generalized_force(&state, &mut fb);
+        c.generalized_force(&state, &mut fc);
+        assert!(fa[assiston::FLEXION] != 0.0);
+        for i in 0..MAX_DOFS {
+            assert_eq!(fa[i].to_bits(), fb[i].to_bits(), "DoF {i}");
+            assert_eq!(fc[i].to_bits(), fb[i].to_bits(), "DoF {i}");
+        }
     }
 }

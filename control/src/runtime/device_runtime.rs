@@ -247,6 +247,13 @@ pub struct DeviceRuntime<H: Hardware> {
     /// followed while idle and frozen during an exercise; supervision acts on the change.
     force_tare: [f64; MAX_FORCES],
     rrp_s_m: [f64; 3],
+    /// `theta` (its bits) of the last forward kinematics and the prong angles' `(sin, cos)`
+    /// there: the controller's Jacobian at the same pose reuses them instead of three more
+    /// `sin_cos` per tick (bit-identical).
+    rrp_prongs: Option<(u64, rrp3::ProngSinCos)>,
+    /// `description.is_derived(i)` per DoF, worked out once (it searches a list; `measure`
+    /// asks for every DoF every tick).
+    derived: [bool; MAX_DOFS],
     reference: [f64; MAX_DOFS],
     reference_velocity: [f64; MAX_DOFS],
     /// What the impedance pulls towards: the reference, except on the primary DoFs of a
@@ -279,6 +286,10 @@ impl<H: Hardware> DeviceRuntime<H> {
         }
         let mut home = [f64::NAN; MAX_DOFS];
         home[..description.home.len()].copy_from_slice(description.home);
+        let mut derived = [false; MAX_DOFS];
+        for (i, d) in derived.iter_mut().enumerate().take(description.dofs.len()) {
+            *d = description.is_derived(i);
+        }
         let mut torque_limit_nm = [0.0; MAX_CHANNELS];
         for a in description.limits.actuators {
             torque_limit_nm[a.dof_index] = a.continuous_torque_nm;
@@ -332,6 +343,8 @@ impl<H: Hardware> DeviceRuntime<H> {
             force: [f64::NAN; MAX_FORCES],
             force_tare: [f64::NAN; MAX_FORCES],
             rrp_s_m: [0.0; 3],
+            rrp_prongs: None,
+            derived,
             reference: [f64::NAN; MAX_DOFS],
             reference_velocity: [0.0; MAX_DOFS],
             command_reference: [f64::NAN; MAX_DOFS],
@@ -693,7 +706,7 @@ impl<H: Hardware> DeviceRuntime<H> {
         let count = self.description.dofs.len();
         let ok = self.supervisor.sensors_ok(&self.frame);
         for i in 0..count {
-            self.position[i] = if self.description.is_derived(i) {
+            self.position[i] = if self.derived[i] {
                 f64::NAN
             } else {
                 self.frame.position[i]
@@ -710,14 +723,18 @@ impl<H: Hardware> DeviceRuntime<H> {
                 self.position[assiston::Q2],
                 self.position[assiston::Q3],
             ];
-            match rrp3::forward(&g, q) {
-                Ok((pose, s)) => {
+            match rrp3::forward_with_prongs(&g, q) {
+                Ok((pose, s, prongs)) => {
                     self.position[assiston::GH_X] = pose.x_m;
                     self.position[assiston::GH_Z] = pose.z_m;
                     self.position[assiston::FLEXION] = pose.theta_rad;
                     self.rrp_s_m = s;
+                    self.rrp_prongs = Some((pose.theta_rad.to_bits(), prongs));
                 }
-                Err(_) => return false,
+                Err(_) => {
+                    self.rrp_prongs = None;
+                    return false;
+                }
             }
         }
         self.velocity = *self.estimator.update(&self.position, dt_s);
@@ -1212,7 +1229,16 @@ impl<H: Hardware> DeviceRuntime<H> {
                 ],
                 s_m: self.rrp_s_m,
             };
-            let Ok(jacobian) = rrp3::jacobian_at(&g, &TaskPose::from_vector(&pose), &joints) else {
+            let task_pose = TaskPose::from_vector(&pose);
+            // The prong sines and cosines of this tick's forward kinematics, if the pose is
+            // still the one it solved (it always is; the check keeps this exact regardless).
+            let jacobian = match self.rrp_prongs {
+                Some((theta_bits, prongs)) if theta_bits == task_pose.theta_rad.to_bits() => {
+                    rrp3::jacobian_at_prongs(&g, &task_pose, &joints, &prongs)
+                }
+                _ => rrp3::jacobian_at(&g, &task_pose, &joints),
+            };
+            let Ok(jacobian) = jacobian else {
                 self.fault(
                     Violation {
                         kind: SafetyKind::SensorFault,

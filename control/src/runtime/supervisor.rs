@@ -240,15 +240,20 @@ impl Supervisor {
         if dt_s.is_nan() || dt_s <= 0.0 {
             return None;
         }
+        // The two limits (angles, translations) once per tick rather than per DoF: the same
+        // expressions, so the same values.
+        let angle_limit = (ENCODER_JUMP_FACTOR * self.max_rotation_speed_rad_per_s * dt_s)
+            .max(ENCODER_JUMP_FLOOR_RAD);
+        let translation_limit = (ENCODER_JUMP_FACTOR * self.max_translation_speed_m_per_s * dt_s)
+            .max(ENCODER_JUMP_FLOOR_M);
         (0..self.count)
             .filter(|&i| !self.derived[i] && previous[i].is_finite() && position[i].is_finite())
             .find(|&i| {
-                let (speed, floor) = if self.is_angle[i] {
-                    (self.max_rotation_speed_rad_per_s, ENCODER_JUMP_FLOOR_RAD)
+                let limit = if self.is_angle[i] {
+                    angle_limit
                 } else {
-                    (self.max_translation_speed_m_per_s, ENCODER_JUMP_FLOOR_M)
+                    translation_limit
                 };
-                let limit = (ENCODER_JUMP_FACTOR * speed * dt_s).max(floor);
                 (position[i] - previous[i]).abs() > limit
             })
             .map(|i| Violation {
@@ -259,7 +264,7 @@ impl Supervisor {
 
     pub fn velocity(&self, velocity: &[f64; MAX_DOFS]) -> Option<Violation> {
         if let Some((x, z)) = self.gh_xz
-            && velocity[x].hypot(velocity[z]) > self.max_translation_speed_m_per_s
+            && exceeds_hypot(velocity[x], velocity[z], self.max_translation_speed_m_per_s)
         {
             return Some(Violation {
                 kind: SafetyKind::VelocityLimit,
@@ -293,7 +298,11 @@ impl Supervisor {
         lowered_force_limit_n: Option<f64>,
     ) -> Option<Violation> {
         if let Some((fx, fz, limit)) = self.interaction_force
-            && force[fx].hypot(force[fz]) > lowered_force_limit_n.map_or(limit, |l| l.min(limit))
+            && exceeds_hypot(
+                force[fx],
+                force[fz],
+                lowered_force_limit_n.map_or(limit, |l| l.min(limit)),
+            )
         {
             return Some(Violation {
                 kind: SafetyKind::ForceLimit,
@@ -338,10 +347,63 @@ impl Supervisor {
     }
 }
 
+/// `a.hypot(b) > limit`, with the `hypot` (a slow libm routine) skipped where it cannot
+/// decide: `hypot(a, b) <= √2 · max(|a|, |b|)`, so with `1.5 · max(|a|, |b|) < limit` (room
+/// for far more than `hypot`'s sub-ulp error) it is below the limit. Same answer for every
+/// input: NaN in `a` or `b` makes `max` take the other (and `hypot` gives NaN, not above the
+/// limit, unless the other is infinite, which fails the fast test); a NaN `limit` fails it.
+#[inline]
+fn exceeds_hypot(a: f64, b: f64, limit: f64) -> bool {
+    if 1.5 * a.abs().max(b.abs()) < limit {
+        return false;
+    }
+    a.hypot(b) > limit
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::device::{DeviceModel, assiston};
+
+    #[test]
+    fn exceeds_hypot_is_hypot_above_the_limit() {
+        let values = [
+            0.0,
+            -0.0,
+            1e-300,
+            0.3,
+            -0.7,
+            1.0,
+            41.9,
+            42.0,
+            -59.99,
+            60.0,
+            60.000001,
+            1e300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+        ];
+        for &a in &values {
+            for &b in &values {
+                for limit in [0.0, 0.25, 1.0, 60.0, f64::INFINITY, f64::NAN] {
+                    assert_eq!(
+                        exceeds_hypot(a, b, limit),
+                        a.hypot(b) > limit,
+                        "{a} {b} {limit}"
+                    );
+                }
+            }
+        }
+        // Around the circle of radius 60 (the exact boundary decides by `hypot` itself).
+        for k in 0..2000 {
+            let phi = k as f64 * 1e-3;
+            for r in [59.999999, 60.0, 60.000001] {
+                let (a, b) = (r * phi.cos(), r * phi.sin());
+                assert_eq!(exceeds_hypot(a, b, 60.0), a.hypot(b) > 60.0);
+            }
+        }
+    }
 
     #[test]
     fn details_name_the_dof() {

@@ -47,7 +47,7 @@ use crate::MAX_DOFS;
 use crate::device::{DeviceDescription, DeviceModel, assiston};
 use crate::hardware::{ActuatorCommand, Hardware, SensorFrame};
 use crate::kinematics::KinematicsError;
-use crate::kinematics::rrp3::{self, TaskPose};
+use crate::kinematics::rrp3::TaskPose;
 
 const TWO_PI: f64 = 2.0 * core::f64::consts::PI;
 
@@ -706,7 +706,8 @@ impl AssistOnArmSim {
 
     fn step(&mut self, t_s: f64, h: f64) -> Result<(), KinematicsError> {
         let x = self.rrp.pose;
-        let (joints, j_inv) = self.rrp.kinematics(&x)?;
+        let kin = self.rrp.kinematics_now()?;
+        let (joints, j_inv) = (kin.joints, kin.j_inv?);
 
         // Body state: all DoF positions first (the added inertia depends on them), then the
         // task velocity with that inertia.
@@ -731,7 +732,8 @@ impl AssistOnArmSim {
             }
         }
         let added = self.task_added(&inertia);
-        let tv = self.rrp.velocity_with(&j_inv, &added);
+        let task_inertia = self.rrp.inertia_with(&j_inv, &added);
+        let tv = task_inertia.velocity(&self.rrp.momentum);
         let qd = j_inv * tv;
         for k in 0..3 {
             state.velocity[TASK[k]] = tv[k];
@@ -760,12 +762,13 @@ impl AssistOnArmSim {
             force[assiston::FLEXION] + g_theta,
         );
         self.rrp
-            .step(h, &j_inv, rrp_cmd, enabled, &external, &added)?;
+            .step(h, &kin, &task_inertia, rrp_cmd, enabled, &external, &added)?;
         for k in 0..3 {
             self.motor_nm[RRP_CHANNELS[k]] = self.rrp.applied_torque_nm[k];
         }
 
-        let p = self.params;
+        // A reference, not a copy: the parameters are a large struct and this runs per substep.
+        let p = &self.params;
         // Rigid drives.
         for (i, d) in [
             (assiston::ABDUCTION, &p.abduction),
@@ -836,7 +839,7 @@ impl AssistOnArmSim {
             self.t_s = Some(now_s);
             return;
         };
-        let (n, h) = substeps(now_s - t);
+        let (n, h) = substeps(now_s - t, super::SUBSTEP_S);
         for k in 0..n {
             if self.broken {
                 break;
@@ -852,7 +855,8 @@ impl AssistOnArmSim {
 }
 
 fn quantize(value: f64, step: f64) -> f64 {
-    (value / step).round() * step
+    // `super::round`: `f64::round` bit for bit without its library call (see there).
+    super::round(value / step) * step
 }
 
 impl Hardware for AssistOnArmSim {
@@ -874,12 +878,12 @@ impl Hardware for AssistOnArmSim {
         for (k, &i) in MEASURED.iter().enumerate() {
             frame.position[i] = quantize(self.q[i], p.measured[k].resolution);
         }
-        let pose = TaskPose::from_vector(&self.rrp.pose);
-        match rrp3::inverse_reachable(&p.rrp3.geometry, &pose) {
-            Ok(joints) if !self.broken => {
+        // The kinematics at this pose are solved here once and reused by the next substep.
+        match self.rrp.kinematics_now() {
+            Ok(kin) if !self.broken => {
                 for i in 0..3 {
                     frame.position[RRP_CHANNELS[i]] =
-                        super::quantize_angle(joints.q_rad[i], p.rrp3.counts_per_rev);
+                        super::quantize_angle(kin.joints.q_rad[i], p.rrp3.counts_per_rev);
                 }
                 frame.valid = true;
             }
@@ -913,6 +917,7 @@ impl Hardware for AssistOnArmSim {
             frame.force[assiston::HANDLE_PRONATION + k] =
                 self.body_force[dof] + p.handle_torque_noise_nm * self.rng.normal();
         }
+        super::adc::quantise_forces(&mut frame.force, DeviceModel::AssistOnArm.force_channels());
         self.frames_read += 1;
         frame.sequence = Some(self.frames_read);
         frame.actuator_writes = Some(self.writes_applied);

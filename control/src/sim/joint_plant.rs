@@ -8,8 +8,11 @@
 //! (M(q) + M_rotor + M_body) q'' = J_aᵀ (tau_motor + tau_friction) + Q_body + Q_stop − h(q, q')
 //! ```
 //!
-//! * `M(q)`: the links' mass matrix, column `j` = `generalized_forces(q, 0, e_j) − g(q)`;
-//!   `h(q, q') = generalized_forces(q, q', 0)` (Coriolis, centrifugal and gravity);
+//! * `M(q)`: the links' mass matrix and `h(q, q') = generalized_forces(q, q', 0)` (Coriolis,
+//!   centrifugal and gravity), both from one evaluation of the body velocity Jacobians at `q`
+//!   (`rigid_body_terms`, two more configurations along the path for the velocity products;
+//!   `M` used to be six generalized-force evaluations and `h` one more, each of them solving
+//!   the configuration and `h`'s differentiating `M` at twelve more);
 //! * `J_a = ∂q_act/∂q` ([`actuated_rate_jacobian`]): actuator torques enter as `J_aᵀ tau`, the
 //!   motor friction acts on the actuated joint rates `J_a q'`;
 //! * `M_rotor = J_a(home)ᵀ (N² I_rotor) J_a(home)`: the reflected rotors, frozen at home so the
@@ -23,7 +26,8 @@
 //! * drives off: motor torque zero, friction and rotor inertia remain (limp).
 //!
 //! Parameters not printed in 001 are assumed (200 W DC motors, 1:50 reduction).
-//! Cost: about 20 evaluations of the mechanism's kinematics per substep (see the benches).
+//! Cost: three evaluations of the mechanism's kinematics per substep, the geometry's own
+//! trigonometry prepared once ([`Oc5Model`]); see the benches.
 
 use nalgebra::{SMatrix, SVector};
 
@@ -35,9 +39,8 @@ use crate::MAX_DOFS;
 use crate::device::{DeviceDescription, DeviceModel, oc5};
 use crate::hardware::{ActuatorCommand, Hardware, SensorFrame};
 use crate::kinematics::KinematicsError;
-use crate::kinematics::oc5::{
-    Oc5Geometry, Oc5Inertia, actuated_rate_jacobian, energy, generalized_forces,
-};
+use crate::kinematics::oc5::dynamics::{mass_at, rigid_body_terms};
+use crate::kinematics::oc5::{Oc5Geometry, Oc5Inertia, Oc5Model, actuated_rate_jacobian, energy};
 
 type M5 = SMatrix<f64, 5, 5>;
 type V5 = SVector<f64, 5>;
@@ -105,6 +108,9 @@ impl Default for Oc5Params {
 /// Simulated 5-DoF device (see the module docs).
 pub struct Oc5Sim {
     params: Oc5Params,
+    /// `params.geometry` validated, its trigonometry worked out once (an invalid geometry:
+    /// every substep fails and the plant is broken, as before).
+    model: Result<Oc5Model, KinematicsError>,
     position_rad: [f64; oc5::DOF_COUNT],
     velocity_rad_per_s: [f64; oc5::DOF_COUNT],
     stops: [(f64, f64); oc5::DOF_COUNT],
@@ -161,6 +167,7 @@ impl Oc5Sim {
             });
         Self {
             params,
+            model: Oc5Model::new(&params.geometry),
             position_rad,
             velocity_rad_per_s: [0.0; oc5::DOF_COUNT],
             stops,
@@ -229,28 +236,8 @@ impl Oc5Sim {
 
     /// Total mass matrix in movement coordinates at `q` (links + rotors, no body).
     pub fn mass_matrix(&self, q: &[f64; 5]) -> Result<M5, KinematicsError> {
-        Ok(self.link_mass(q)?.0 + self.rotor_mass)
-    }
-
-    /// Links' mass matrix and `g(q)` (gravity at rest, before compensation).
-    fn link_mass(&self, q: &[f64; 5]) -> Result<(M5, V5), KinematicsError> {
-        let p = &self.params;
-        let zero = [0.0; 5];
-        let g = V5::from(generalized_forces(
-            &p.geometry,
-            &p.inertia,
-            q,
-            &zero,
-            &zero,
-        )?);
-        let mut m = M5::zeros();
-        for j in 0..5 {
-            let mut e = [0.0; 5];
-            e[j] = 1.0;
-            let col = V5::from(generalized_forces(&p.geometry, &p.inertia, q, &zero, &e)?) - g;
-            m.set_column(j, &col);
-        }
-        Ok((m, g))
+        let model = self.model.as_ref().map_err(|e| *e)?;
+        Ok(mass_at(model, &self.params.inertia, q)? + self.rotor_mass)
     }
 
     /// Kinetic (links, rotors, body inertia) + potential (compensated gravity, stops), J.
@@ -304,20 +291,17 @@ impl Oc5Sim {
             self.body_force[j] = if force[j].is_finite() { force[j] } else { 0.0 };
         }
 
-        // Mechanism.
-        let (m_link, g) = self.link_mass(&q)?;
-        let bias = if qd.iter().any(|v| *v != 0.0) {
-            V5::from(generalized_forces(
-                &p.geometry,
-                &p.inertia,
-                &q,
-                &qd,
-                &[0.0; 5],
-            )?)
+        // Mechanism: M(q), g(q) = ∂V/∂q, J_a and the velocity products, from one
+        // configuration (module docs).
+        let model = self.model.as_ref().map_err(|e| *e)?;
+        let moving = qd.iter().any(|v| *v != 0.0);
+        let terms = rigid_body_terms(model, &p.inertia, &q, &qd, moving)?;
+        let (m_link, g, ja) = (terms.mass, terms.gravity, terms.ja);
+        let bias = if moving {
+            g + terms.velocity_product
         } else {
             g
         } - g * p.gravity_compensation;
-        let ja = actuated_rate_jacobian(&p.geometry, &q)?;
 
         // Drives: the channel's generalized force realised by the five motors.
         let mut requested = V5::zeros();
@@ -381,7 +365,7 @@ impl Hardware for Oc5Sim {
         match self.t_s {
             None => self.t_s = Some(now_s),
             Some(t) => {
-                let (n, h) = substeps(now_s - t);
+                let (n, h) = substeps(now_s - t, super::OC5_SUBSTEP_S);
                 for k in 0..n {
                     if self.broken {
                         break;
@@ -405,6 +389,10 @@ impl Hardware for Oc5Sim {
             };
             frame.force[j] = self.applied_torque_nm[j];
         }
+        super::adc::quantise_forces(
+            &mut frame.force,
+            crate::device::DeviceModel::Overconstrained5Dof.force_channels(),
+        );
         frame.valid = !self.broken;
         self.frames_read += 1;
         frame.sequence = Some(self.frames_read);

@@ -28,7 +28,7 @@ use nalgebra::{Matrix3, Vector3};
 
 use super::drive::saturate;
 use crate::kinematics::KinematicsError;
-use crate::kinematics::rrp3::{self, Rrp3Geometry, Rrp3Joints, TaskPose};
+use crate::kinematics::rrp3::{self, ArmTerms, Rrp3Geometry, Rrp3Joints, TaskPose};
 
 /// Standard gravity, m/s².
 pub const GRAVITY_M_PER_S2: f64 = 9.81;
@@ -152,6 +152,60 @@ pub(crate) struct Rrp3Plant {
     pub(crate) applied_torque_nm: [f64; 3],
     /// Coulomb impulses of the last substep (arms N·m·s, sliders N·s): warm start.
     friction_impulse: [f64; 6],
+    /// The kinematics at the last pose they were solved for ([`Rrp3Plant::kinematics_now`]).
+    cached: Option<PoseKinematics>,
+}
+
+/// Everything a substep needs from the 3RRP's kinematics at one pose, solved once: the
+/// substep's body state, inertia, joint torques, inertial force and friction rows all use
+/// it, and so does the sensor read that follows (the pose does not change between the end
+/// of a substep and the read, nor between the read and the next substep). Without it one
+/// substep and read solved the inverse kinematics eight times.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct PoseKinematics {
+    /// The pose solved for (x m, z m, theta rad).
+    pub(crate) pose: Vector3<f64>,
+    /// Arm angles and slider lengths.
+    pub(crate) joints: Rrp3Joints,
+    /// `J⁻¹ = dq/dX`; an error where the pose is reachable but singular.
+    pub(crate) j_inv: Result<Matrix3<f64>, KinematicsError>,
+    /// Each arm's intermediate inverse-kinematics terms.
+    arms: [ArmTerms; 3],
+}
+
+impl PoseKinematics {
+    fn solve(geometry: &Rrp3Geometry, x: &Vector3<f64>) -> Result<Self, KinematicsError> {
+        let (joints, arms, j_inv) =
+            rrp3::inverse_with_inverse_jacobian(geometry, &TaskPose::from_vector(x))?;
+        Ok(Self {
+            pose: *x,
+            joints,
+            j_inv,
+            arms,
+        })
+    }
+
+    /// Whether these are the kinematics at `x` (bitwise: the same inputs give the same bits).
+    fn is_at(&self, x: &Vector3<f64>) -> bool {
+        (0..3).all(|k| self.pose[k].to_bits() == x[k].to_bits())
+    }
+}
+
+/// Task inertia with the body's and its inverse at one pose: the substep's velocity and its
+/// dynamics use the same matrix (formed and inverted once).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct TaskInertia {
+    /// `M(X) + M_body`.
+    pub(crate) m: Matrix3<f64>,
+    /// Its inverse; `None` where singular.
+    pub(crate) m_inv: Option<Matrix3<f64>>,
+}
+
+impl TaskInertia {
+    /// Task velocity for generalized momentum `p` (zero where the inertia is singular).
+    pub(crate) fn velocity(&self, p: &Vector3<f64>) -> Vector3<f64> {
+        self.m_inv.map_or(Vector3::zeros(), |mi| mi * p)
+    }
 }
 
 /// Projected Gauss–Seidel sweeps per substep for the Coulomb impulses (warm-started, they
@@ -160,19 +214,22 @@ pub(crate) struct Rrp3Plant {
 /// 1e-9, at about 25 % less headless-simulation time.
 const FRICTION_ITERATIONS: usize = 12;
 
-/// `∂s_i/∂X` of slider `i` at pose `x` (kinematics.md §1: `s_i = √(l² − K_i²) − S·d_i`,
-/// `K_i = S·n_i`, `∂n_i/∂θ = d_i`, `∂d_i/∂θ = −n_i`).
-fn slider_gradient(geometry: &Rrp3Geometry, x: &Vector3<f64>, i: usize) -> Vector3<f64> {
+/// `K_i / √(l² − K_i²)` of arm `i` (the square kept away from 0 at the edge of reach).
+#[inline]
+fn normal_ratio(geometry: &Rrp3Geometry, arm: &ArmTerms, i: usize) -> f64 {
     let l = geometry.arm_lengths_m[i];
-    let a = x[2] + rrp3::PRONG_ANGLES_RAD[i];
-    let (sin_a, cos_a) = a.sin_cos();
-    let (nx, nz) = (sin_a, -cos_a);
-    let (dx, dz) = (cos_a, sin_a);
-    let k = x[0] * nx + x[1] * nz;
-    let along = (l * l - k * k).max(1e-12).sqrt();
-    let sd = x[0] * dx + x[1] * dz;
-    let r = k / along;
-    Vector3::new(-r * nx - dx, -r * nz - dz, -r * sd + k)
+    let k = arm.k_m;
+    k / (l * l - k * k).max(1e-12).sqrt()
+}
+
+/// `∂s_i/∂X` of slider `i` (kinematics.md §1: `s_i = √(l² − K_i²) − S·d_i`, `K_i = S·n_i`,
+/// `∂n_i/∂θ = d_i`, `∂d_i/∂θ = −n_i`), from the inverse kinematics' terms at the pose.
+#[inline]
+fn slider_gradient(geometry: &Rrp3Geometry, arm: &ArmTerms, i: usize) -> Vector3<f64> {
+    let (nx, nz) = (arm.sin_a, -arm.cos_a);
+    let (dx, dz) = (arm.cos_a, arm.sin_a);
+    let r = normal_ratio(geometry, arm, i);
+    Vector3::new(-r * nx - dx, -r * nz - dz, -r * arm.sd_m + arm.k_m)
 }
 
 impl Rrp3Plant {
@@ -184,6 +241,7 @@ impl Rrp3Plant {
             added: Vector3::zeros(),
             applied_torque_nm: [0.0; 3],
             friction_impulse: [0.0; 6],
+            cached: None,
         }
     }
 
@@ -192,10 +250,20 @@ impl Rrp3Plant {
         &self,
         x: &Vector3<f64>,
     ) -> Result<(Rrp3Joints, Matrix3<f64>), KinematicsError> {
-        let pose = TaskPose::from_vector(x);
-        let joints = rrp3::inverse_reachable(&self.params.geometry, &pose)?;
-        let j_inv = rrp3::inverse_jacobian_at(&self.params.geometry, &pose, &joints)?;
-        Ok((joints, j_inv))
+        let k = PoseKinematics::solve(&self.params.geometry, x)?;
+        Ok((k.joints, k.j_inv?))
+    }
+
+    /// The kinematics at the current pose, solved once per pose (see [`PoseKinematics`]).
+    pub(crate) fn kinematics_now(&mut self) -> Result<PoseKinematics, KinematicsError> {
+        if let Some(k) = self.cached
+            && k.is_at(&self.pose)
+        {
+            return Ok(k);
+        }
+        let k = PoseKinematics::solve(&self.params.geometry, &self.pose)?;
+        self.cached = Some(k);
+        Ok(k)
     }
 
     /// `M(X) = M_platform + J⁻ᵀ I_joint J⁻¹` (device only).
@@ -212,9 +280,16 @@ impl Rrp3Plant {
 
     /// Task velocity with body inertia `added`.
     pub(crate) fn velocity_with(&self, j_inv: &Matrix3<f64>, added: &Vector3<f64>) -> Vector3<f64> {
+        self.inertia_with(j_inv, added).velocity(&self.momentum)
+    }
+
+    /// Task inertia `M(X) + M_body` and its inverse (`None` where singular).
+    pub(crate) fn inertia_with(&self, j_inv: &Matrix3<f64>, added: &Vector3<f64>) -> TaskInertia {
         let m = self.mass_from(j_inv) + Matrix3::from_diagonal(added);
-        m.try_inverse()
-            .map_or(Vector3::zeros(), |mi| mi * self.momentum)
+        TaskInertia {
+            m,
+            m_inv: m.try_inverse(),
+        }
     }
 
     /// True task velocity (with the body inertia of the last substep).
@@ -258,12 +333,16 @@ impl Rrp3Plant {
         e
     }
 
-    /// One substep. `j_inv` is `J⁻¹` at the current pose, `added` the body's diagonal inertia,
-    /// `external` the task force of body and gravity residual.
+    /// One substep. `kin` are the kinematics at the current pose
+    /// ([`Rrp3Plant::kinematics_now`]), `added` the body's diagonal inertia and `inertia` the
+    /// task inertia with it ([`Rrp3Plant::inertia_with`]), `external` the task force of body
+    /// and gravity residual.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn step(
         &mut self,
         h: f64,
-        j_inv: &Matrix3<f64>,
+        kin: &PoseKinematics,
+        inertia: &TaskInertia,
         motor_nm: [f64; 3],
         enabled: bool,
         external: &Vector3<f64>,
@@ -271,9 +350,10 @@ impl Rrp3Plant {
     ) -> Result<(), KinematicsError> {
         let p = self.params;
         let x = self.pose;
-        let m = self.mass_from(j_inv) + Matrix3::from_diagonal(added);
+        let j_inv = &kin.j_inv?;
+        let m = inertia.m;
         self.added = *added;
-        let m_inv = m.try_inverse().ok_or(KinematicsError::Singular)?;
+        let m_inv = inertia.m_inv.ok_or(KinematicsError::Singular)?;
         let v = m_inv * self.momentum;
         let q_dot = j_inv * v;
 
@@ -288,31 +368,61 @@ impl Rrp3Plant {
         force[1] -= p.gravity_mass_kg * GRAVITY_M_PER_S2;
         force += self.end_stop_force(&x, &v);
 
-        // Velocity-dependent inertial force ½ vᵀ(∂M/∂X_k)v by central differences of M.
-        let fd = 1e-6;
-        for k in 0..3 {
-            let mut xp = x;
-            let mut xm = x;
-            xp[k] += fd;
-            xm[k] -= fd;
-            let dm = (self.mass_matrix(&xp)? - self.mass_matrix(&xm)?) / (2.0 * fd);
-            force[k] += 0.5 * v.dot(&(dm * v));
-        }
+        force += self.inertial_force(kin, &v, &q_dot);
 
         let free = m_inv * (self.momentum + force * h);
-        let v_next = self.coulomb_impulses(&x, j_inv, &m_inv, free, h);
+        let v_next = self.coulomb_impulses(kin, j_inv, &m_inv, free, h);
         self.momentum = m * v_next;
         self.pose = x + v_next * h;
         Ok(())
     }
 
-    /// Rows `g_k` with `u_k = g_k · v` the velocity of friction element `k` at pose `x`: the
-    /// three arm joints (rows of `J⁻¹`, rad/s) and the three sliders (`∂s_i/∂X`, m/s).
-    fn friction_rows(&self, x: &Vector3<f64>, j_inv: &Matrix3<f64>) -> [Vector3<f64>; 6] {
+    /// Velocity-dependent inertial force `½ vᵀ(∂M/∂X_k)v` (Hamilton's equations in momentum
+    /// form) of `M = M_platform + I_joint Σ_i r_i r_iᵀ`, `r_i` the rows of `J⁻¹`, in closed
+    /// form (it was central differences of `M`, six more inverse kinematics per substep):
+    ///
+    /// `½ vᵀ(∂M/∂X_k)v = I_joint Σ_i q̇_i (∂r_i/∂X_k · v)`, `q̇_i = r_i · v`. With
+    /// `r_i = u_i / b_i`, `u_i = (n_x, n_z, −s_i)`, `b_i = −l cos(q_i − a_i) = −√(l² − K_i²)`
+    /// (kinematics.md §1, the closure matrices of `rrp3::jacobian_at`):
+    ///
+    /// `∂r_i/∂X_k · v = (v · ∂u_i/∂X_k − q̇_i ∂b_i/∂X_k) / b_i`, where
+    /// `v · ∂u_i/∂X = (0, 0, d_i · (ẋ, ż)) − ω ∂s_i/∂X` (`∂n_i/∂θ = d_i`) and
+    /// `∂b_i/∂X = (K_i/√(l² − K_i²)) ∂K_i/∂X`, `∂K_i/∂X = (n_x, n_z, S·d_i)`.
+    fn inertial_force(
+        &self,
+        kin: &PoseKinematics,
+        v: &Vector3<f64>,
+        q_dot: &Vector3<f64>,
+    ) -> Vector3<f64> {
+        let g = &self.params.geometry;
+        let mut f = Vector3::zeros();
+        for i in 0..3 {
+            let arm = &kin.arms[i];
+            let l = g.arm_lengths_m[i];
+            let b = -(l * l - arm.k_m * arm.k_m).max(1e-12).sqrt();
+            let r = normal_ratio(g, arm, i);
+            let ds = slider_gradient(g, arm, i);
+            let qd = q_dot[i];
+            let d_dot_v = arm.cos_a * v[0] + arm.sin_a * v[1];
+            // (v · ∂u_i/∂X − q̇_i ∂b_i/∂X) / b_i, with n_i = (sin a, −cos a).
+            let dr_v = Vector3::new(
+                -v[2] * ds[0] - qd * r * arm.sin_a,
+                -v[2] * ds[1] + qd * r * arm.cos_a,
+                d_dot_v - v[2] * ds[2] - qd * r * arm.sd_m,
+            ) / b;
+            f += dr_v * qd;
+        }
+        f * self.params.joint_inertia_kgm2()
+    }
+
+    /// Rows `g_k` with `u_k = g_k · v` the velocity of friction element `k` at the pose of
+    /// `kin`: the three arm joints (rows of `J⁻¹`, rad/s) and the three sliders (`∂s_i/∂X`,
+    /// m/s).
+    fn friction_rows(&self, kin: &PoseKinematics, j_inv: &Matrix3<f64>) -> [Vector3<f64>; 6] {
         let mut rows = [Vector3::zeros(); 6];
         for i in 0..3 {
             rows[i] = j_inv.row(i).transpose();
-            rows[3 + i] = slider_gradient(&self.params.geometry, x, i);
+            rows[3 + i] = slider_gradient(&self.params.geometry, &kin.arms[i], i);
         }
         rows
     }
@@ -324,13 +434,13 @@ impl Rrp3Plant {
     /// never adds any; a load below breakaway leaves the mechanism exactly at rest.
     fn coulomb_impulses(
         &mut self,
-        x: &Vector3<f64>,
+        kin: &PoseKinematics,
         j_inv: &Matrix3<f64>,
         m_inv: &Matrix3<f64>,
         free: Vector3<f64>,
         h: f64,
     ) -> Vector3<f64> {
-        let p = self.params;
+        let p = &self.params;
         let levels = [
             p.coulomb_nm,
             p.coulomb_nm,
@@ -343,7 +453,7 @@ impl Rrp3Plant {
             self.friction_impulse = [0.0; 6];
             return free;
         }
-        let rows = self.friction_rows(x, j_inv);
+        let rows = self.friction_rows(kin, j_inv);
         let mut lambda = [0.0; 6];
         let mut mg = [Vector3::zeros(); 6];
         let mut w = [0.0; 6];
@@ -382,8 +492,13 @@ impl Rrp3Plant {
     fn end_stop_force(&self, x: &Vector3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
         let p = &self.params;
         let mut f = Vector3::zeros();
-        let r = x[0].hypot(x[1]);
-        if r > p.end_stop_radius_m {
+        // `hypot` is slow and only decides near the stop: well inside it (every substep but at
+        // the disc's edge) the plain square does, with a margin far above its rounding error.
+        let radius = p.end_stop_radius_m;
+        let r_sq = x[0] * x[0] + x[1] * x[1];
+        let near = !(radius > 0.0 && r_sq < radius * radius * (1.0 - 1e-9));
+        let r = if near { x[0].hypot(x[1]) } else { 0.0 };
+        if near && r > radius {
             let (ux, uz) = (x[0] / r, x[1] / r);
             let v_radial = v[0] * ux + v[1] * uz;
             // A stop only pushes inward; clamping also keeps the damper from pulling.
@@ -402,5 +517,83 @@ impl Rrp3Plant {
             f[2] -= push * sign;
         }
         f
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `½ vᵀ(∂M/∂X_k)v` by central differences of `M` (the former implementation).
+    fn inertial_force_by_differences(
+        plant: &Rrp3Plant,
+        x: &Vector3<f64>,
+        v: &Vector3<f64>,
+    ) -> Vector3<f64> {
+        let fd = 1e-6;
+        let mut f = Vector3::zeros();
+        for k in 0..3 {
+            let (mut xp, mut xm) = (*x, *x);
+            xp[k] += fd;
+            xm[k] -= fd;
+            let dm =
+                (plant.mass_matrix(&xp).unwrap() - plant.mass_matrix(&xm).unwrap()) / (2.0 * fd);
+            f[k] = 0.5 * v.dot(&(dm * v));
+        }
+        f
+    }
+
+    #[test]
+    fn the_closed_form_inertial_force_is_the_derivative_of_the_mass_matrix() {
+        let plant = Rrp3Plant::new(Rrp3PlantParams::default());
+        let poses = [
+            Vector3::new(0.0, 0.0, 0.0),
+            Vector3::new(0.05, -0.07, 0.8),
+            Vector3::new(-0.09, 0.04, -1.9),
+            Vector3::new(0.11, 0.02, 2.5),
+        ];
+        let velocities = [
+            Vector3::new(0.3, -0.2, 1.5),
+            Vector3::new(-0.05, 0.4, -0.7),
+            Vector3::new(0.0, 0.0, 2.0),
+        ];
+        for x in &poses {
+            let kin = PoseKinematics::solve(&plant.params.geometry, x).unwrap();
+            let j_inv = kin.j_inv.unwrap();
+            for v in &velocities {
+                let exact = plant.inertial_force(&kin, v, &(j_inv * v));
+                let numeric = inertial_force_by_differences(&plant, x, v);
+                let scale = numeric.amax().max(1e-3);
+                assert!(
+                    (exact - numeric).amax() < 1e-6 * scale,
+                    "at {x:?}, v {v:?}: {exact:?} vs {numeric:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn the_cached_kinematics_are_those_of_the_current_pose() {
+        let mut plant = Rrp3Plant::new(Rrp3PlantParams::default());
+        plant.pose = Vector3::new(0.03, -0.02, 0.4);
+        let a = plant.kinematics_now().unwrap();
+        plant.pose = Vector3::new(0.031, -0.02, 0.4);
+        let b = plant.kinematics_now().unwrap();
+        let fresh = PoseKinematics::solve(&plant.params.geometry, &plant.pose).unwrap();
+        assert_ne!(a.joints, b.joints);
+        assert_eq!(b.joints, fresh.joints);
+        assert_eq!(b.j_inv, fresh.j_inv);
+        let (joints, j_inv) = plant.kinematics(&plant.pose).unwrap();
+        let separate =
+            rrp3::inverse_reachable(&plant.params.geometry, &TaskPose::from_vector(&plant.pose))
+                .unwrap();
+        assert_eq!(joints, separate);
+        let separate_j_inv = rrp3::inverse_jacobian_at(
+            &plant.params.geometry,
+            &TaskPose::from_vector(&plant.pose),
+            &separate,
+        )
+        .unwrap();
+        assert_eq!(j_inv, separate_j_inv, "one pass, bit for bit");
     }
 }

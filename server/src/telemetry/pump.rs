@@ -18,8 +18,11 @@ use crate::time_fmt::now_rfc3339;
 /// it (they batch further, to about 20 messages a second: `ws.rs`). 5 ms keeps that wait
 /// small beside the batching; 200 wake-ups a second per device cost little.
 pub const DRAIN_INTERVAL: Duration = Duration::from_millis(5);
-/// Samples per stored chunk: a quarter of a second at 1 kHz.
-pub const CHUNK_SAMPLES: usize = 250;
+/// Samples per stored chunk: a second at 1 kHz. Codec version 2's adaptive coder learns each
+/// chunk afresh and SQLite leaves up to an overflow page's slack per row, so longer chunks
+/// store less (BENCHMARKS.md, 2026-12-20); a crash loses at most the chunk being gathered, and
+/// the exercise's end stores what is left.
+pub const CHUNK_SAMPLES: usize = 1000;
 
 struct ActiveRecording {
     token: u64,

@@ -31,17 +31,32 @@
 //! with `J_a = ∂q_act/∂q` the map from movement rates to the actuated joint rates
 //! `q_act = (phi1_0, phi1_1, phi2_1, phi1_2, phi2_2)` (eq. 3.24, via the Jacobians of
 //! [`super::upper`] and [`super::lower`]). `M` is assembled analytically from the body
-//! velocity Jacobians; its derivatives are central finite differences (step 1e-5 rad,
-//! truncation ~1e-10 relative). The model is frictionless, so `tau · q_act' = d(T + V)/dt`.
+//! velocity Jacobians. The velocity-product terms `M' q' − ½ ∂(q'^T M q')/∂q` are those of the
+//! same Lagrangian written body by body — each body's Newton–Euler inertia force projected on
+//! its velocity Jacobian (Kane's form; for rigid bodies with independent coordinates it is
+//! Lagrange's), at `q'' = 0`:
+//!
+//! ```text
+//! h_v(q, q') = sum_k J_v,k^T m_k (J_v,k' q') + J_w,k^T (I_k (J_w,k' q') + w_k × I_k w_k)
+//! ```
+//!
+//! with `w_k` body `k`'s angular velocity, `I_k` its inertia tensor in the shoulder frame and
+//! `J_k' q'` — its acceleration at `q'' = 0` — a central finite difference of the body
+//! velocities along the path, `(J_k(q + H q') − J_k(q − H q')) q' / 2H` (H = 1e-5): two more
+//! configurations, where differentiating `M` itself took twelve. Both are differences of the
+//! same exact terms; they agree to ~1e-7 relative (a test keeps the former as the reference).
+//! The model is frictionless, so `tau · q_act' = d(T + V)/dt`.
 
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
-use super::lower::{LowerPose, LowerSolution, lower_inverse, lower_rotation};
+use super::lower::LowerSolution;
+use super::model::Oc5Model;
 use super::upper::{
-    UpperPose, UpperSolution, theta2_rates, upper_euler_rate_matrix, upper_inverse,
-    upper_inverse_jacobian_at,
+    UpperSolution, euler_rate_matrix, theta2_rate_factors, upper_inverse_jacobian_at,
 };
-use super::{KinematicsError, Movements, Oc5Geometry, T, U, movements_to_poses};
+use super::{
+    KinematicsError, Movements, Oc5Geometry, Report, T, U, movements_to_poses, rx_of, ry_of, rz_of,
+};
 
 /// Assumed mass properties (001 gives none; every link is "a part of a hollow cylinder",
 /// eq. 3.12). All bodies except the platform have isotropic central inertia `m k^2`.
@@ -102,8 +117,6 @@ type MassGravity = (SMatrix<f64, 5, 5>, SVector<f64, 5>, SMatrix<f64, 5, 5>);
 
 /// Everything about one configuration that the velocities need.
 struct Config {
-    pu: UpperPose,
-    pl: LowerPose,
     upper: UpperSolution,
     lower: LowerSolution,
     rb: Matrix3<f64>,
@@ -114,6 +127,60 @@ struct Config {
     inertia: [Matrix3<f64>; BODIES],
     /// Bodies turning about the elbow (their velocity includes `E'`).
     about_elbow: [bool; BODIES],
+    /// The rate-independent factors of [`velocities`] (an error where a leg is singular).
+    rates: Result<RateMap, KinematicsError>,
+}
+
+/// The factors of the (linear) map from movement rates to body velocities that depend only on
+/// the configuration: worked out once per configuration instead of in every call of
+/// [`velocities`] (the mass matrix alone calls it five times), with the same arithmetic, so
+/// the velocities are the same bit for bit.
+#[derive(Clone, Copy)]
+struct RateMap {
+    /// `Rx(varphi) e_y`: `omega_b = varphi' e_x + sigma' Rx(varphi) e_y`.
+    sigma_axis: Vector3<f64>,
+    /// `T = Rb_o t`, the imaginary joints' axis.
+    axis_t: Vector3<f64>,
+    /// `upper::upper_euler_rate_matrix`: platform angular velocity for the Z-Y-Z rates.
+    euler: Matrix3<f64>,
+    /// [`upper_inverse_jacobian_at`]: `theta1'` for the platform angular velocity.
+    theta1: Matrix3<f64>,
+    /// Per upper leg `(m_i, d_i)`: `theta2_i' = −omega · m_i / d_i`
+    /// ([`theta2_rate_factors`]).
+    theta2: [(Vector3<f64>, f64); 3],
+    /// Per bottom leg `(q_i × r_i, p_i × r_i, D_i = p_i · (q_i × r_i))` (lower module docs).
+    legs: [(Vector3<f64>, Vector3<f64>, f64); 3],
+}
+
+fn rate_map(
+    trig: &PoseTrig,
+    rx_varphi: &Matrix3<f64>,
+    upper: &UpperSolution,
+    lower: &LowerSolution,
+    rb: &Matrix3<f64>,
+) -> Result<RateMap, KinematicsError> {
+    let theta1 = upper_inverse_jacobian_at(upper)?;
+    let theta2 = theta2_rate_factors(upper).ok_or(KinematicsError::Singular)?;
+    let mut legs = [(Vector3::zeros(), Vector3::zeros(), 0.0); 3];
+    for i in 0..3 {
+        let p = Vector3::from(lower.p[i]);
+        let qa = Vector3::from(lower.q[i]);
+        let r = Vector3::from(lower.r[i]);
+        let q_r = qa.cross(&r);
+        let d = p.dot(&q_r);
+        if d.abs() < 1e-12 {
+            return Err(KinematicsError::Singular);
+        }
+        legs[i] = (q_r, p.cross(&r), d);
+    }
+    Ok(RateMap {
+        sigma_axis: rx_varphi * Vector3::y(),
+        axis_t: rb * T,
+        euler: euler_rate_matrix(trig.zeta, trig.psi),
+        theta1,
+        theta2,
+        legs,
+    })
 }
 
 fn unit_mid(a: &Vector3<f64>, b: &Vector3<f64>) -> Vector3<f64> {
@@ -146,11 +213,47 @@ fn configure(
     inertia: &Oc5Inertia,
     q: &[f64; 5],
 ) -> Result<Config, KinematicsError> {
+    // The same error order as solving with the free functions: the pose, then the geometry.
+    check_q(q, &Q_NAMES)?;
+    configure_with(&Oc5Model::new(g)?, inertia, q)
+}
+
+/// `(sin, cos)` of the five pose angles of one configuration, each evaluated once: the
+/// upper platform's `R_o = Rz(zeta) Ry(psi) Rz(xi)`, the upper arm's `Rb_o = Rx(varphi)
+/// Ry(sigma)` and the Euler-rate matrix all need them, and used to evaluate them separately
+/// (thirteen `sin_cos` where five do; the same values, so the same results).
+struct PoseTrig {
+    zeta: (f64, f64),
+    psi: (f64, f64),
+    xi: (f64, f64),
+    varphi: (f64, f64),
+    sigma: (f64, f64),
+}
+
+/// [`configure`] with the geometry prepared once.
+fn configure_with(
+    model: &Oc5Model,
+    inertia: &Oc5Inertia,
+    q: &[f64; 5],
+) -> Result<Config, KinematicsError> {
     check_q(q, &Q_NAMES)?;
     let (pu, pl) = movements_to_poses(&Movements::from_array(*q));
-    let upper = upper_inverse(g, &pu)?;
-    let lower = lower_inverse(g, &pl, &upper.theta1_rad)?;
-    let rb = lower_rotation(&pl);
+    let trig = PoseTrig {
+        zeta: pu.zeta_rad.sin_cos(),
+        psi: pu.psi_rad.sin_cos(),
+        xi: pu.xi_rad.sin_cos(),
+        varphi: pl.varphi_rad.sin_cos(),
+        sigma: pl.sigma_rad.sin_cos(),
+    };
+    // `UpperPose::rotation` and `lower_rotation`, from the same sines and cosines. The poses
+    // are finite (q is), as the solvers' own checks would find.
+    let r_o = rz_of(trig.zeta) * ry_of(trig.psi) * rz_of(trig.xi);
+    let rx_varphi = rx_of(trig.varphi);
+    let rb = rx_varphi * ry_of(trig.sigma);
+    let upper = model.upper().solve(&r_o, Report::AxesOnly)?;
+    let lower = model
+        .lower()
+        .solve(&rb, &upper.theta1_rad, Report::AxesOnly)?;
     let elbow = inertia.shoulder_elbow_m * (rb * T);
     let k2 = inertia.link_gyration_radius_m * inertia.link_gyration_radius_m;
     let iso = |m: f64| Matrix3::from_diagonal_element(m * k2);
@@ -178,15 +281,14 @@ fn configure(
             inert[b + k] = iso(mass[b + k]);
         }
     }
-    let rf = rb * pu.rotation();
+    let rf = rb * r_o;
     com[12] = elbow + inertia.platform_com_m * (rf * U);
     mass[12] = inertia.platform_kg;
     let ip = inertia.platform_inertia_kgm2;
     inert[12] = rf * Matrix3::from_diagonal(&Vector3::new(ip[0], ip[1], ip[2])) * rf.transpose();
     about_elbow[12] = true;
+    let rates = rate_map(&trig, &rx_varphi, &upper, &lower, &rb);
     Ok(Config {
-        pu,
-        pl,
         upper,
         lower,
         rb,
@@ -195,35 +297,37 @@ fn configure(
         mass,
         inertia: inert,
         about_elbow,
+        rates,
     })
 }
 
 /// Body velocities `(v_com, omega)` and the actuated joint rates for movement rates `qd`
 /// (linear in `qd`).
-fn velocities(c: &Config, qd: &[f64; 5]) -> Result<(Twists, [f64; 5]), KinematicsError> {
+/// Writes the velocities into `out` (a buffer of the caller's: several are kept at once).
+fn velocities(c: &Config, qd: &[f64; 5], out: &mut Twists) -> Result<[f64; 5], KinematicsError> {
+    let map = c.rates.as_ref().map_err(|e| *e)?;
     let sigma_d = qd[0];
     let varphi_d = -qd[1];
     let euler_d = Vector3::new(qd[2], -qd[3], qd[4]);
-    let omega_b = varphi_d * Vector3::x() + sigma_d * (super::rx(c.pl.varphi_rad) * Vector3::y());
-    let axis_t = c.rb * T;
-    let omega_rel = upper_euler_rate_matrix(&c.pu) * euler_d;
-    let theta1_d = upper_inverse_jacobian_at(&c.upper)? * omega_rel;
-    let theta2_d = theta2_rates(&c.upper, &omega_rel).ok_or(KinematicsError::Singular)?;
+    let omega_b = varphi_d * Vector3::x() + sigma_d * map.sigma_axis;
+    let axis_t = map.axis_t;
+    let omega_rel = map.euler * euler_d;
+    let theta1_d = map.theta1 * omega_rel;
+    let mut theta2_d = [0.0; 3];
+    for i in 0..3 {
+        let (m, d) = map.theta2[i];
+        theta2_d[i] = -omega_rel.dot(&m) / d;
+    }
     let elbow_d = omega_b.cross(&c.elbow);
-    let mut out = [(Vector3::zeros(), Vector3::zeros()); BODIES];
     let mut phi1_d = [0.0; 3];
     let mut phi2_d = [0.0; 3];
     for i in 0..3 {
         let p = Vector3::from(c.lower.p[i]);
         let qa = Vector3::from(c.lower.q[i]);
-        let r = Vector3::from(c.lower.r[i]);
-        let d = p.dot(&qa.cross(&r));
-        if d.abs() < 1e-12 {
-            return Err(KinematicsError::Singular);
-        }
+        let (q_r, p_r, d) = map.legs[i];
         let omega_mid = omega_b + theta1_d[i] * axis_t;
-        phi1_d[i] = qa.cross(&r).dot(&omega_mid) / d;
-        phi2_d[i] = -p.cross(&r).dot(&omega_mid) / d;
+        phi1_d[i] = q_r.dot(&omega_mid) / d;
+        phi2_d[i] = -p_r.dot(&omega_mid) / d;
         let w_a = phi1_d[i] * p;
         let w_b = w_a + phi2_d[i] * qa;
         let v_up = Vector3::from(c.upper.v[i]);
@@ -237,9 +341,11 @@ fn velocities(c: &Config, qd: &[f64; 5]) -> Result<(Twists, [f64; 5]), Kinematic
     let w_p = omega_b + c.rb * omega_rel;
     out[12] = (elbow_d + w_p.cross(&(c.com[12] - c.elbow)), w_p);
     debug_assert!(c.about_elbow[12] && c.about_elbow[3]);
-    let act = [phi1_d[0], phi1_d[1], phi2_d[1], phi1_d[2], phi2_d[2]];
-    Ok((out, act))
+    Ok([phi1_d[0], phi1_d[1], phi2_d[1], phi1_d[2], phi2_d[2]])
 }
+
+/// Velocities of no body (a buffer for [`velocities`]).
+const NO_TWISTS: Twists = [(Vector3::new(0.0, 0.0, 0.0), Vector3::new(0.0, 0.0, 0.0)); BODIES];
 
 fn basis(j: usize) -> [f64; 5] {
     let mut e = [0.0; 5];
@@ -249,14 +355,29 @@ fn basis(j: usize) -> [f64; 5] {
 
 /// Mass matrix, gravity vector `∂V/∂q` and `J_a` at a configuration.
 fn mass_gravity(c: &Config, inertia: &Oc5Inertia) -> Result<MassGravity, KinematicsError> {
+    mass_gravity_columns(c, inertia, &mut [NO_TWISTS; 5])
+}
+
+/// [`mass_gravity`], writing the body velocities per unit rate into `cols` (`cols[j][k]`: body
+/// `k` at `q' = e_j`, i.e. the columns of its velocity Jacobian).
+fn mass_gravity_columns(
+    c: &Config,
+    inertia: &Oc5Inertia,
+    cols: &mut [Twists; 5],
+) -> Result<MassGravity, KinematicsError> {
     let gvec = Vector3::from(inertia.gravity_m_per_s2);
-    let mut cols = [[(Vector3::zeros(), Vector3::zeros()); BODIES]; 5];
     let mut ja = SMatrix::<f64, 5, 5>::zeros();
     for j in 0..5 {
-        let (v, act) = velocities(c, &basis(j))?;
-        cols[j] = v;
+        let act = velocities(c, &basis(j), &mut cols[j])?;
         for k in 0..5 {
             ja[(k, j)] = act[k];
+        }
+    }
+    // I_k w_k per column, formed once for all the pairs it appears in.
+    let mut i_w = [[Vector3::zeros(); BODIES]; 5];
+    for b in 0..5 {
+        for k in 0..BODIES {
+            i_w[b][k] = c.inertia[k] * cols[b][k].1;
         }
     }
     let mut m = SMatrix::<f64, 5, 5>::zeros();
@@ -266,8 +387,8 @@ fn mass_gravity(c: &Config, inertia: &Oc5Inertia) -> Result<MassGravity, Kinemat
             let mut s = 0.0;
             for k in 0..BODIES {
                 let (va, wa) = cols[a][k];
-                let (vb, wb) = cols[b][k];
-                s += c.mass[k] * va.dot(&vb) + wa.dot(&(c.inertia[k] * wb));
+                let vb = cols[b][k].0;
+                s += c.mass[k] * va.dot(&vb) + wa.dot(&i_w[b][k]);
             }
             m[(a, b)] = s;
             m[(b, a)] = s;
@@ -280,12 +401,92 @@ fn mass_gravity(c: &Config, inertia: &Oc5Inertia) -> Result<MassGravity, Kinemat
     Ok((m, grav, ja))
 }
 
-fn mass_at(
-    g: &Oc5Geometry,
+/// Step of the central differences along the path, rad (module docs).
+const PATH_STEP: f64 = 1e-5;
+
+/// The velocity-product terms `h_v = M' q' − ½ ∂(q'^T M q')/∂q` at `c` (the configuration at
+/// `q`) for rates `q_dot`, body by body (module docs); `cols` are `c`'s velocity Jacobians.
+fn velocity_product(
+    model: &Oc5Model,
+    inertia: &Oc5Inertia,
+    c: &Config,
+    cols: &[Twists; 5],
+    q: &[f64; 5],
+    q_dot: &[f64; 5],
+) -> Result<SVector<f64, 5>, KinematicsError> {
+    let along = |s: f64, out: &mut Twists| -> Result<(), KinematicsError> {
+        let mut x = *q;
+        for i in 0..5 {
+            x[i] += s * q_dot[i];
+        }
+        velocities(&configure_with(model, inertia, &x)?, q_dot, out).map(|_| ())
+    };
+    let (mut plus, mut minus, mut now) = (NO_TWISTS, NO_TWISTS, NO_TWISTS);
+    along(PATH_STEP, &mut plus)?;
+    along(-PATH_STEP, &mut minus)?;
+    velocities(c, q_dot, &mut now)?;
+    let mut h = SVector::<f64, 5>::zeros();
+    for k in 0..BODIES {
+        // Acceleration of the centre of mass and angular acceleration at q'' = 0.
+        let a = (plus[k].0 - minus[k].0) / (2.0 * PATH_STEP);
+        let alpha = (plus[k].1 - minus[k].1) / (2.0 * PATH_STEP);
+        let w = now[k].1;
+        let linear = c.mass[k] * a;
+        let angular = c.inertia[k] * alpha + w.cross(&(c.inertia[k] * w));
+        for j in 0..5 {
+            h[j] += cols[j][k].0.dot(&linear) + cols[j][k].1.dot(&angular);
+        }
+    }
+    Ok(h)
+}
+
+/// The terms of the equations of motion at one state `(q, q')` (module docs).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct RigidBodyTerms {
+    /// The links' mass matrix `M(q)`.
+    pub(crate) mass: SMatrix<f64, 5, 5>,
+    /// `∂V/∂q`, N·m.
+    pub(crate) gravity: SVector<f64, 5>,
+    /// `J_a = ∂q_act/∂q`.
+    pub(crate) ja: SMatrix<f64, 5, 5>,
+    /// `h_v = M' q' − ½ ∂(q'^T M q')/∂q`, N·m (zero when not asked for).
+    pub(crate) velocity_product: SVector<f64, 5>,
+}
+
+/// What a simulator integrating the equations of motion needs at `(q, q')`, from one
+/// configuration at `q` (plus two for the velocity products, skipped when `moving` is false)
+/// with the geometry prepared once.
+pub(crate) fn rigid_body_terms(
+    model: &Oc5Model,
+    inertia: &Oc5Inertia,
+    q: &[f64; 5],
+    q_dot: &[f64; 5],
+    moving: bool,
+) -> Result<RigidBodyTerms, KinematicsError> {
+    check_q(q_dot, &QD_NAMES)?;
+    let c = configure_with(model, inertia, q)?;
+    let mut cols = [NO_TWISTS; 5];
+    let (mass, gravity, ja) = mass_gravity_columns(&c, inertia, &mut cols)?;
+    let velocity_product = if moving {
+        velocity_product(model, inertia, &c, &cols, q, q_dot)?
+    } else {
+        SVector::zeros()
+    };
+    Ok(RigidBodyTerms {
+        mass,
+        gravity,
+        ja,
+        velocity_product,
+    })
+}
+
+/// Mass matrix of the links at `q` (geometry prepared once).
+pub(crate) fn mass_at(
+    model: &Oc5Model,
     inertia: &Oc5Inertia,
     q: &[f64; 5],
 ) -> Result<SMatrix<f64, 5, 5>, KinematicsError> {
-    let c = configure(g, inertia, q)?;
+    let c = configure_with(model, inertia, q)?;
     Ok(mass_gravity(&c, inertia)?.0)
 }
 
@@ -300,7 +501,8 @@ pub fn energy(
 ) -> Result<(f64, f64), KinematicsError> {
     check_q(q_dot, &QD_NAMES)?;
     let c = configure(g, inertia, q)?;
-    let (vel, _) = velocities(&c, q_dot)?;
+    let mut vel = NO_TWISTS;
+    velocities(&c, q_dot, &mut vel)?;
     let gvec = Vector3::from(inertia.gravity_m_per_s2);
     let mut t = 0.0;
     let mut v = 0.0;
@@ -320,8 +522,9 @@ pub fn actuated_rate_jacobian(
 ) -> Result<SMatrix<f64, 5, 5>, KinematicsError> {
     let c = configure(g, &Oc5Inertia::default(), q)?;
     let mut ja = SMatrix::<f64, 5, 5>::zeros();
+    let mut vel = NO_TWISTS;
     for j in 0..5 {
-        let (_, act) = velocities(&c, &basis(j))?;
+        let act = velocities(&c, &basis(j), &mut vel)?;
         for k in 0..5 {
             ja[(k, j)] = act[k];
         }
@@ -351,33 +554,13 @@ fn dynamics_terms(
 ) -> Result<(SVector<f64, 5>, SMatrix<f64, 5, 5>), KinematicsError> {
     check_q(q_dot, &QD_NAMES)?;
     check_q(q_ddot, &QDD_NAMES)?;
-    const H: f64 = 1e-5;
-    let c = configure(g, inertia, q)?;
-    let (m, grav, ja) = mass_gravity(&c, inertia)?;
+    // The same error order as solving with the free functions: the pose, then the geometry.
+    check_q(q, &Q_NAMES)?;
+    let model = Oc5Model::new(g)?;
     let qd = SVector::<f64, 5>::from(*q_dot);
     let qdd = SVector::<f64, 5>::from(*q_ddot);
-    let shifted = |dir: &[f64; 5], s: f64| {
-        let mut x = *q;
-        for i in 0..5 {
-            x[i] += s * dir[i];
-        }
-        x
-    };
-    // M' q' along the path, and ½ q'^T (∂M/∂q_j) q'.
-    let mut coriolis = SVector::<f64, 5>::zeros();
-    if qd.norm() > 0.0 {
-        let m_plus = mass_at(g, inertia, &shifted(q_dot, H))?;
-        let m_minus = mass_at(g, inertia, &shifted(q_dot, -H))?;
-        coriolis += (m_plus - m_minus) / (2.0 * H) * qd;
-        for j in 0..5 {
-            let e = basis(j);
-            let dm = (mass_at(g, inertia, &shifted(&e, H))?
-                - mass_at(g, inertia, &shifted(&e, -H))?)
-                / (2.0 * H);
-            coriolis[j] -= 0.5 * qd.dot(&(dm * qd));
-        }
-    }
-    Ok((m * qdd + coriolis + grav, ja))
+    let t = rigid_body_terms(&model, inertia, q, q_dot, qd.norm() > 0.0)?;
+    Ok((t.mass * qdd + t.velocity_product + t.gravity, t.ja))
 }
 
 /// Actuated joint torques `tau` (N·m) at `(phi1_0, phi1_1, phi2_1, phi1_2, phi2_2)` (eq. 3.24
@@ -400,4 +583,86 @@ pub fn inverse_dynamics(
         return Err(KinematicsError::Singular);
     }
     Ok(tau.into())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kinematics::oc5::NEUTRAL_MOVEMENTS;
+    use crate::kinematics::oc5::upper::upper_inverse;
+
+    /// `M' q' − ½ ∂(q'^T M q')/∂q` by central differences of the mass matrix (the former
+    /// implementation: twelve configurations).
+    fn velocity_product_by_differences(
+        model: &Oc5Model,
+        inertia: &Oc5Inertia,
+        q: &[f64; 5],
+        q_dot: &[f64; 5],
+    ) -> SVector<f64, 5> {
+        const H: f64 = 1e-5;
+        let qd = SVector::<f64, 5>::from(*q_dot);
+        let shifted = |dir: &[f64; 5], s: f64| {
+            let mut x = *q;
+            for i in 0..5 {
+                x[i] += s * dir[i];
+            }
+            x
+        };
+        let m = |x: &[f64; 5]| mass_at(model, inertia, x).unwrap();
+        let mut h = (m(&shifted(q_dot, H)) - m(&shifted(q_dot, -H))) / (2.0 * H) * qd;
+        for j in 0..5 {
+            let e = basis(j);
+            let dm = (m(&shifted(&e, H)) - m(&shifted(&e, -H))) / (2.0 * H);
+            h[j] -= 0.5 * qd.dot(&(dm * qd));
+        }
+        h
+    }
+
+    #[test]
+    fn body_by_body_velocity_products_are_those_of_the_lagrangian() {
+        let model = Oc5Model::new(&Oc5Geometry::default()).unwrap();
+        let inertia = Oc5Inertia::default();
+        let q0 = NEUTRAL_MOVEMENTS.to_array();
+        for (dq, q_dot) in [
+            ([0.0; 5], [0.8, -0.5, 1.2, 0.9, -1.5]),
+            ([0.2, -0.1, 0.3, -0.2, 0.4], [-1.0, 0.3, 0.5, -2.0, 0.7]),
+            ([-0.3, 0.2, -0.4, 0.25, -0.3], [0.1, 0.0, 0.0, 3.0, 0.0]),
+        ] {
+            let mut q = q0;
+            for i in 0..5 {
+                q[i] += dq[i];
+            }
+            let h = rigid_body_terms(&model, &inertia, &q, &q_dot, true)
+                .unwrap()
+                .velocity_product;
+            let reference = velocity_product_by_differences(&model, &inertia, &q, &q_dot);
+            let scale = reference.amax();
+            assert!(scale > 1e-3, "the test motion must load the joints");
+            assert!(
+                (h - reference).amax() < 1e-6 * scale,
+                "at {q:?}, rates {q_dot:?}: {h:?} vs {reference:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_configuration_solves_the_same_axes_as_the_free_functions() {
+        let g = Oc5Geometry::default();
+        let model = Oc5Model::new(&g).unwrap();
+        let mut q = NEUTRAL_MOVEMENTS.to_array();
+        q[0] += 0.3;
+        q[3] -= 0.2;
+        let c = configure_with(&model, &Oc5Inertia::default(), &q).unwrap();
+        let (pu, pl) = movements_to_poses(&Movements::from_array(q));
+        let upper = upper_inverse(&g, &pu).unwrap();
+        let lower = super::super::lower_inverse(&g, &pl, &upper.theta1_rad).unwrap();
+        assert_eq!(c.upper.theta1_rad, upper.theta1_rad);
+        assert_eq!(c.upper.v, upper.v);
+        assert_eq!(c.upper.w, upper.w);
+        assert_eq!(c.lower.p, lower.p);
+        assert_eq!(c.lower.q, lower.q);
+        assert_eq!(c.lower.r, lower.r);
+        assert_eq!(c.rb, super::super::lower_rotation(&pl));
+        assert!(c.upper.theta2_rad[0].is_nan() && c.lower.jx_det.is_nan());
+    }
 }

@@ -49,7 +49,7 @@
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 use super::linalg::{Elimination, scale_columns};
-use super::{KinematicsError, Oc5Geometry, T, rx, ry, wrap_atan2};
+use super::{KinematicsError, Oc5Geometry, Report, T, rx, ry, wrap_atan2};
 
 /// Orientation of the upper arm: `Rb_o = Rx(varphi) Ry(sigma)` (eq. 2.12).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -222,7 +222,19 @@ impl LowerModel {
                 });
             }
         }
-        let rb = lower_rotation(pose);
+        self.solve(&lower_rotation(pose), theta1_rad, Report::Full)
+    }
+
+    /// [`LowerModel::inverse`] for `Rb_o = lower_rotation(pose)` given (and finite
+    /// `theta1_rad`), filling in what `report` asks for (the same values where filled in).
+    #[inline]
+    pub(crate) fn solve(
+        &self,
+        rb: &Matrix3<f64>,
+        theta1_rad: &[f64; 3],
+        report: Report,
+    ) -> Result<LowerSolution, KinematicsError> {
+        let rb = *rb;
         let (s1, c1, s2, s3, c3) = (self.s1, self.c1, self.s2, self.s3, self.c3);
         let mut sol = LowerSolution {
             phi1_rad: [0.0; 3],
@@ -258,16 +270,23 @@ impl LowerModel {
             if norm < 1e-12 {
                 return Err(KinematicsError::Singular);
             }
-            let phi1 = cross.atan2(dot);
             let (sp1, cp1) = (cross / norm, dot / norm);
             let q = leg.base * Vector3::new(s1 * sp1, -s1 * cp1, c1);
             let p = leg.p;
             d[i] = p.dot(&q.cross(&r));
-            sol.phi1_rad[i] = wrap_atan2(phi1);
-            sol.phi2_rad[i] = sin_p2.atan2(cos_p2);
+            (sol.phi1_rad[i], sol.phi2_rad[i]) = match report {
+                Report::Full => (wrap_atan2(cross.atan2(dot)), sin_p2.atan2(cos_p2)),
+                Report::AxesOnly => (f64::NAN, f64::NAN),
+            };
             sol.p[i] = [p.x, p.y, p.z];
             sol.q[i] = [q.x, q.y, q.z];
             sol.r[i] = [r.x, r.y, r.z];
+        }
+        if report == Report::AxesOnly {
+            sol.jx_det = f64::NAN;
+            sol.jq_det = f64::NAN;
+            sol.jacobian_det = f64::NAN;
+            return Ok(sol);
         }
         sol.jx_det = Elimination::new(closure_matrices_free(&rb, &sol)).determinant();
         sol.jq_det = d[0] * d[1] * d[1] * d[2] * d[2];

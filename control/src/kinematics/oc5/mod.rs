@@ -256,19 +256,34 @@ pub const T: Vector3<f64> = Vector3::new(0.0, 0.0, 1.0);
 
 /// `Rot_x` of eq. 2.1.
 pub fn rx(a: f64) -> Matrix3<f64> {
-    let (s, c) = a.sin_cos();
-    Matrix3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c)
+    rx_of(a.sin_cos())
 }
 
 /// `Rot_y` of eq. 2.1.
 pub fn ry(a: f64) -> Matrix3<f64> {
-    let (s, c) = a.sin_cos();
-    Matrix3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c)
+    ry_of(a.sin_cos())
 }
 
 /// `Rot_z` of eq. 2.1.
 pub fn rz(a: f64) -> Matrix3<f64> {
-    let (s, c) = a.sin_cos();
+    rz_of(a.sin_cos())
+}
+
+/// [`rx`] from the angle's `(sin, cos)`.
+#[inline]
+pub(crate) fn rx_of((s, c): (f64, f64)) -> Matrix3<f64> {
+    Matrix3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c)
+}
+
+/// [`ry`] from the angle's `(sin, cos)`.
+#[inline]
+pub(crate) fn ry_of((s, c): (f64, f64)) -> Matrix3<f64> {
+    Matrix3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c)
+}
+
+/// [`rz`] from the angle's `(sin, cos)`.
+#[inline]
+pub(crate) fn rz_of((s, c): (f64, f64)) -> Matrix3<f64> {
     Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
 }
 
@@ -293,6 +308,17 @@ pub(crate) fn wrap_atan2(a: f64) -> f64 {
     } else {
         wrap_pi(a)
     }
+}
+
+/// What a solve of either half fills in beyond the joint axes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Report {
+    /// Every field: the joint angles and the singularity measures (every public solve).
+    Full,
+    /// The axes (and the upper `theta1_i` the bottom half needs) only; the other angles and
+    /// the determinants are NaN. For the dynamics, which read nothing else and solve three
+    /// configurations per simulated substep: it saves nine `atan2` and a 5×5 elimination.
+    AxesOnly,
 }
 
 /// Both inverse-kinematic halves for one mechanism pose.

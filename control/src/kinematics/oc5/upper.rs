@@ -44,7 +44,7 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::{KinematicsError, Oc5Geometry, T, U, ry, rz, wrap_atan2};
+use super::{KinematicsError, Oc5Geometry, Report, T, U, ry, rz, wrap_atan2};
 
 /// Z-Y-Z angles of the upper platform (eq. 2.3): `R_o = Rz(zeta) Ry(psi) Rz(xi)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -217,6 +217,17 @@ impl UpperModel {
     /// [`upper_inverse_rotation`] with the precomputed geometry.
     #[inline]
     pub fn inverse_rotation(&self, r_o: &Matrix3<f64>) -> Result<UpperSolution, KinematicsError> {
+        self.solve(r_o, Report::Full)
+    }
+
+    /// [`UpperModel::inverse_rotation`] filling in what `report` asks for (the same values
+    /// where filled in).
+    #[inline]
+    pub(crate) fn solve(
+        &self,
+        r_o: &Matrix3<f64>,
+        report: Report,
+    ) -> Result<UpperSolution, KinematicsError> {
         if r_o.iter().any(|x| !x.is_finite()) {
             return Err(KinematicsError::NonFinite { field: "R_o" });
         }
@@ -252,9 +263,18 @@ impl UpperModel {
             let theta1 = cross.atan2(dot);
             let (st1, ct1) = (cross / norm, dot / norm);
             sol.theta1_rad[i] = wrap_atan2(theta1);
-            sol.theta2_rad[i] = sin_t2.atan2(cos_t2);
+            sol.theta2_rad[i] = match report {
+                Report::Full => sin_t2.atan2(cos_t2),
+                Report::AxesOnly => f64::NAN,
+            };
             sol.v[i] = [-st1 * leg.s1, ct1 * leg.s1, -leg.c1];
             sol.w[i] = [w.x, w.y, w.z];
+        }
+        if report == Report::AxesOnly {
+            sol.jx_det = f64::NAN;
+            sol.jq_det = f64::NAN;
+            sol.jacobian_det = f64::NAN;
+            return Ok(sol);
         }
         let (jx, jq) = closure_matrices(&sol);
         sol.jx_det = jx.determinant();
@@ -320,16 +340,22 @@ pub fn upper_inverse_jacobian_at(sol: &UpperSolution) -> Result<Matrix3<f64>, Ki
 /// `E` with `omega = E · (zeta', psi', xi')` for `R_o = Rz(zeta) Ry(psi) Rz(xi)`:
 /// columns `e_z`, `Rz(zeta) e_y`, `Rz(zeta) Ry(psi) e_z` (eq. 3.5 written out).
 pub fn upper_euler_rate_matrix(pose: &UpperPose) -> Matrix3<f64> {
-    let (sz, cz) = pose.zeta_rad.sin_cos();
-    let (sp, cp) = pose.psi_rad.sin_cos();
+    euler_rate_matrix(pose.zeta_rad.sin_cos(), pose.psi_rad.sin_cos())
+}
+
+/// [`upper_euler_rate_matrix`] from `(sin, cos)` of `zeta` and of `psi`.
+#[inline]
+pub(crate) fn euler_rate_matrix((sz, cz): (f64, f64), (sp, cp): (f64, f64)) -> Matrix3<f64> {
     Matrix3::new(0.0, -sz, cz * sp, 0.0, cz, sz * sp, 1.0, 0.0, cp)
 }
 
-/// Passive middle-joint rates `theta2_i'` for a platform angular velocity `omega`
-/// (upper-arm frame): dot `omega = theta1' e_z − theta2' v − theta3' w` with `e_z × w`.
-/// Used by the dynamics; `None` where a leg is singular.
-pub(crate) fn theta2_rates(sol: &UpperSolution, omega: &Vector3<f64>) -> Option<[f64; 3]> {
-    let mut out = [0.0; 3];
+/// Factors `(m_i, d_i)` of the passive middle-joint rates for a platform angular velocity
+/// `omega` (upper-arm frame), `theta2_i' = −omega · m_i / d_i`: dot
+/// `omega = theta1' e_z − theta2' v − theta3' w` with `m_i = e_z × w_i`, `d_i = v_i · m_i`.
+/// Used by the dynamics (once per configuration, for any number of rates); `None` where a leg
+/// is singular.
+pub(crate) fn theta2_rate_factors(sol: &UpperSolution) -> Option<[(Vector3<f64>, f64); 3]> {
+    let mut out = [(Vector3::zeros(), 0.0); 3];
     for i in 0..3 {
         let w = Vector3::from(sol.w[i]);
         let m = T.cross(&w);
@@ -337,7 +363,7 @@ pub(crate) fn theta2_rates(sol: &UpperSolution, omega: &Vector3<f64>) -> Option<
         if d.abs() < 1e-12 {
             return None;
         }
-        out[i] = -omega.dot(&m) / d;
+        out[i] = (m, d);
     }
     Some(out)
 }
