@@ -86,6 +86,17 @@ async fn a_device_reports_its_geometry_and_limits() {
         oc5["geometry"]
     );
     assert!(oc5["geometry"].get("rrp3").is_none());
+    // Each force channel says how finely it reads and where it saturates (device-facts:
+    // the F/T sensor's 0.1 N precision).
+    let fx = d["force_channels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["name"] == "ee_fx_n")
+        .expect("the F/T sensor's x force");
+    assert_eq!(fx["unit"], "n");
+    assert_relative_eq!(fx["resolution"].as_f64().unwrap(), 0.1, epsilon = 1e-12);
+    assert_relative_eq!(fx["full_scale"].as_f64().unwrap(), 270.0, epsilon = 1e-9);
     problem(
         client.get("/api/v1/devices/no-such-device").await,
         StatusCode::NOT_FOUND,

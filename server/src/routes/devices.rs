@@ -49,7 +49,7 @@ fn detail(d: &DeviceHandle) -> Value {
         .description
         .force_channels
         .iter()
-        .map(|f| json!({"name": f.name, "unit": f.unit}))
+        .map(|f| json!({"name": f.name, "unit": f.unit, "resolution": f.resolution, "full_scale": f.full_scale}))
         .collect();
     v["force_channels"] = Value::Array(forces);
     v["geometry"] = serde_json::to_value(d.description.geometry).unwrap_or_default();

@@ -984,7 +984,9 @@ fn schemas() -> Value {
             "state": {"enum": ["idle", "running", "paused", "stopping", "estop", "fault"]},
             "dofs": {"type": "array", "items": {"$ref": "#/components/schemas/Dof"}},
             "session_id": ns, "exercise_id": ns, "geometry": {"type": "object"}, "limits": {"type": "object"},
-            "force_channels": {"type": "array", "items": {"type": "object", "properties": {"name": s, "unit": s}}}}},
+            "force_channels": {"type": "array", "items": {"type": "object", "required": ["name", "unit", "resolution", "full_scale"], "properties": {"name": s, "unit": s,
+                "resolution": {"type": "number", "exclusiveMinimum": 0, "description": "a reading's step, in `unit`"},
+                "full_scale": {"type": "number", "exclusiveMinimum": 0, "description": "magnitude at which the channel saturates, in `unit`"}}}}}},
         "LoopReport": {"type": "object", "required": ["rate_hz", "ticks", "overruns", "tick_compute_us", "period_error_us"], "properties": {
             "rate_hz": {"type": "integer"}, "ticks": {"type": "integer"}, "overruns": {"type": "integer"}, "dropped_messages": {"type": "integer"},
             "tick_compute_us": {"$ref": "#/components/schemas/Percentiles"}, "period_error_us": {"$ref": "#/components/schemas/Percentiles"},
