@@ -167,7 +167,7 @@ pub async fn run(o: &Options) -> anyhow::Result<ScenarioReport> {
              'by thread CPU' divides by the thread's own CPU time (insensitive to preemption)"
                 .to_owned(),
             "the issue's 500× target is stated for the AssistOn-Arm; the 5-DoF device's Lagrange \
-             plant is far slower (BENCHMARKS.md)"
+             plant integrates two 0.5 ms substeps a tick (BENCHMARKS.md)"
                 .to_owned(),
         ]
         .into_iter()

@@ -94,8 +94,10 @@ fn first_deadline(origin: Instant, phase: Duration, now: Instant) -> Instant {
     start + PERIOD * u32::try_from(periods).unwrap_or(u32::MAX)
 }
 
-/// Spin before a deadline on SCHED_FIFO, ns: its wake-up latency is tens of µs.
-pub const SPIN_FIFO_NS: u32 = 20_000;
+/// Spin before a deadline on SCHED_FIFO, ns. A FIFO thread wakes 40–50 µs after its timer on
+/// the Firecracker VMs this was measured on (timer interrupts pass through the hypervisor):
+/// with 20 µs the median tick was 25 µs late, with 60 µs 0.5 µs (BENCHMARKS.md, 2026-12-20).
+pub const SPIN_FIFO_NS: u32 = 60_000;
 /// Spin before a deadline on the normal scheduler, ns (spin_sleep's own default is 125 µs;
 /// 16 loops × 12.5 % of a core each would fill a 2-core server with spinning).
 pub const SPIN_NORMAL_NS: u32 = 60_000;
