@@ -13,6 +13,7 @@
 #[path = "../api/helpers.rs"]
 mod helpers;
 
+use exoarm_tests::{repo_root, target_dir};
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::Duration;
@@ -23,26 +24,6 @@ use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader};
 const STOP_SERVER: &str = "@@exoarm:stop-server";
 /// The whole browser run (it takes about a minute).
 const RUN_TIMEOUT: Duration = Duration::from_secs(300);
-
-fn repo_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .expect("the workspace root")
-        .to_path_buf()
-}
-
-fn target_dir() -> PathBuf {
-    std::env::var_os("CARGO_TARGET_DIR")
-        .map(PathBuf::from)
-        .map(|p| {
-            if p.is_absolute() {
-                p
-            } else {
-                repo_root().join(p)
-            }
-        })
-        .unwrap_or_else(|| repo_root().join("target"))
-}
 
 /// Runs `npm ci` in `browser_dir` when its packages are missing and npm is there, so the
 /// README's one test command also runs the browser tests on a fresh machine.

@@ -59,6 +59,7 @@
 #[path = "../api/helpers.rs"]
 mod helpers;
 
+use exoarm_tests::{repo_root, target_dir};
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
@@ -79,26 +80,6 @@ const THERAPIST_MAX_EXAMPLES: u32 = 10;
 const RUN_TIMEOUT: Duration = Duration::from_secs(600);
 /// Longer than the server's response timeout (60 s, then 503).
 const REQUEST_TIMEOUT_S: u32 = 70;
-
-fn repo_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .expect("the workspace root")
-        .to_path_buf()
-}
-
-fn target_dir() -> PathBuf {
-    std::env::var_os("CARGO_TARGET_DIR")
-        .map(PathBuf::from)
-        .map(|p| {
-            if p.is_absolute() {
-                p
-            } else {
-                repo_root().join(p)
-            }
-        })
-        .unwrap_or_else(|| repo_root().join("target"))
-}
 
 /// The `st` executable and its `--version` line, or why there is none.
 fn find_schemathesis() -> Result<(PathBuf, String), String> {
