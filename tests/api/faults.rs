@@ -40,7 +40,7 @@ async fn check(app: &TestApp, fault: Fault, model: &str, expected_kind: &str) {
     let mut seen = Vec::new();
     let has_event = |seen: &[Value]| {
         seen.iter()
-            .any(|m| m["type"] == "event" && m["kind"] == expected_kind)
+            .any(|m| m["type"] == "event" && expected_kind.split('|').any(|k| m["kind"] == k))
     };
     while !has_event(&seen) && t0.elapsed() < Duration::from_secs(3) {
         seen.extend(ws.drain_for(Duration::from_millis(50)).await);
@@ -72,7 +72,7 @@ async fn check(app: &TestApp, fault: Fault, model: &str, expected_kind: &str) {
             .as_array()
             .unwrap()
             .iter()
-            .any(|e| e["kind"] == expected_kind);
+            .any(|e| expected_kind.split('|').any(|k| e["kind"] == k));
         if stored && ex_state == Some(json!("aborted")) {
             break;
         }
@@ -118,7 +118,10 @@ async fn a_nan_reading_ends_safe_on_both_devices() {
 
 #[tokio::test]
 async fn an_encoder_jump_ends_safe_on_both_devices() {
-    both_devices(Fault::EncoderJump, "sensor_fault").await;
+    // A late tick (a loaded machine) stretches the period the jump limit allows for, and the
+    // supervisor's speed check, evaluated on the same tick, may name the jump first: either
+    // way the protective stop follows (the control-level fault matrix pins `sensor_fault`).
+    both_devices(Fault::EncoderJump, "sensor_fault|velocity_limit").await;
 }
 
 #[tokio::test]
