@@ -208,16 +208,27 @@ impl TestApp {
     }
 
     /// Stores `sessions` weekly demo sessions of demo patient `demo` (an index into
-    /// `exoarm_server::demo::PATIENTS`) for `patient_id`, through the same code path as
-    /// `exoarm demo seed` (headless simulator, the telemetry recorder), the first on
-    /// 2026-01-05. Returns what was stored.
+    /// `exoarm_server::demo::PATIENTS`) for `patient_id`: [`Self::seed_sessions_of`].
     pub async fn seed_demo_sessions(
         &self,
         patient_id: &str,
         demo: usize,
         sessions: u32,
     ) -> exoarm_server::demo::SeededPatient {
-        use exoarm_server::demo::{DemoPlan, PATIENTS, seed_sessions};
+        self.seed_sessions_of(patient_id, &exoarm_server::demo::PATIENTS[demo], sessions)
+            .await
+    }
+
+    /// Stores `sessions` weekly sessions of `demo` (any demo patient, e.g. one that does not
+    /// recover) for `patient_id`, through the same code path as `exoarm demo seed` (headless
+    /// simulator, the telemetry recorder), the first on 2026-01-05. Returns what was stored.
+    pub async fn seed_sessions_of(
+        &self,
+        patient_id: &str,
+        demo: &exoarm_server::demo::DemoPatient,
+        sessions: u32,
+    ) -> exoarm_server::demo::SeededPatient {
+        use exoarm_server::demo::{DemoPlan, seed_sessions};
         use exoarm_server::telemetry::recorder::Recorder;
         let username = format!("seeder-{}", rand_suffix());
         self.create_user(&username, Role::Therapist).await;
@@ -232,17 +243,9 @@ impl TestApp {
             seed: 7,
         };
         let (recorder, writer) = Recorder::spawn(self.pool.clone());
-        let seeded = seed_sessions(
-            &self.pool,
-            &recorder,
-            patient_id,
-            &user.id,
-            &PATIENTS[demo],
-            &plan,
-            0,
-        )
-        .await
-        .expect("demo sessions are seeded");
+        let seeded = seed_sessions(&self.pool, &recorder, patient_id, &user.id, demo, &plan, 0)
+            .await
+            .expect("demo sessions are seeded");
         drop(recorder);
         writer.await.expect("the recorder finishes");
         seeded

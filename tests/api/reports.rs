@@ -4,9 +4,8 @@
 
 use std::collections::HashMap;
 
-use exoarm_server::demo::{DemoPatient, DemoPlan, PATIENTS, SeededPatient, seed_sessions};
+use exoarm_server::demo::{DemoPatient, PATIENTS};
 use exoarm_server::domain::Role;
-use exoarm_server::telemetry::recorder::Recorder;
 use reqwest::StatusCode;
 use serde_json::{Value, json};
 
@@ -37,35 +36,6 @@ async fn patch_patient(client: &Client, id: &str, b: &Value) -> reqwest::Respons
         rb = rb.header(reqwest::header::COOKIE, c);
     }
     rb.send().await.expect("request sent")
-}
-
-/// Stores `sessions` weekly sessions of `demo` (any [`DemoPatient`], e.g. one that does not
-/// recover) for `patient_id`, through the demo's own code path, the first on 2026-01-05.
-async fn seed_custom(
-    app: &TestApp,
-    patient_id: &str,
-    demo: &DemoPatient,
-    sessions: u32,
-) -> SeededPatient {
-    let username = format!("seeder-{patient_id}");
-    app.create_user(&username, Role::Therapist).await;
-    let user = exoarm_server::db::users::by_username(&app.pool, &username)
-        .await
-        .unwrap()
-        .expect("the seeding user exists");
-    let plan = DemoPlan {
-        weeks: sessions,
-        sessions_per_week: 1,
-        start: exoarm_server::time_fmt::parse_rfc3339("2026-01-05T00:00:00Z").unwrap(),
-        seed: 7,
-    };
-    let (recorder, writer) = Recorder::spawn(app.pool.clone());
-    let seeded = seed_sessions(&app.pool, &recorder, patient_id, &user.id, demo, &plan, 0)
-        .await
-        .expect("demo sessions are seeded");
-    drop(recorder);
-    writer.await.expect("the recorder finishes");
-    seeded
 }
 
 fn content_type(r: &reqwest::Response) -> String {
@@ -666,8 +636,8 @@ async fn assist_as_needed_support_falls_as_the_demo_patient_recovers() {
         recovery: 0.0,
         ..demo
     };
-    seed_custom(&app, &recovering, &demo, 4).await;
-    seed_custom(&app, &stalled, &no_recovery, 4).await;
+    app.seed_sessions_of(&recovering, &demo, 4).await;
+    app.seed_sessions_of(&stalled, &no_recovery, 4).await;
     let support = |progress: &Value, key: &str| -> Vec<f64> {
         progress["assistance"]["points"]
             .as_array()
