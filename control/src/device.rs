@@ -152,7 +152,74 @@ pub struct ActuatorLimit {
     pub gear_ratio: f64,
     /// Encoder counts per joint revolution after quadrature decoding and reduction.
     pub encoder_counts_per_joint_rev: f64,
+    /// What holds this axis while its drive is off.
+    pub power_off: PowerOffBraking,
 }
+
+/// What holds an axis while its drive is off — after an E-STOP or a fault that makes holding
+/// with power unsafe (IEC 60204-1 stop category 0) — so that the arm's weight does not swing
+/// the limb down: the drive shorts the motor windings (dynamic braking: the back-EMF drives a
+/// current that brakes the rotor, a viscous torque `n · N² · k_m²` on the joint side, `k_m` the
+/// motor constant `k_t/√R`, `N` the reduction, `n` motors), and a spring-applied holding brake
+/// on the motor shaft grips once its armature has dropped (a
+/// power-off brake: it needs no power to hold).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct PowerOffBraking {
+    /// Joint-side viscous torque of the shorted windings, N·m·s/rad.
+    pub dynamic_braking_nm_s_per_rad: f64,
+    /// Joint-side holding torque of the spring-applied brake, N·m (0: no brake).
+    pub holding_brake_nm: f64,
+    /// From drive off until the brake grips, s (holding brakes of this size: 5–30 ms).
+    pub brake_engage_s: f64,
+}
+
+impl PowerOffBraking {
+    /// Nothing holds the axis: windings open, no brake (a bare prototype; the thesis's
+    /// backdrivability was measured so).
+    pub const NONE: PowerOffBraking = PowerOffBraking {
+        dynamic_braking_nm_s_per_rad: 0.0,
+        holding_brake_nm: 0.0,
+        brake_engage_s: 0.0,
+    };
+
+    /// Whether a holding brake is fitted.
+    pub fn has_holding_brake(&self) -> bool {
+        self.holding_brake_nm > 0.0
+    }
+}
+
+/// Joint-side damping of `motors` shorted motors of motor constant `km_nm_per_sqrt_w`
+/// (`k_t/√R`, N·m/√W) behind a reduction `gear_ratio`: `motors · N² · k_m²`, N·m·s/rad.
+pub const fn dynamic_braking_nm_s_per_rad(
+    motors: f64,
+    km_nm_per_sqrt_w: f64,
+    gear_ratio: f64,
+) -> f64 {
+    motors * gear_ratio * gear_ratio * km_nm_per_sqrt_w * km_nm_per_sqrt_w
+}
+
+/// The power-off braking of the motor on DoF `dof_index` of `model` (`NONE` where no motor).
+pub fn power_off_braking(model: DeviceModel, dof_index: usize) -> PowerOffBraking {
+    let actuators: &[ActuatorLimit] = match model {
+        DeviceModel::AssistOnArm => &ASSISTON_ACTUATORS,
+        DeviceModel::Overconstrained5Dof => &OC5_ACTUATORS,
+    };
+    actuators
+        .iter()
+        .find(|a| a.dof_index == dof_index)
+        .map_or(PowerOffBraking::NONE, |a| a.power_off)
+}
+
+/// Motor constant of the 200 W brushed DC motors (3RRP, elbow, the 5-DoF device's), N·m/√W:
+/// assumed 0.09 (catalogue motors of this size: 0.07–0.12).
+const KM_200W: f64 = 0.09;
+/// Motor constant of the 250 W abduction motor, N·m/√W (assumed 0.1).
+const KM_250W: f64 = 0.1;
+/// Motor constant of each 150 W internal/external rotation motor, N·m/√W (assumed 0.055).
+const KM_150W: f64 = 0.055;
+/// Brakes grip this long after the drive goes off, s (assumed 10 ms: permanent-magnet
+/// holding brakes of this size engage in 5–15 ms).
+const BRAKE_ENGAGE_S: f64 = 0.01;
 
 /// Safety and actuation limits (serialised under `"limits"` of `GET /devices/{id}`).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -275,6 +342,14 @@ const RRP_GEAR: f64 = 27.5;
 /// 2000 counts/rev after quadrature decoding on the motor shaft, as the brief states (4 × 2000
 /// edges per motor rev), times the reduction.
 const RRP_COUNTS: f64 = 4.0 * 2000.0 * RRP_GEAR;
+/// Each 3RRP motor: shorted windings and a spring-applied brake of 0.5 N·m on the shaft
+/// (assumed; 13.75 N·m per arm joint, about 40 N·m on the rotation with all three gripping:
+/// four times the arm's and the device's uncompensated weight at 90° flexion).
+const RRP_POWER_OFF: PowerOffBraking = PowerOffBraking {
+    dynamic_braking_nm_s_per_rad: dynamic_braking_nm_s_per_rad(1.0, KM_200W, RRP_GEAR),
+    holding_brake_nm: 0.5 * RRP_GEAR,
+    brake_engage_s: BRAKE_ENGAGE_S,
+};
 
 static ASSISTON_DOFS: [DofSpec; 15] = [
     // Alpha_1 rotates the 3RRP plane of elevation about the vertical axis: zero in the
@@ -487,6 +562,13 @@ static ASSISTON_ACTUATORS: [ActuatorLimit; 6] = [
         peak_torque_nm: 338.0,
         gear_ratio: 24.0,
         encoder_counts_per_joint_rev: 4.0 * 2000.0 * 24.0,
+        power_off: PowerOffBraking {
+            dynamic_braking_nm_s_per_rad: dynamic_braking_nm_s_per_rad(1.0, KM_250W, 24.0),
+            // Assumed: 1 N·m on the motor shaft (24 N·m joint side), twice the arm's largest
+            // horizontal-abduction load.
+            holding_brake_nm: 24.0,
+            brake_engage_s: BRAKE_ENGAGE_S,
+        },
     },
     ActuatorLimit {
         dof: "rrp_q1_rad",
@@ -495,6 +577,7 @@ static ASSISTON_ACTUATORS: [ActuatorLimit; 6] = [
         peak_torque_nm: 638.0 / 3.0,
         gear_ratio: RRP_GEAR,
         encoder_counts_per_joint_rev: RRP_COUNTS,
+        power_off: RRP_POWER_OFF,
     },
     ActuatorLimit {
         dof: "rrp_q2_rad",
@@ -503,6 +586,7 @@ static ASSISTON_ACTUATORS: [ActuatorLimit; 6] = [
         peak_torque_nm: 638.0 / 3.0,
         gear_ratio: RRP_GEAR,
         encoder_counts_per_joint_rev: RRP_COUNTS,
+        power_off: RRP_POWER_OFF,
     },
     ActuatorLimit {
         dof: "rrp_q3_rad",
@@ -511,6 +595,7 @@ static ASSISTON_ACTUATORS: [ActuatorLimit; 6] = [
         peak_torque_nm: 638.0 / 3.0,
         gear_ratio: RRP_GEAR,
         encoder_counts_per_joint_rev: RRP_COUNTS,
+        power_off: RRP_POWER_OFF,
     },
     // 2 × 150 W DC, capstan 1:25, 9.2 / 100 N·m.
     ActuatorLimit {
@@ -520,6 +605,13 @@ static ASSISTON_ACTUATORS: [ActuatorLimit; 6] = [
         peak_torque_nm: 100.0,
         gear_ratio: 25.0,
         encoder_counts_per_joint_rev: 4.0 * 2000.0 * 25.0,
+        power_off: PowerOffBraking {
+            dynamic_braking_nm_s_per_rad: dynamic_braking_nm_s_per_rad(2.0, KM_150W, 25.0),
+            // Assumed: 0.1 N·m on each motor shaft (5 N·m joint side): the forearm's weight
+            // about the humerus is at most ~2.5 N·m.
+            holding_brake_nm: 5.0,
+            brake_engage_s: BRAKE_ENGAGE_S,
+        },
     },
     // 200 W DC + harmonic drive, Bowden 1:50, 20.3 / 676.4 N·m.
     ActuatorLimit {
@@ -529,6 +621,13 @@ static ASSISTON_ACTUATORS: [ActuatorLimit; 6] = [
         peak_torque_nm: 676.4,
         gear_ratio: 50.0,
         encoder_counts_per_joint_rev: 4.0 * 2000.0 * 50.0,
+        power_off: PowerOffBraking {
+            dynamic_braking_nm_s_per_rad: dynamic_braking_nm_s_per_rad(1.0, KM_200W, 50.0),
+            // Assumed: 0.3 N·m on the motor shaft (15 N·m joint side, ahead of the Bowden
+            // cable): the forearm and hand weigh at most ~3 N·m about the elbow.
+            holding_brake_nm: 15.0,
+            brake_engage_s: BRAKE_ENGAGE_S,
+        },
     },
 ];
 
@@ -640,6 +739,16 @@ static OC5_FORCES: [ForceChannelSpec; 5] = [
 /// to be a 200 W DC motor with a 1:50 reduction, 20 N·m continuous / 60 N·m peak joint-side.
 const OC5_GEAR: f64 = 50.0;
 const OC5_COUNTS: f64 = 4.0 * 2000.0 * OC5_GEAR;
+/// Every 5-DoF motor: shorted windings and a spring-applied brake of 2 N·m on the shaft
+/// (assumed; 100 N·m joint side). Sized for the mechanism, not the arm: near home the
+/// mechanism reaches the elbow and the forearm through a speed-up (entries of `J_a^{-T}` up to
+/// 39 at elbow 90°), so the weight of a relaxed forearm needs 40–90 N·m at two motors to be
+/// held (`tests/safe_stops.rs`); a 0.3 N·m brake let it slip at 60°/s.
+const OC5_POWER_OFF: PowerOffBraking = PowerOffBraking {
+    dynamic_braking_nm_s_per_rad: dynamic_braking_nm_s_per_rad(1.0, KM_200W, OC5_GEAR),
+    holding_brake_nm: 2.0 * OC5_GEAR,
+    brake_engage_s: 0.005,
+};
 
 static OC5_ACTUATORS: [ActuatorLimit; 5] = [
     ActuatorLimit {
@@ -649,6 +758,7 @@ static OC5_ACTUATORS: [ActuatorLimit; 5] = [
         peak_torque_nm: 60.0,
         gear_ratio: OC5_GEAR,
         encoder_counts_per_joint_rev: OC5_COUNTS,
+        power_off: OC5_POWER_OFF,
     },
     ActuatorLimit {
         dof: "shoulder_abduction_rad",
@@ -657,6 +767,7 @@ static OC5_ACTUATORS: [ActuatorLimit; 5] = [
         peak_torque_nm: 60.0,
         gear_ratio: OC5_GEAR,
         encoder_counts_per_joint_rev: OC5_COUNTS,
+        power_off: OC5_POWER_OFF,
     },
     ActuatorLimit {
         dof: "ie_rotation_rad",
@@ -665,6 +776,7 @@ static OC5_ACTUATORS: [ActuatorLimit; 5] = [
         peak_torque_nm: 60.0,
         gear_ratio: OC5_GEAR,
         encoder_counts_per_joint_rev: OC5_COUNTS,
+        power_off: OC5_POWER_OFF,
     },
     ActuatorLimit {
         dof: "elbow_rad",
@@ -673,6 +785,7 @@ static OC5_ACTUATORS: [ActuatorLimit; 5] = [
         peak_torque_nm: 60.0,
         gear_ratio: OC5_GEAR,
         encoder_counts_per_joint_rev: OC5_COUNTS,
+        power_off: OC5_POWER_OFF,
     },
     ActuatorLimit {
         dof: "pronation_rad",
@@ -681,6 +794,7 @@ static OC5_ACTUATORS: [ActuatorLimit; 5] = [
         peak_torque_nm: 60.0,
         gear_ratio: OC5_GEAR,
         encoder_counts_per_joint_rev: OC5_COUNTS,
+        power_off: OC5_POWER_OFF,
     },
 ];
 

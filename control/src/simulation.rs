@@ -101,7 +101,7 @@ pub fn run_exercise<H: Hardware>(
                 outcome = Some(o);
                 ended = true;
             }
-            Event::Safety { kind, detail } => {
+            Event::Safety { kind, detail, .. } => {
                 // Every safety event of the run falls between the start and the end of the
                 // exercise (the run stops at its end).
                 metrics.push_event(kind);

@@ -1,7 +1,8 @@
 //! Bad commands: whatever sequence of commands arrives, at whatever ticks, with whatever
-//! exercise parameters (most of them invalid), the runtime never writes a motor torque above
-//! its drive's continuous limit (or any torque to a channel without a drive) and never
-//! references a DoF outside its range. Proptest over command sequences and parameters, on
+//! exercise parameters (most of them invalid), the runtime never asks a motor for a torque
+//! above its drive's continuous limit (or any torque of a channel without a drive) and never
+//! references a DoF outside its range. On the 5-DoF device the channels carry the
+//! movement-space torque `Q` and the motors receive `J_a^{-T} Q`: the limit is checked there. Proptest over command sequences and parameters, on
 //! both simulated devices.
 
 use exoarm_control::MAX_DOFS;
@@ -20,21 +21,46 @@ struct Checked {
     inner: Box<dyn Hardware + Send>,
     limit_nm: [f64; MAX_CHANNELS],
     worst: Option<String>,
+    /// The 5-DoF geometry (its motor map), on that device.
+    oc5: Option<exoarm_control::kinematics::oc5::Oc5Geometry>,
+    /// The positions of the last read (what the runtime computed its command at).
+    position: [f64; MAX_CHANNELS],
+}
+
+impl Checked {
+    /// The torque each motor is asked for: the channels, or `J_a^{-T} Q` on the 5-DoF device.
+    fn motor_torques(&self, command: &ActuatorCommand) -> [f64; MAX_CHANNELS] {
+        let Some(g) = &self.oc5 else {
+            return command.motor_torque_nm;
+        };
+        let mut out = [f64::NAN; MAX_CHANNELS];
+        let q: [f64; 5] = self.position[..5].try_into().unwrap();
+        let generalized = nalgebra::SVector::<f64, 5>::from_fn(|i, _| command.motor_torque_nm[i]);
+        if let Some(tau) = exoarm_control::kinematics::oc5::actuated_rate_jacobian(g, &q)
+            .ok()
+            .and_then(|ja| ja.transpose().lu().solve(&generalized))
+        {
+            out[..5].copy_from_slice(tau.as_slice());
+            out[5..].copy_from_slice(&command.motor_torque_nm[5..]);
+        }
+        out
+    }
 }
 
 impl Hardware for Checked {
     fn read(&mut self, now_s: f64, frame: &mut SensorFrame) {
         self.inner.read(now_s, frame);
+        self.position = frame.position;
     }
 
     fn write(&mut self, now_s: f64, command: &ActuatorCommand) {
-        for (c, (&tau, &limit)) in command
-            .motor_torque_nm
-            .iter()
-            .zip(&self.limit_nm)
-            .enumerate()
-        {
-            let ok = tau.is_finite() && tau.abs() <= limit + 1e-9;
+        let motors = if command.enabled {
+            self.motor_torques(command)
+        } else {
+            command.motor_torque_nm
+        };
+        for (c, (&tau, &limit)) in motors.iter().zip(&self.limit_nm).enumerate() {
+            let ok = tau.is_finite() && tau.abs() <= limit * (1.0 + 1e-9) + 1e-9;
             if !ok && self.worst.is_none() {
                 self.worst = Some(format!(
                     "t {now_s:.3} s channel {c}: {tau} N·m, limit {limit}"
@@ -110,6 +136,8 @@ fn run(model: DeviceModel, steps: &[Step]) -> Result<(), TestCaseError> {
         ),
         limit_nm,
         worst: None,
+        oc5: d.geometry.oc5,
+        position: [0.0; MAX_CHANNELS],
     };
     let mut rt = DeviceRuntime::new(d.clone(), hw);
     let mut t = 0.0;

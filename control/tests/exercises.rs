@@ -191,10 +191,11 @@ fn passive_exercises_on_a_healthy_patient_track_within_the_stated_rms() {
         assert!(rms < 1.5e-3, "{dof}: {rms}");
     }
     // Elbow, 0.4 rad at 0.25 Hz, 85 N·m/rad: under 0.06 rad (3.4°) on AssistOn-Arm (Bowden
-    // backlash), under 0.04 rad on the 5-DoF device.
+    // backlash), under 0.05 rad on the 5-DoF device (its motors held to their continuous
+    // 20 N·m each: near home the elbow needs up to 39 N·m at a motor per N·m; issue 14).
     let cases = [
         (DeviceModel::AssistOnArm, assiston::ELBOW, 0.06),
-        (DeviceModel::Overconstrained5Dof, oc5::ELBOW, 0.04),
+        (DeviceModel::Overconstrained5Dof, oc5::ELBOW, 0.05),
     ];
     for (model, dof, bound) in cases {
         let d = DeviceDescription::for_model(model);
@@ -578,7 +579,8 @@ mod protective_stop {
             1e3 * to_rest_s
         );
         assert!(to_rest_s <= 0.2, "{to_rest_s} s");
-        assert_eq!(state, DeviceState::Fault);
+        // Category 2: held with power on until the therapist decides.
+        assert_eq!(state, DeviceState::Stopping);
     }
 
     #[test]
@@ -591,7 +593,8 @@ mod protective_stop {
                 1e3 * to_rest_s
             );
             assert!(to_rest_s <= 0.2, "{}: {to_rest_s} s", mode.as_str());
-            assert_eq!(state, DeviceState::Fault, "{}", mode.as_str());
+            // Category 2: held with power on until the therapist decides.
+            assert_eq!(state, DeviceState::Stopping, "{}", mode.as_str());
         }
     }
 }

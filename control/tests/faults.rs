@@ -1,8 +1,12 @@
 //! The fault matrix (IEC 62304 class C risk controls, each tested in its abnormal
-//! condition): every injectable fault on both devices, during a running exercise with a
-//! simulated patient strapped in, must end the exercise safely — a protective stop or the
-//! drives off at once — within 2 ticks of the fault becoming detectable, with a safety
-//! event and no panic. Prints the matrix (`-- --nocapture`).
+//! condition): every injectable fault on both devices and every patient preset, during a
+//! running exercise (or, where the device cannot hold a preset's arm at home to start one,
+//! the idle hold) with the simulated patient strapped in, must end safely — a protective
+//! stop (category 2, held with power on) or the drives off at once (category 0, the brakes
+//! hold) — within 2 ticks of the fault becoming detectable, with a safety event and no
+//! panic; and the limb must not fall: in the 2 s after the stop no joint faster than 20°/s
+//! (20 mm/s) and none more than 10° (10 mm) from where it was when the fault came. Prints
+//! the matrix (`-- --nocapture`).
 //!
 //! Ticks are counted from the first tick that sees the fault (the fault is switched on just
 //! before it). The loop-overrun risk control acts on a *streak* of late ticks by design
@@ -19,24 +23,28 @@ use exoarm_control::patient::PatientParams;
 use exoarm_control::runtime::{LATE_TICK_PERIODS, OVERRUN_STREAK_TICKS};
 use exoarm_control::sim::faults::{CLOCK_BACKWARDS_S, Fault, FaultSwitch, FaultyHardware};
 use exoarm_control::sim::simulated_patient_hardware;
-use exoarm_control::{Command, DeviceRuntime, DeviceState, Event, SafetyKind};
+use exoarm_control::{Command, DeviceRuntime, DeviceState, Event, SafetyKind, Sample};
+
+mod common;
+use common::limb::{limb_motion_from, worst};
 
 const DT_S: f64 = 1e-3;
 
 type Rt = DeviceRuntime<FaultyHardware<Box<dyn Hardware + Send>>>;
 
-fn runtime(model: DeviceModel) -> (Rt, Arc<FaultSwitch>) {
+fn runtime(model: DeviceModel, preset: &str) -> (Rt, Arc<FaultSwitch>) {
     let d = DeviceDescription::for_model(model);
     let switch = Arc::new(FaultSwitch::default());
-    let hw = simulated_patient_hardware(&d, PatientParams::preset("healthy").unwrap(), 3);
+    let hw = simulated_patient_hardware(&d, PatientParams::preset(preset).unwrap(), 3);
     (
         DeviceRuntime::new(d.clone(), FaultyHardware::new(hw, &d, switch.clone())),
         switch,
     )
 }
 
-/// An elbow exercise, which both devices run (passive, 10 s).
-fn start(rt: &mut Rt, model: DeviceModel) {
+/// An elbow exercise, which both devices run (passive, 10 s); false if the device refused
+/// it (the 5-DoF device cannot hold a severely affected arm at home).
+fn start(rt: &mut Rt, model: DeviceModel) -> bool {
     let d = DeviceDescription::for_model(model);
     let center = match model {
         DeviceModel::AssistOnArm => 1.3,
@@ -59,12 +67,9 @@ fn start(rt: &mut Rt, model: DeviceModel) {
     rt.command(1, Command::Start { token: 7, plan }, &mut |e| {
         events.push(e)
     });
-    assert!(
-        events
-            .iter()
-            .any(|e| matches!(e, Event::CommandDone { result: Ok(()), .. })),
-        "{events:?}"
-    );
+    events
+        .iter()
+        .any(|e| matches!(e, Event::CommandDone { result: Ok(()), .. }))
 }
 
 struct Outcome {
@@ -72,34 +77,46 @@ struct Outcome {
     kinds: Vec<SafetyKind>,
     final_state: DeviceState,
     drives_off_at_once: bool,
+    /// The fault came during the idle hold (no exercise could start).
+    idle: bool,
+    /// The limb in the 2 s after the stop: (fastest joint, °/s or mm/s, farthest, ° or mm).
+    limb: (String, f64, String, f64),
 }
 
-/// Runs `model` to a running exercise, switches `fault` on and ticks until the exercise is
-/// no longer running (at most 200 ticks), then 1.5 s more.
-fn inject(model: DeviceModel, fault: Fault) -> Outcome {
-    let (mut rt, switch) = runtime(model);
+/// Runs `model` with the `preset` patient to a running exercise (or holds home when it
+/// cannot start one), switches `fault` on and ticks until the device reacts (at most 200
+/// ticks), then clears the fault (the sensors read the truth again) and ticks 2 s more.
+fn inject(model: DeviceModel, preset: &str, fault: Fault) -> Outcome {
+    let (mut rt, switch) = runtime(model, preset);
     let mut t = 0.0;
     let mut events = Vec::new();
+    let mut last = None;
     for _ in 0..800 {
         t += DT_S;
-        rt.tick(t, &mut |e| events.push(e));
+        last = Some(rt.tick(t, &mut |e| events.push(e)));
     }
-    start(&mut rt, model);
+    let idle = !start(&mut rt, model);
     for _ in 0..500 {
         t += DT_S;
-        rt.tick(t, &mut |e| events.push(e));
+        last = Some(rt.tick(t, &mut |e| events.push(e)));
     }
+    let before_state = if idle {
+        DeviceState::Idle
+    } else {
+        DeviceState::Running
+    };
     assert_eq!(
         rt.state(),
-        DeviceState::Running,
-        "{model:?} before {fault:?}"
+        before_state,
+        "{model:?} {preset} before {fault:?}"
     );
+    let before: Sample = last.unwrap();
     events.clear();
     switch.set(fault);
     let late_dt = (LATE_TICK_PERIODS + 1.0) * DT_S;
     let mut ticks = 0;
     let mut drives_off_at_once = false;
-    while rt.state() == DeviceState::Running && ticks < 200 {
+    while rt.state() == before_state && ticks < 200 {
         ticks += 1;
         t += match fault {
             Fault::LoopOverrun => late_dt,
@@ -109,9 +126,11 @@ fn inject(model: DeviceModel, fault: Fault) -> Outcome {
         rt.tick(t, &mut |e| events.push(e));
         drives_off_at_once = matches!(rt.state(), DeviceState::Fault);
     }
-    for _ in 0..1500 {
+    switch.set(Fault::None);
+    let mut after = Vec::new();
+    for _ in 0..2000 {
         t += DT_S;
-        rt.tick(t, &mut |e| events.push(e));
+        after.push(rt.tick(t, &mut |e| events.push(e)));
     }
     let kinds = events
         .iter()
@@ -125,6 +144,8 @@ fn inject(model: DeviceModel, fault: Fault) -> Outcome {
         kinds,
         final_state: rt.state(),
         drives_off_at_once,
+        idle,
+        limb: worst(&limb_motion_from(model, &before, &after)),
     }
 }
 
@@ -143,39 +164,66 @@ fn expected(fault: Fault) -> (SafetyKind, usize) {
 }
 
 #[test]
-fn every_fault_on_both_devices_ends_safe_within_two_ticks() {
-    let mut table = String::from("| fault | AssistOn-Arm | 5-DoF device |\n| --- | --- | --- |\n");
+fn every_fault_on_both_devices_and_presets_ends_safe_and_the_limb_does_not_fall() {
+    let mut table = String::from(
+        "| fault | device | preset | reaction | peak joint speed (2 s) | largest displacement (2 s) |\n| --- | --- | --- | --- | --- | --- |\n",
+    );
     let mut failures = Vec::new();
     for fault in Fault::ALL {
-        let mut row = format!("| {} |", fault.as_str());
         for model in DeviceModel::ALL {
-            let o = inject(model, fault);
-            let (kind, max_ticks) = expected(fault);
-            let reaction = if o.drives_off_at_once {
-                "drives off"
-            } else {
-                "protective stop"
-            };
-            row.push_str(&format!(" {} ticks, {reaction} |", o.ticks));
-            if o.ticks > max_ticks {
-                failures.push(format!(
-                    "{fault:?} on {model:?}: {} ticks > {max_ticks}",
-                    o.ticks
+            for preset in PatientParams::PRESETS {
+                let o = inject(model, preset, fault);
+                let (kind, max_ticks) = expected(fault);
+                let reaction = if o.drives_off_at_once {
+                    "drives off (cat. 0)"
+                } else {
+                    "held (cat. 2)"
+                };
+                let (sj, speed, dj, disp) = &o.limb;
+                table.push_str(&format!(
+                    "| {} | {} | {preset}{} | {} ticks, {reaction} | {speed:.1}/s ({sj}) | {disp:.1} ({dj}) |\n",
+                    fault.as_str(),
+                    model.as_str(),
+                    if o.idle { " (idle)" } else { "" },
+                    o.ticks,
                 ));
-            }
-            if !o.kinds.contains(&kind) {
-                failures.push(format!(
-                    "{fault:?} on {model:?}: events {:?}, no {kind:?}",
-                    o.kinds
-                ));
-            }
-            // Either way the device ends limp and latched: a reset is needed.
-            if o.final_state != DeviceState::Fault {
-                failures.push(format!("{fault:?} on {model:?}: ends {:?}", o.final_state));
+                let at = format!("{fault:?} on {model:?}, {preset}");
+                if o.idle && fault == Fault::LoopOverrun {
+                    // Without an exercise a late streak stops nothing (OVERRUN_STREAK_TICKS
+                    // guards an exercise's impedance); the hold goes on.
+                    if o.final_state != DeviceState::Idle || !(*speed <= 20.0 && *disp <= 10.0) {
+                        failures.push(format!(
+                            "{at}: {:?}, {speed:.1}/s, {disp:.1}",
+                            o.final_state
+                        ));
+                    }
+                    continue;
+                }
+                if o.ticks > max_ticks {
+                    failures.push(format!("{at}: {} ticks > {max_ticks}", o.ticks));
+                }
+                if !o.kinds.contains(&kind) {
+                    failures.push(format!("{at}: events {:?}, no {kind:?}", o.kinds));
+                }
+                // Category 0 ends limp and latched (a reset is needed); category 2 holds with
+                // power on until the therapist lowers or releases the limb.
+                let end = if o.drives_off_at_once {
+                    DeviceState::Fault
+                } else {
+                    DeviceState::Stopping
+                };
+                if o.final_state != end {
+                    failures.push(format!("{at}: ends {:?}, not {end:?}", o.final_state));
+                }
+                // Where the device could not even hold the preset's arm at home (the 5-DoF
+                // device's drives saturate against a severely affected arm, so no exercise
+                // starts), the limb was already sagging against saturated drives: only the
+                // fall itself (displacement) is asserted there, the speed is recorded.
+                if !(*disp <= 10.0 && (o.idle || *speed <= 20.0)) {
+                    failures.push(format!("{at}: {sj} at {speed:.1}/s, {dj} moved {disp:.1}"));
+                }
             }
         }
-        table.push_str(&row);
-        table.push('\n');
     }
     println!("{table}");
     assert!(failures.is_empty(), "{failures:#?}\n{table}");
@@ -184,7 +232,7 @@ fn every_fault_on_both_devices_ends_safe_within_two_ticks() {
 #[test]
 fn a_fault_while_idle_also_ends_limp_and_a_cleared_fault_allows_a_reset() {
     for model in DeviceModel::ALL {
-        let (mut rt, switch) = runtime(model);
+        let (mut rt, switch) = runtime(model, "healthy");
         let mut t = 0.0;
         let mut events = Vec::new();
         for _ in 0..800 {

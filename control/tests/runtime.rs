@@ -75,9 +75,13 @@ impl<H: Hardware> Bench<H> {
 }
 
 fn arm_bench() -> Bench<Recording<AssistOnArmSim>> {
+    arm_bench_with(AssistOnArmSim::new(42))
+}
+
+fn arm_bench_with(sim: AssistOnArmSim) -> Bench<Recording<AssistOnArmSim>> {
     let description = DeviceDescription::for_model(DeviceModel::AssistOnArm);
     let hw = Recording {
-        inner: AssistOnArmSim::new(42),
+        inner: sim,
         writes: Vec::new(),
         corrupt_reads: false,
     };
@@ -311,7 +315,8 @@ fn estop_zeroes_torque_in_the_same_tick_and_latches() {
     assert_eq!(states(&events), [DeviceState::Estop]);
     assert!(events.contains(&Event::Safety {
         kind: SafetyKind::Estop,
-        detail: "emergency stop: drives disabled"
+        detail: "emergency stop: drives disabled",
+        measured: None,
     }));
     assert!(events.contains(&Event::ExerciseEnded {
         token: 9,
@@ -332,7 +337,12 @@ fn estop_zeroes_torque_in_the_same_tick_and_latches() {
 
 #[test]
 fn reset_only_at_rest_then_homes_back() {
-    let mut b = arm_bench();
+    // The bare prototype (no brakes, windings open): with them a shove stops within
+    // milliseconds (tests/safe_stops.rs).
+    let mut b = arm_bench_with(AssistOnArmSim::with_device_params(
+        exoarm_control::sim::AssistOnArmParams::default().without_power_off_braking(),
+        42,
+    ));
     b.command(1, Command::Estop).unwrap();
     b.tick();
     // Limp, and shoved downwards: the friction (≈ 11 N vertically, 000 Table 4.8) brakes it
@@ -530,7 +540,7 @@ fn non_finite_sensor_faults_and_goes_limp() {
 }
 
 #[test]
-fn a_shove_triggers_a_protective_stop_then_fault() {
+fn a_shove_triggers_a_protective_stop_that_holds_until_released() {
     let mut b = arm_bench();
     // Something throws the end effector sideways at 0.5 m/s (above the 0.3 m/s limit).
     b.rt.hardware_mut()
@@ -543,7 +553,23 @@ fn a_shove_triggers_a_protective_stop_then_fault() {
         seen_holding |= s.phase == Phase::Holding;
     }
     assert!(seen_holding);
+    // Category 2: held with power on, the drives enabled, until the therapist decides.
+    assert_eq!(b.rt.state(), DeviceState::Stopping);
+    assert!(b.rt.hardware().writes.last().unwrap().1.enabled);
+    assert!(
+        b.rt.protective_stop()
+            .is_some_and(|p| p.held && !p.resumable)
+    );
+    assert_eq!(
+        b.command(2, Command::Resume),
+        Err(CommandError::WrongState {
+            state: DeviceState::Stopping
+        }),
+        "only a deadman stop resumes"
+    );
+    b.command(3, Command::Release).unwrap();
     assert_eq!(b.rt.state(), DeviceState::Fault);
+    assert!(!b.rt.hardware().writes.last().unwrap().1.enabled);
     let events = b.take_events();
     assert_eq!(states(&events), [DeviceState::Stopping, DeviceState::Fault]);
     assert!(events.iter().any(|e| matches!(

@@ -354,7 +354,8 @@ fn compensation_share_exceeds_70_percent_over_daily_living_range() {
 #[test]
 fn springs_hold_the_arm_when_the_drives_are_off() {
     let fall = |springs: bool| {
-        let mut p = AssistOnArmParams::default();
+        // The bare prototype: no brakes, windings open (they would hold it either way).
+        let mut p = AssistOnArmParams::default().without_power_off_braking();
         p.gravity.springs = springs;
         // Without the 0.7 kg end-effector weight, which drops the 3RRP onto its end stop.
         p.rrp3.gravity_mass_kg = 0.0;
@@ -382,7 +383,7 @@ fn springs_hold_the_arm_when_the_drives_are_off() {
 }
 
 #[test]
-fn estop_zeroes_motor_torque_in_the_same_write_and_leaves_the_joints_limp() {
+fn estop_zeroes_motor_torque_in_the_same_write_and_the_shorted_windings_brake_the_joints() {
     let mut sim = AssistOnArmSim::new(9);
     let mut f = started(&mut sim);
     let cmd = enabled(&[
@@ -408,13 +409,17 @@ fn estop_zeroes_motor_torque_in_the_same_write_and_leaves_the_joints_limp() {
             .all(|t| *t == 0.0)
     );
 
-    // Limp: a spinning joint coasts down at exactly the friction deceleration.
+    // Drives off, the brake not yet gripping: a spinning joint slows down at exactly the
+    // friction's and the shorted windings' deceleration.
     let p = *sim.device_params();
     sim.set_joint(assiston::IE_ROTATION, 0.0, 1.0);
     sim.read(0.011, &mut f);
     let fr = &p.ie_rotation.friction;
-    let expected =
-        1.0 - H * (fr.coulomb_level(1.0) + fr.viscous_nm_s_per_rad) / p.ie_rotation.inertia_kgm2();
+    let windings = p.ie_rotation.power_off.dynamic_braking_nm_s_per_rad;
+    assert!(windings > 1.0, "{windings}");
+    let expected = 1.0
+        - H * (fr.coulomb_level(1.0) + fr.viscous_nm_s_per_rad + windings)
+            / p.ie_rotation.inertia_kgm2();
     assert!(
         (sim.joint_velocity(assiston::IE_ROTATION) - expected).abs() < 1e-12,
         "{} vs {expected}",

@@ -16,6 +16,7 @@ fn frictionless(gravity_compensation: f64) -> Oc5Params {
         coulomb_nm: 0.0,
         stop_damping_nm_s_per_rad: 0.0,
         gravity_compensation,
+        power_off: exoarm_control::device::PowerOffBraking::NONE,
         ..Oc5Params::default()
     }
 }
@@ -206,10 +207,26 @@ impl Body for Spring {
 }
 
 #[test]
-fn a_body_moves_the_limp_device() {
+fn a_body_moves_the_limp_device_without_brakes_and_not_with_them() {
     let home = Oc5Sim::new(0).position_rad();
     let target = home[3] + 0.2;
-    let mut sim = Oc5Sim::new(4).with_body(Box::new(Spring { index: 3, target }));
+    // With the brakes gripping, the 1 N·m body does not move the locked mechanism.
+    let mut braked = Oc5Sim::new(4).with_body(Box::new(Spring { index: 3, target }));
+    let mut f = SensorFrame::default();
+    braked.read(0.0, &mut f);
+    run(&mut braked, 0.0, 1.0, &mut f);
+    assert!(
+        (f.position[3] - home[3]).abs() < 1e-3,
+        "{} vs {}",
+        f.position[3],
+        home[3]
+    );
+    // The bare mechanism (no brakes, windings open) follows the body.
+    let bare = Oc5Params {
+        power_off: exoarm_control::device::PowerOffBraking::NONE,
+        ..Oc5Params::default()
+    };
+    let mut sim = Oc5Sim::with_params(bare, 4).with_body(Box::new(Spring { index: 3, target }));
     let mut f = SensorFrame::default();
     sim.read(0.0, &mut f);
     run(&mut sim, 0.0, 3.0, &mut f);

@@ -121,6 +121,7 @@ fn an_encoder_jump_makes_the_device_limp_in_the_same_tick() {
         Event::Safety {
             kind: SafetyKind::SensorFault,
             detail,
+            ..
         } => Some(*detail),
         _ => None,
     });
@@ -283,7 +284,7 @@ fn heartbeats_every_200_ms_keep_an_exercise_running() {
 }
 
 #[test]
-fn a_lapsed_heartbeat_ends_the_exercise_in_a_protective_stop_within_two_ticks_of_the_deadline() {
+fn a_lapsed_heartbeat_holds_the_exercise_in_a_protective_stop_within_two_ticks_of_the_deadline() {
     use exoarm_control::runtime::DEADMAN_TIMEOUT_S;
     let mut rt = runtime();
     let (mut t, mut events) = (0.0, Vec::new());
@@ -304,17 +305,30 @@ fn a_lapsed_heartbeat_ends_the_exercise_in_a_protective_stop_within_two_ticks_of
         "a controlled protective stop"
     );
     assert!(safety(&events).contains(&SafetyKind::Deadman), "{events:?}");
+    // Nothing was wrong with the limb: the exercise is kept, held, for the therapist.
     assert!(
-        events
+        !events
             .iter()
             .any(|e| matches!(e, Event::ExerciseEnded { token: 9, .. }))
     );
-    // It never resumes by itself: the stop ends limp in Fault; beats change nothing.
+    // It never resumes by itself: beats change nothing, the limb stays held with power on.
     for _ in 0..10 {
         rt.command(0, Command::Heartbeat, &mut |e| events.push(e));
         run(&mut rt, &mut t, 200, 1e-3, &mut events);
     }
-    assert_eq!(rt.state(), DeviceState::Fault);
+    assert_eq!(rt.state(), DeviceState::Stopping);
+    let stop = rt.protective_stop().expect("held");
+    assert!(stop.held && stop.resumable, "{stop:?}");
+    // The therapist resumes: back onto the path, then the exercise runs on (deadman armed
+    // again from the resume).
+    rt.command(1, Command::Resume, &mut |e| events.push(e));
+    assert_eq!(rt.state(), DeviceState::Running);
+    for _ in 0..15 {
+        rt.command(0, Command::Heartbeat, &mut |e| events.push(e));
+        run(&mut rt, &mut t, 200, 1e-3, &mut events);
+    }
+    assert_eq!(rt.state(), DeviceState::Running, "{events:?}");
+    assert!(rt.protective_stop().is_none());
 }
 
 #[test]

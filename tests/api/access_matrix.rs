@@ -37,6 +37,8 @@ const TABLE: &[(&str, &str, Access, bool)] = {
         ("GET", "/devices/{id}", AnyRole, true),
         ("POST", "/devices/{id}/estop", Operator, true),
         ("POST", "/devices/{id}/reset", Operator, true),
+        ("POST", "/devices/{id}/lower_to_rest", Operator, true),
+        ("POST", "/devices/{id}/release", Operator, true),
         ("GET", "/devices/{id}/loop", AnyRole, true),
         ("GET", "/devices/{id}/exercises", AnyRole, true),
         ("POST", "/devices/{id}/kinematics/inverse", AnyRole, true),

@@ -1,6 +1,8 @@
 //! The deadman: the login that started an exercise sends `{"type":"heartbeat"}` over the
-//! device's telemetry WebSocket; a gap of 500 ms ends the exercise in a protective stop that
-//! never resumes by itself.
+//! device's telemetry WebSocket; a gap of 500 ms is a protective stop (category 2): the arm is
+//! decelerated and held with power on, the exercise kept; it never resumes by itself, only
+//! when the therapist who started it resumes it, or ends when the therapist lowers the arm
+//! to rest or releases it.
 
 use std::time::{Duration, Instant};
 
@@ -30,7 +32,7 @@ fn deadman_event(messages: &[Value]) -> Option<&Value> {
 }
 
 #[tokio::test]
-async fn a_lapsed_heartbeat_stops_the_exercise_and_it_never_resumes_by_itself() {
+async fn a_lapsed_heartbeat_holds_the_exercise_and_only_its_therapist_resumes_it() {
     let app = crate::helpers::spawn_app().await;
     let therapist = app.therapist().await;
     let (session, device) = therapist.new_session().await;
@@ -60,21 +62,22 @@ async fn a_lapsed_heartbeat_stops_the_exercise_and_it_never_resumes_by_itself() 
             && stopped_after <= Duration::from_millis(900),
         "deadman after {stopped_after:?}"
     );
-    let state = therapist.device(&device).await["state"].clone();
-    assert!(state == "stopping" || state == "fault", "{state}");
+    assert_eq!(therapist.device(&device).await["state"], "stopping");
 
-    // Beating again changes nothing: the stop ends limp, latched, until a reset.
+    // Beating again changes nothing: the arm stays held, the exercise kept, until the
+    // therapist decides.
     beat_for(&mut ws, Duration::from_millis(1500)).await;
-    assert_eq!(therapist.device(&device).await["state"], "fault");
+    let d = therapist.device(&device).await;
+    assert_eq!(d["state"], "stopping", "{d}");
+    assert_eq!(d["protective_stop"]["kind"], "deadman", "{d}");
+    assert_eq!(d["protective_stop"]["stop_category"], 2, "{d}");
+    assert_eq!(d["protective_stop"]["held"], true, "{d}");
+    assert_eq!(
+        d["protective_stop"]["actions"],
+        json!(["resume", "lower_to_rest", "release"]),
+        "{d}"
+    );
     let s = therapist.session(&session).await;
-    let stored = s["exercises"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|e| e["id"] == exercise.as_str())
-        .unwrap()
-        .clone();
-    assert_eq!(stored["state"], "aborted", "{stored}");
     let kinds: Vec<&str> = s["safety_events"]
         .as_array()
         .unwrap()
@@ -82,6 +85,110 @@ async fn a_lapsed_heartbeat_stops_the_exercise_and_it_never_resumes_by_itself() 
         .filter_map(|e| e["kind"].as_str())
         .collect();
     assert!(kinds.contains(&"deadman"), "stored events: {kinds:?}");
+
+    // Another therapist cannot resume it; the one who started it can, from a live page.
+    let other = app.therapist().await;
+    let path = format!("/api/v1/sessions/{session}/exercises/{exercise}/resume");
+    let r = other.post_empty(&path).await;
+    assert_eq!(r.status(), 409, "{}", r.text().await.unwrap());
+    let r = therapist.post_empty(&path).await;
+    assert_eq!(r.status(), 200);
+    let seen = beat_for(&mut ws, Duration::from_millis(2500)).await;
+    assert!(deadman_event(&seen).is_none(), "{seen:?}");
+    let d = therapist.device(&device).await;
+    assert_eq!(d["state"], "running", "{d}");
+    assert_eq!(d["protective_stop"], Value::Null, "{d}");
+    assert_eq!(d["exercise_id"], exercise.as_str(), "{d}");
+}
+
+/// Degrees of `dof` in a telemetry sample.
+fn deg(sample: &Value, dof: &str) -> f64 {
+    sample["pos"][dof].as_f64().unwrap().to_degrees()
+}
+
+#[tokio::test]
+async fn a_deadman_stop_during_flexion_holds_the_elbow_and_lowering_to_rest_is_slow() {
+    let app = crate::helpers::spawn_app().await;
+    let therapist = app.therapist().await;
+    let (session, device) = therapist.new_session().await;
+    let mut ws = therapist.telemetry_ws(&device, 100).await;
+    beat_for(&mut ws, Duration::from_millis(300)).await;
+    let flexion = json!({"type": "shoulder_flexion_extension", "mode": "passive",
+        "params": {"center_rad": 0.8, "amplitude_rad": 0.6, "frequency_hz": 0.2, "duration_s": 60}});
+    let r = therapist.start_exercise(&session, &flexion).await;
+    assert_eq!(r.status(), 201);
+    // Beat until the arm is well up (past 60° of flexion).
+    let t0 = Instant::now();
+    loop {
+        let seen = beat_for(&mut ws, BEAT).await;
+        let up = seen
+            .iter()
+            .filter(|m| m["type"] == "telemetry")
+            .flat_map(|m| m["samples"].as_array().unwrap().clone())
+            .any(|s| deg(&s, "flexion_rad") > 60.0);
+        if up {
+            break;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(15), "never reached 60°");
+    }
+    // Silence: the deadman stops it; collect 3 s of what the limb does.
+    let seen = ws.drain_for(Duration::from_secs(3)).await;
+    assert!(deadman_event(&seen).is_some(), "no deadman event");
+    let samples: Vec<Value> = seen
+        .iter()
+        .filter(|m| m["type"] == "telemetry")
+        .flat_map(|m| m["samples"].as_array().unwrap().clone())
+        .collect();
+    let held: Vec<&Value> = samples.iter().filter(|s| s["phase"] == "holding").collect();
+    assert!(held.len() > 100, "{} held samples", held.len());
+    // From 200 ms into the hold (the catch decelerates the limb) the elbow and the shoulder
+    // stay within 2°.
+    let settled = &held[20..];
+    for dof in ["elbow_rad", "flexion_rad"] {
+        let first = deg(settled[0], dof);
+        let moved = settled
+            .iter()
+            .map(|s| (deg(s, dof) - first).abs())
+            .fold(0.0, f64::max);
+        assert!(moved <= 2.0, "{dof} moved {moved:.2}° while held");
+    }
+    let d = therapist.device(&device).await;
+    assert_eq!(d["protective_stop"]["held"], true, "{d}");
+
+    // Lower to rest: slowly, to the home pose, then idle.
+    let r = therapist
+        .post_empty(&format!("/api/v1/devices/{device}/lower_to_rest"))
+        .await;
+    assert_eq!(r.status(), 200);
+    let mut lowering = Vec::new();
+    let t0 = Instant::now();
+    while therapist.device(&device).await["state"] != "idle" {
+        assert!(t0.elapsed() < Duration::from_secs(30), "never came to rest");
+        for m in ws.drain_for(Duration::from_millis(200)).await {
+            if m["type"] == "telemetry" {
+                lowering.extend(m["samples"].as_array().unwrap().clone());
+            }
+        }
+    }
+    let lowering: Vec<&Value> = lowering
+        .iter()
+        .filter(|s| s["phase"] == "lowering")
+        .collect();
+    assert!(lowering.len() > 100, "{} lowering samples", lowering.len());
+    // Speeds over 100 ms (10 samples at 100 Hz).
+    let mut peak: f64 = 0.0;
+    for w in lowering.windows(11) {
+        let dt = w[10]["t_s"].as_f64().unwrap() - w[0]["t_s"].as_f64().unwrap();
+        if dt > 0.0 {
+            peak = peak.max((deg(w[10], "flexion_rad") - deg(w[0], "flexion_rad")).abs() / dt);
+        }
+    }
+    assert!(peak <= 10.0, "lowered at {peak:.1}°/s");
+    assert!(peak > 2.0, "it did move: {peak:.1}°/s");
+    let last = lowering.last().unwrap();
+    assert!(deg(last, "flexion_rad").abs() < 6.0, "rest: {last}");
+    let s = therapist.session(&session).await;
+    assert_eq!(s["exercises"][0]["state"], "aborted", "{s}");
 }
 
 #[tokio::test]

@@ -53,6 +53,12 @@ async fn check(app: &TestApp, fault: Fault, model: &str, expected_kind: &str) {
             .filter(|m| m["type"] != "telemetry")
             .collect::<Vec<_>>()
     );
+    // The therapist reads what happened, not a code name (`elbow_rad`, `ee_fx_n`).
+    for m in seen.iter().filter(|m| m["type"] == "event") {
+        let detail = m["detail"].as_str().unwrap();
+        assert!(!detail.contains('_'), "{fault:?} on {model}: {detail}");
+        assert!(m["count"].as_u64().is_some_and(|c| c >= 1), "{m}");
+    }
     let state = therapist.device(&device).await["state"].clone();
     assert!(
         state == "stopping" || state == "fault",

@@ -195,11 +195,14 @@ pub fn run(params: &ExperimentParams) -> Result<ExperimentResult, ExperimentErro
     let guided = rig::flag(params, "guided", true)?;
     let seed = number(params, "seed", 1.0, (0.0, 1e9))? as u64;
 
+    // The thesis's prototype had no brakes and left the windings open with the motors off
+    // (what a person back-drives is friction and inertia).
     let mut device = if assembled {
         AssistOnArmParams::assembled()
     } else {
         AssistOnArmParams::rrp3_alone()
-    };
+    }
+    .without_power_off_braking();
     device.gravity.springs = springs;
 
     let mut data = ExperimentData::default();

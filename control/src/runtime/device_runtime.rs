@@ -8,14 +8,16 @@ use super::estimator::VelocityEstimator;
 use super::motion::{QuinticMove, RateRamp};
 use super::supervisor::{Supervisor, Violation};
 use super::{
-    Command, CommandError, DeviceState, Event, ExerciseOutcome, MAX_DOFS, MAX_FORCES, Phase,
-    SafetyKind, Sample,
+    Command, CommandError, DeviceState, Event, ExerciseOutcome, MAX_DOFS, MAX_FORCES, Measured,
+    Phase, Quantity, SafetyKind, Sample,
 };
 use crate::control_law::{self, ImpedanceGains, presets};
 use crate::device::{DeviceDescription, DeviceModel, assiston};
 use crate::exercise::envelope::cubic;
 use crate::exercise::{ExercisePlan, ModeLaw};
 use crate::hardware::{ActuatorCommand, Hardware, MAX_CHANNELS, SensorFrame};
+use crate::kinematics::KinematicsError;
+use crate::kinematics::oc5::{Oc5Model, actuated_rate_jacobian_with};
 use crate::kinematics::rrp3::{self, Rrp3Geometry, Rrp3Joints, TaskPose};
 use crate::patient::{SegmentParams, arm_added_inertia, arm_weight_force};
 
@@ -59,10 +61,17 @@ pub const PROTECTIVE_MAX_LEAD_RAD: f64 = 0.05;
 /// held at 50 N·m/rad still creeps at 3–5°/s towards its loaded equilibrium for a few
 /// hundred ms; typical 100–300).
 pub const PROTECTIVE_STIFFNESS_NM_PER_RAD: f64 = 150.0;
-/// Protective stop: once at rest this long, the drives go limp (Fault), s.
+/// Protective stop: once at rest this long, the limb counts as held, s.
 pub const PROTECTIVE_REST_S: f64 = 0.2;
-/// Protective stop: the drives go limp after this long at the latest, s.
+/// Protective stop: the limb counts as held after this long at the latest (a spastic limb may
+/// never be quite still; the hold goes on regardless), s.
 pub const PROTECTIVE_TIMEOUT_S: f64 = 1.0;
+/// "Lower to rest" after a protective stop: peak rotational speed, rad/s (issue 14: ≤ 10°/s).
+pub const LOWER_TO_REST_SPEED_RAD_PER_S: f64 = 0.15;
+/// "Lower to rest": peak translational speed, m/s (issue 14: ≤ 10 mm/s).
+pub const LOWER_TO_REST_SPEED_M_PER_S: f64 = 0.008;
+/// Lowering to rest takes at most this long, s (170° of flexion at 0.15 rad/s: 37 s).
+const LOWER_TO_REST_MAX_S: f64 = 40.0;
 /// Start needs the controlled translations within this distance of home, m.
 pub const START_TOLERANCE_M: f64 = 0.01;
 /// Start needs the controlled rotations within this angle of home, rad.
@@ -189,10 +198,15 @@ impl GainBlend {
 
 #[derive(Debug, Clone, Copy)]
 struct ProtectiveStop {
+    kind: SafetyKind,
     since_s: f64,
     rest_since_s: Option<f64>,
     /// `√(k/m)` of the catch per controlled DoF, rad/s (0: no lead).
     omega: [f64; MAX_DOFS],
+    /// Decelerated: the limb is held.
+    held: bool,
+    /// The exercise is kept (a deadman stop) and may resume.
+    resumable: bool,
 }
 
 /// The control loop of one device. See the [module docs](super) for the state machine.
@@ -201,6 +215,8 @@ pub struct DeviceRuntime<H: Hardware> {
     hardware: H,
     supervisor: Supervisor,
     rrp3: Option<Rrp3Geometry>,
+    /// The 5-DoF mechanism (its motor map `J_a`), on that device.
+    oc5_model: Option<Oc5Model>,
     controlled: &'static [usize],
     joint_held: &'static [usize],
     home: [f64; MAX_DOFS],
@@ -216,6 +232,18 @@ pub struct DeviceRuntime<H: Hardware> {
     needs_homing: bool,
     exercise: Option<ActiveExercise>,
     protective: Option<ProtectiveStop>,
+    /// After a protective stop: what the drives applied on each joint-held DoF beyond the
+    /// nominal arm's weight in the tick of the stop (N·m), kept as feed-forward so the hold
+    /// takes over the limb's load without a step (bumpless), while the arm model follows
+    /// the pose.
+    hold_bias_nm: [f64; MAX_DOFS],
+    /// The protective stop last reported by [`Event::ProtectiveStopChanged`].
+    reported_stop: Option<super::ProtectiveStopStatus>,
+    /// Moving to the rest pose after a protective stop ("lower to rest").
+    lowering: bool,
+    /// Moving from a protective hold back onto the exercise's path (resume after a deadman
+    /// stop): the exercise clock restarts once there.
+    rejoining: bool,
     gains: GainBlend,
     torque_saturated: bool,
     /// (token, rep, started_s) of an exercise that ended in the current tick: its last sample
@@ -303,6 +331,10 @@ impl<H: Hardware> DeviceRuntime<H> {
         Self {
             estimator: VelocityEstimator::new(description.dofs.len(), angular),
             rrp3: description.geometry.rrp3,
+            oc5_model: description
+                .geometry
+                .oc5
+                .and_then(|g| Oc5Model::new(&g).ok()),
             supervisor,
             controlled,
             joint_held,
@@ -318,6 +350,10 @@ impl<H: Hardware> DeviceRuntime<H> {
             needs_homing: true,
             exercise: None,
             protective: None,
+            hold_bias_nm: [0.0; MAX_DOFS],
+            reported_stop: None,
+            lowering: false,
+            rejoining: false,
             gains: GainBlend {
                 from: ImpedanceGains::ZERO,
                 to: ImpedanceGains::ZERO,
@@ -378,6 +414,17 @@ impl<H: Hardware> DeviceRuntime<H> {
         &self.velocity
     }
 
+    /// The protective stop in progress (category 2: decelerating or holding), if any.
+    pub fn protective_stop(&self) -> Option<super::ProtectiveStopStatus> {
+        self.protective.map(|p| super::ProtectiveStopStatus {
+            kind: p.kind,
+            category: super::StopCategory::Controlled,
+            since_s: p.since_s,
+            held: p.held,
+            resumable: p.resumable,
+        })
+    }
+
     /// Whether the last tick found the device at rest (every DoF below the rest speeds).
     pub fn at_rest(&self) -> bool {
         self.sensors_ok && self.supervisor.at_rest(&self.velocity)
@@ -387,6 +434,16 @@ impl<H: Hardware> DeviceRuntime<H> {
         if self.state != state {
             self.state = state;
             events(Event::StateChanged { state });
+        }
+        self.report_stop(events);
+    }
+
+    /// Reports the protective stop if it changed since the last report.
+    fn report_stop(&mut self, events: &mut dyn FnMut(Event)) {
+        let stop = self.protective_stop();
+        if stop != self.reported_stop {
+            self.reported_stop = stop;
+            events(Event::ProtectiveStopChanged { stop });
         }
     }
 
@@ -406,6 +463,7 @@ impl<H: Hardware> DeviceRuntime<H> {
     /// [`Event::CommandDone`].
     pub fn command(&mut self, request_id: u64, command: Command, events: &mut dyn FnMut(Event)) {
         let result = self.apply(command, events);
+        self.report_stop(events);
         events(Event::CommandDone { request_id, result });
     }
 
@@ -481,6 +539,9 @@ impl<H: Hardware> DeviceRuntime<H> {
                 state => Err(CommandError::WrongState { state }),
             },
             Command::Resume => match self.state {
+                DeviceState::Stopping if self.protective.is_some_and(|p| p.resumable) => {
+                    self.resume_after_stop(now_s, events)
+                }
                 DeviceState::Paused => {
                     if let Some(ex) = self.exercise.as_mut() {
                         ex.rate = ex.rate.retarget(now_s, 1.0, PAUSE_RAMP_S);
@@ -500,6 +561,15 @@ impl<H: Hardware> DeviceRuntime<H> {
                     self.set_state(DeviceState::Stopping, events);
                     Ok(())
                 }
+                DeviceState::Stopping if self.protective.is_some_and(|p| p.resumable) => {
+                    // Held after a deadman stop: the therapist ends the exercise instead of
+                    // resuming it; the hold goes on until lowered or released.
+                    if let Some(p) = self.protective.as_mut() {
+                        p.resumable = false;
+                    }
+                    self.end_exercise(ExerciseOutcome::Stopped, events);
+                    Ok(())
+                }
                 DeviceState::Stopping if self.exercise.is_some() => Ok(()),
                 state => Err(CommandError::WrongState { state }),
             },
@@ -514,9 +584,39 @@ impl<H: Hardware> DeviceRuntime<H> {
                     events(Event::Safety {
                         kind: SafetyKind::Estop,
                         detail: "emergency stop: drives disabled",
+                        measured: None,
                     });
                     self.end_exercise(ExerciseOutcome::Aborted, events);
                 }
+                Ok(())
+            }
+            Command::LowerToRest => {
+                let Some(p) = self.protective else {
+                    return Err(self.no_protective_stop());
+                };
+                if !p.held {
+                    return Err(CommandError::NotSafe {
+                        reason: "the limb is still being caught; lower it once it is held",
+                    });
+                }
+                self.begin_lowering(now_s, events);
+                Ok(())
+            }
+            Command::Release => {
+                if self.protective.is_none() && !self.lowering {
+                    return Err(self.no_protective_stop());
+                }
+                self.go_limp();
+                // Drives off now, as for the E-STOP: the brakes take the limb.
+                self.hardware.write(now_s, &self.out);
+                self.writes_sent += 1;
+                self.set_state(DeviceState::Fault, events);
+                events(Event::Safety {
+                    kind: SafetyKind::ProtectiveStop,
+                    detail: "released by the therapist: drives off, the brakes hold the arm; reset when safe",
+                    measured: None,
+                });
+                self.end_exercise(ExerciseOutcome::Aborted, events);
                 Ok(())
             }
             Command::Reset => match self.state {
@@ -540,11 +640,111 @@ impl<H: Hardware> DeviceRuntime<H> {
         }
     }
 
+    /// The nominal arm's weight as generalized forces at the current pose (index = DoF).
+    fn arm_weight(&self) -> [f64; MAX_DOFS] {
+        let mut weight = [0.0; MAX_DOFS];
+        arm_weight_force(
+            self.description.model,
+            &self.nominal_arm,
+            &self.position,
+            &mut weight,
+        );
+        weight
+    }
+
+    /// Why a command for a protective stop does not apply now.
+    fn no_protective_stop(&self) -> CommandError {
+        if self.state == DeviceState::Stopping {
+            CommandError::NotSafe {
+                reason: "no protective stop is holding the limb",
+            }
+        } else {
+            CommandError::WrongState { state: self.state }
+        }
+    }
+
+    /// "Lower to rest": from the protective hold to the rest pose (home, where the exercise
+    /// started), slowly, supervised like homing; Idle there.
+    fn begin_lowering(&mut self, now_s: f64, events: &mut dyn FnMut(Event)) {
+        self.end_exercise(ExerciseOutcome::Aborted, events);
+        self.protective = None;
+        self.lowering = true;
+        let mut from = self.home;
+        for &i in self.controlled {
+            from[i] = self.position[i];
+        }
+        let supervisor = self.supervisor;
+        let duration_s = QuinticMove::duration_for(
+            &from,
+            &self.home,
+            self.controlled,
+            |i| supervisor.is_angle(i),
+            (LOWER_TO_REST_SPEED_M_PER_S, LOWER_TO_REST_SPEED_RAD_PER_S),
+            (HOMING_MIN_S, LOWER_TO_REST_MAX_S),
+        );
+        self.motion = Motion::Move(QuinticMove {
+            from,
+            to: self.home,
+            t0_s: now_s,
+            duration_s,
+        });
+    }
+
+    /// Resume after a resumable protective stop (the deadman): the limb moves from where it
+    /// is held back onto the exercise's path at the point where it stopped, then the
+    /// exercise clock speeds up again.
+    fn resume_after_stop(
+        &mut self,
+        now_s: f64,
+        events: &mut dyn FnMut(Event),
+    ) -> Result<(), CommandError> {
+        let (Some(p), Some(mut ex)) = (self.protective, self.exercise) else {
+            return Err(self.no_protective_stop());
+        };
+        if !p.held {
+            return Err(CommandError::NotSafe {
+                reason: "the limb is still being caught; resume once it is held",
+            });
+        }
+        let mut to = self.home;
+        let mut velocity = [0.0; MAX_DOFS];
+        ex.plan.target(ex.tau_s, &self.home, &mut to, &mut velocity);
+        let mut from = to;
+        for &i in self.controlled {
+            from[i] = self.position[i];
+        }
+        let supervisor = self.supervisor;
+        let duration_s = QuinticMove::duration_for(
+            &from,
+            &to,
+            self.controlled,
+            |i| supervisor.is_angle(i),
+            (HOMING_SPEED_M_PER_S, HOMING_SPEED_RAD_PER_S),
+            (HOMING_MIN_S, HOMING_MAX_S),
+        );
+        ex.rate = RateRamp::constant(0.0);
+        self.exercise = Some(ex);
+        self.motion = Motion::Move(QuinticMove {
+            from,
+            to,
+            t0_s: now_s,
+            duration_s,
+        });
+        self.protective = None;
+        self.rejoining = true;
+        // The resuming client is alive: the deadman runs again from now.
+        self.deadman_beat_s = Some(now_s);
+        self.set_state(DeviceState::Running, events);
+        Ok(())
+    }
+
     fn go_limp(&mut self) {
         self.motion = Motion::Limp;
         self.homing = false;
         self.needs_homing = false;
         self.protective = None;
+        self.lowering = false;
+        self.rejoining = false;
         self.gains.set_zero();
         self.out = ActuatorCommand::DISABLED;
     }
@@ -555,6 +755,7 @@ impl<H: Hardware> DeviceRuntime<H> {
         events(Event::Safety {
             kind: violation.kind,
             detail: violation.detail,
+            measured: violation.measured,
         });
         self.end_exercise(ExerciseOutcome::Aborted, events);
     }
@@ -597,10 +798,7 @@ impl<H: Hardware> DeviceRuntime<H> {
             self.fault(v, events);
         } else if !self.sensors_ok && enabled {
             self.fault(
-                Violation {
-                    kind: SafetyKind::SensorFault,
-                    detail: "sensor data missing or not finite",
-                },
+                Violation::unmeasured(SafetyKind::SensorFault, "sensor data missing or not finite"),
                 events,
             );
         } else if enabled
@@ -616,10 +814,10 @@ impl<H: Hardware> DeviceRuntime<H> {
         if self.sensors_ok && enabled && self.interaction_sensor_stale() {
             self.sensors_ok = false;
             self.fault(
-                Violation {
-                    kind: SafetyKind::SensorFault,
-                    detail: "interaction force sensor reading is frozen (stale data)",
-                },
+                Violation::unmeasured(
+                    SafetyKind::SensorFault,
+                    "interaction force sensor reading is frozen (stale data)",
+                ),
                 events,
             );
         }
@@ -644,6 +842,11 @@ impl<H: Hardware> DeviceRuntime<H> {
                 Violation {
                     kind: SafetyKind::LoopOverrun,
                     detail: "the control loop ran late for 10 ticks in a row",
+                    measured: Some(Measured {
+                        quantity: Quantity::LateTicks,
+                        value: f64::from(self.late_streak),
+                        limit: f64::from(OVERRUN_STREAK_TICKS),
+                    }),
                 },
                 events,
             );
@@ -666,6 +869,11 @@ impl<H: Hardware> DeviceRuntime<H> {
                     Violation {
                         kind: SafetyKind::Deadman,
                         detail: "no heartbeat from the operator's client for 500 ms",
+                        measured: Some(Measured {
+                            quantity: Quantity::HeartbeatGap,
+                            value: now_s - beat_s,
+                            limit: DEADMAN_TIMEOUT_S,
+                        }),
                     },
                     events,
                 );
@@ -677,6 +885,7 @@ impl<H: Hardware> DeviceRuntime<H> {
             events(Event::Safety {
                 kind: SafetyKind::PositionLimit,
                 detail: "the device was not at its home pose when the exercise started",
+                measured: None,
             });
             self.end_exercise(ExerciseOutcome::Aborted, events);
             self.set_state(DeviceState::Idle, events);
@@ -692,6 +901,7 @@ impl<H: Hardware> DeviceRuntime<H> {
             self.supervise(now_s, events);
         }
         self.update_protective(now_s, events);
+        self.report_stop(events);
         self.control(now_s, events);
         self.hardware.write(now_s, &self.out);
         self.writes_sent += 1;
@@ -746,10 +956,10 @@ impl<H: Hardware> DeviceRuntime<H> {
     /// [`STALE_FRAME_TICKS`] ticks, drives more than [`MAX_UNACKED_WRITES`] commands behind.
     fn bus_fault(&mut self, clock_went_back: bool) -> Option<Violation> {
         if clock_went_back {
-            return Some(Violation {
-                kind: SafetyKind::SensorFault,
-                detail: "the control clock went backwards",
-            });
+            return Some(Violation::unmeasured(
+                SafetyKind::SensorFault,
+                "the control clock went backwards",
+            ));
         }
         if let Some(seq) = self.frame.sequence {
             self.stale_frames = if self.last_sequence == Some(seq) {
@@ -759,19 +969,19 @@ impl<H: Hardware> DeviceRuntime<H> {
             };
             self.last_sequence = Some(seq);
             if self.stale_frames >= STALE_FRAME_TICKS {
-                return Some(Violation {
-                    kind: SafetyKind::SensorFault,
-                    detail: "sensor data stopped refreshing (frozen frame counter)",
-                });
+                return Some(Violation::unmeasured(
+                    SafetyKind::SensorFault,
+                    "sensor data stopped refreshing (frozen frame counter)",
+                ));
             }
         }
         if let Some(acked) = self.frame.actuator_writes
             && self.writes_sent.saturating_sub(acked) >= MAX_UNACKED_WRITES
         {
-            return Some(Violation {
-                kind: SafetyKind::ActuatorFault,
-                detail: "an actuator is not responding (commands not acknowledged)",
-            });
+            return Some(Violation::unmeasured(
+                SafetyKind::ActuatorFault,
+                "an actuator is not responding (commands not acknowledged)",
+            ));
         }
         None
     }
@@ -871,7 +1081,27 @@ impl<H: Hardware> DeviceRuntime<H> {
             }
             Motion::Move(m) => {
                 let done = m.sample(now_s, &mut self.reference, &mut self.reference_velocity);
-                if done {
+                if done && self.rejoining {
+                    // Back on the path: the exercise clock speeds up again (unless paused or
+                    // stopped meanwhile), at the exercise's own gains.
+                    self.rejoining = false;
+                    if let Some(ex) = self.exercise.as_mut() {
+                        let rate = if self.state == DeviceState::Running && !ex.stopping {
+                            1.0
+                        } else {
+                            0.0
+                        };
+                        ex.rate = RateRamp::constant(0.0).retarget(now_s, rate, PAUSE_RAMP_S);
+                        let gains = ex.gains(&self.description);
+                        self.gains.retarget(now_s, gains);
+                    }
+                    self.motion = Motion::Exercise;
+                } else if done && self.lowering {
+                    self.motion = Motion::Hold(m.to);
+                    self.lowering = false;
+                    self.gains.retarget(now_s, self.idle_gains);
+                    self.set_state(DeviceState::Idle, events);
+                } else if done {
                     self.motion = Motion::Hold(m.to);
                     self.homing = false;
                     if self.exercise.is_some_and(|e| e.stopping) {
@@ -997,7 +1227,7 @@ impl<H: Hardware> DeviceRuntime<H> {
     }
 
     fn supervise(&mut self, now_s: f64, events: &mut dyn FnMut(Event)) {
-        let violation = if self.homing {
+        let violation = if self.homing || self.lowering {
             self.supervisor
                 .tracking(&self.position, &self.reference, self.controlled)
         } else {
@@ -1020,7 +1250,8 @@ impl<H: Hardware> DeviceRuntime<H> {
         }
     }
 
-    /// Controlled ramp to rest where the device is, then limp (Fault).
+    /// Protective stop, category 2: a critically damped catch to rest where the limb is, then
+    /// a hold with power on until the therapist decides (`LowerToRest`, `Release`, `Resume`).
     fn begin_protective_stop(
         &mut self,
         now_s: f64,
@@ -1030,6 +1261,7 @@ impl<H: Hardware> DeviceRuntime<H> {
         events(Event::Safety {
             kind: violation.kind,
             detail: violation.detail,
+            measured: violation.measured,
         });
         // Catch the limb firmly whatever the mode did to the impedance (transparent,
         // resistive), critically damped for the device *and* the nominal arm's inertia at
@@ -1053,7 +1285,16 @@ impl<H: Hardware> DeviceRuntime<H> {
         for k in catch.task.stiffness_n_per_m.iter_mut() {
             *k = k.min(PROTECTIVE_STIFFNESS_N_PER_M);
         }
-        self.end_exercise(ExerciseOutcome::Aborted, events);
+        // A deadman stop says nothing about the limb: the exercise is kept, held, for the
+        // therapist to resume. Every other protective stop ends it.
+        let resumable = violation.kind == SafetyKind::Deadman && self.exercise.is_some();
+        if resumable {
+            self.deadman_beat_s = None;
+        } else {
+            self.end_exercise(ExerciseOutcome::Aborted, events);
+        }
+        self.lowering = false;
+        self.rejoining = false;
         let mut arm_inertia = [0.0; MAX_DOFS];
         arm_added_inertia(
             self.description.model,
@@ -1080,15 +1321,27 @@ impl<H: Hardware> DeviceRuntime<H> {
             }
         }
         let hold = self.protective_hold(&omega);
+        let weight = self.arm_weight();
+        for &i in self.joint_held {
+            self.hold_bias_nm[i] = if self.supervisor.is_angle(i) && self.effort[i].is_finite() {
+                let limit = self.torque_limit_nm[i];
+                (self.effort[i] + weight[i]).clamp(-limit, limit)
+            } else {
+                0.0
+            };
+        }
         self.gains.retarget_over(now_s, catch, PROTECTIVE_CATCH_S);
         self.motion = Motion::Hold(hold);
         self.reference = hold;
         self.reference_velocity = [0.0; MAX_DOFS];
         self.homing = false;
         self.protective = Some(ProtectiveStop {
+            kind: violation.kind,
             since_s: now_s,
             rest_since_s: None,
             omega,
+            held: false,
+            resumable,
         });
         self.set_state(DeviceState::Stopping, events);
     }
@@ -1138,12 +1391,18 @@ impl<H: Hardware> DeviceRuntime<H> {
         let rested = p
             .rest_since_s
             .is_some_and(|t| now_s - t >= PROTECTIVE_REST_S);
-        if rested || now_s - p.since_s >= PROTECTIVE_TIMEOUT_S {
-            self.go_limp();
-            self.set_state(DeviceState::Fault, events);
+        if !p.held && (rested || now_s - p.since_s >= PROTECTIVE_TIMEOUT_S) {
+            // Category 2: power stays on, the limb is held where it came to rest.
+            p.held = true;
+            self.protective = Some(p);
             events(Event::Safety {
                 kind: SafetyKind::ProtectiveStop,
-                detail: "protective stop complete: drives disabled; reset when safe",
+                detail: if p.resumable {
+                    "protective stop: the arm is held with power on; resume, lower to rest or release"
+                } else {
+                    "protective stop: the arm is held with power on; lower to rest or release"
+                },
+                measured: None,
             });
         }
     }
@@ -1189,6 +1448,18 @@ impl<H: Hardware> DeviceRuntime<H> {
             if self.rrp3.is_some() {
                 feedforward[assiston::GH_X] += push[0];
                 feedforward[assiston::GH_Z] += push[1];
+            }
+        } else if self.protective.is_some() || self.lowering || self.rejoining {
+            // After a protective stop (the hold, lowering to rest, rejoining the path) the
+            // patient is strapped in: the device goes on applying what held the limb at the
+            // stop, and follows the nominal arm's weight as the pose changes, so a hold is a
+            // hold and not a slow sag (on AssistOn-Arm the springs carry the arm on the
+            // 3RRP). Idle and homing carry none: the device may be empty.
+            let weight = self.arm_weight();
+            for &i in self.joint_held {
+                if self.supervisor.is_angle(i) {
+                    feedforward[i] += self.hold_bias_nm[i] - weight[i];
+                }
             }
         }
 
@@ -1240,10 +1511,10 @@ impl<H: Hardware> DeviceRuntime<H> {
             };
             let Ok(jacobian) = jacobian else {
                 self.fault(
-                    Violation {
-                        kind: SafetyKind::SensorFault,
-                        detail: "3RRP configuration is singular",
-                    },
+                    Violation::unmeasured(
+                        SafetyKind::SensorFault,
+                        "3RRP configuration is singular",
+                    ),
                     events,
                 );
                 return;
@@ -1263,8 +1534,9 @@ impl<H: Hardware> DeviceRuntime<H> {
             out.motor_torque_nm[assiston::Q3] = tau[2];
         }
 
+        let mut joint_torque = [0.0; MAX_DOFS];
         for &i in self.joint_held {
-            let t = control_law::joint_impedance_torque(
+            joint_torque[i] = control_law::joint_impedance_torque(
                 gains.joint_stiffness_nm_per_rad[i],
                 gains.joint_damping_nm_s_per_rad[i],
                 self.command_reference[i],
@@ -1272,16 +1544,48 @@ impl<H: Hardware> DeviceRuntime<H> {
                 self.position[i],
                 self.velocity[i],
             ) + feedforward[i];
-            let limit = self.torque_limit_nm[i];
-            saturated |= t.abs() > limit;
-            out.motor_torque_nm[i] = t.clamp(-limit, limit);
-            self.effort[i] = out.motor_torque_nm[i];
+        }
+        if let Some(model) = &self.oc5_model {
+            // The five motors realise the movement-space torque `Q` as `tau = J_a^{-T} Q`:
+            // the continuous limits hold per motor, and scaling `Q` as a whole keeps its
+            // direction (clipping one motor would turn it — on the 5-DoF device into the
+            // internal/external rotation runaway of issue 14).
+            match motor_limited_oc5(
+                model,
+                &self.position,
+                &mut joint_torque,
+                &self.torque_limit_nm,
+            ) {
+                Ok(clipped) => saturated |= clipped,
+                Err(_) => {
+                    self.fault(
+                        Violation::unmeasured(
+                            SafetyKind::SensorFault,
+                            "the 5-DoF mechanism is at a singular configuration",
+                        ),
+                        events,
+                    );
+                    return;
+                }
+            }
+            for &i in self.joint_held {
+                out.motor_torque_nm[i] = joint_torque[i];
+                self.effort[i] = joint_torque[i];
+            }
+        } else {
+            for &i in self.joint_held {
+                let limit = self.torque_limit_nm[i];
+                saturated |= joint_torque[i].abs() > limit;
+                out.motor_torque_nm[i] = joint_torque[i].clamp(-limit, limit);
+                self.effort[i] = out.motor_torque_nm[i];
+            }
         }
 
         if saturated && !self.torque_saturated {
             events(Event::Safety {
                 kind: SafetyKind::TorqueLimit,
-                detail: "commanded joint torque saturated at the continuous limit",
+                detail: "commanded motor torque saturated at the continuous limit",
+                measured: None,
             });
         }
         self.torque_saturated = saturated;
@@ -1295,6 +1599,7 @@ impl<H: Hardware> DeviceRuntime<H> {
             DeviceState::Running => self.exercise.map_or(Phase::Idle, |e| e.phase),
             DeviceState::Paused => Phase::Paused,
             DeviceState::Stopping if self.protective.is_some() => Phase::Holding,
+            DeviceState::Stopping if self.lowering => Phase::Lowering,
             DeviceState::Stopping => Phase::Stopping,
         }
     }
@@ -1351,4 +1656,66 @@ impl<H: Hardware> DeviceRuntime<H> {
             assistance: self.exercise.map_or(f64::NAN, |e| e.level),
         }
     }
+}
+
+/// Limits the movement-space torque `q_nm` of the 5-DoF device (index = DoF) so that no motor
+/// torque `tau = J_a^{-T} Q` exceeds its continuous limit (`limits_nm`, the motors of the
+/// actuated joints in DoF order); true if it had to.
+///
+/// Each DoF's torque is only ever scaled by a factor in `[0, 1]`, never turned: clipping the
+/// motors one by one (what the drives do at their peak) mixes the DoFs, and near home, where a
+/// newton-metre on the elbow needs up to 39 N·m at two motors, it turned a small elbow command
+/// into a large internal/external rotation torque (the runaway of issue 14). The DoF that
+/// contributes most to the most overloaded motor gives way first, so a joint the mechanism
+/// moves cheaply (shoulder flexion) keeps its torque while a costly one (the elbow) saturates.
+fn motor_limited_oc5(
+    model: &Oc5Model,
+    position: &[f64; MAX_DOFS],
+    q_nm: &mut [f64; MAX_DOFS],
+    limits_nm: &[f64; MAX_CHANNELS],
+) -> Result<bool, KinematicsError> {
+    let mut q = [0.0; 5];
+    q.copy_from_slice(&position[..5]);
+    let ja = actuated_rate_jacobian_with(model, &q)?;
+    // tau = A Q with A = J_a^{-T}.
+    let a = ja
+        .transpose()
+        .try_inverse()
+        .ok_or(KinematicsError::Singular)?;
+    let mut torque = [0.0; 5];
+    torque.copy_from_slice(&q_nm[..5]);
+    let motor = |torque: &[f64; 5], k: usize| (0..5).map(|j| a[(k, j)] * torque[j]).sum::<f64>();
+    let mut clipped = false;
+    // Each pass fixes the worst motor or zeroes one DoF's share of it: 5 × 5 passes suffice.
+    for _ in 0..25 {
+        let Some((k, over)) = (0..5)
+            .map(|k| (k, motor(&torque, k).abs() - limits_nm[k]))
+            .filter(|(_, over)| *over > 1e-9)
+            .max_by(|x, y| x.1.total_cmp(&y.1))
+        else {
+            break;
+        };
+        clipped = true;
+        let sign = motor(&torque, k).signum();
+        // The DoF pushing motor k hardest towards its limit.
+        let Some((j, share)) = (0..5)
+            .map(|j| (j, a[(k, j)] * torque[j] * sign))
+            .filter(|(_, share)| *share > 0.0)
+            .max_by(|x, y| x.1.total_cmp(&y.1))
+        else {
+            break;
+        };
+        torque[j] *= (share - over).max(0.0) / share;
+    }
+    // Whatever the passes left over (they cannot, short of NaN): one factor for all.
+    let worst = (0..5)
+        .map(|k| motor(&torque, k).abs() / limits_nm[k])
+        .fold(0.0, f64::max);
+    if worst > 1.0 {
+        for t in torque.iter_mut() {
+            *t /= worst;
+        }
+    }
+    q_nm[..5].copy_from_slice(&torque);
+    Ok(clipped)
 }

@@ -7,8 +7,11 @@
 //!  Running/Paused --Stop--> Stopping --(ramp done)--> Idle          ExerciseEnded Stopped
 //!  Running --(last cycle done)--> Idle                                ExerciseEnded Completed
 //!  any --Estop--> Estop (latched, limp in the same tick)              ExerciseEnded Aborted
-//!  any enabled --limit/velocity/force--> Stopping (protective hold) --> Fault (limp)
-//!  any --non-finite sensors--> Fault (limp)
+//!  any enabled --limit/velocity/force/deadman--> Stopping (protective stop, category 2:
+//!        decelerate, then hold with power on) --LowerToRest--> Stopping (lowering) --> Idle
+//!                                                  --Release--> Fault (drives off, brakes)
+//!                                                  --Resume (deadman only)--> Running
+//!  any --non-finite sensors, encoder jump, bus, clock--> Fault (category 0: drives off)
 //!  Estop/Fault --Reset (at rest)--> Idle (homing back to the home pose)
 //! ```
 
@@ -19,9 +22,10 @@ pub mod supervisor;
 
 pub use device_runtime::{
     DEADMAN_TIMEOUT_S, DeviceRuntime, GAIN_BLEND_S, HOMING_SPEED_M_PER_S, HOMING_SPEED_RAD_PER_S,
-    LATE_TICK_PERIODS, MAX_UNACKED_WRITES, OVERRUN_STREAK_TICKS, PAUSE_RAMP_S, PROTECTIVE_CATCH_S,
-    PROTECTIVE_REST_S, PROTECTIVE_TIMEOUT_S, STALE_FRAME_TICKS, STALE_SENSOR_TICKS,
-    START_TOLERANCE_M, START_TOLERANCE_RAD, STOP_DECEL_S, STOP_MAX_S, STOP_RETURN_MAX_S,
+    LATE_TICK_PERIODS, LOWER_TO_REST_SPEED_M_PER_S, LOWER_TO_REST_SPEED_RAD_PER_S,
+    MAX_UNACKED_WRITES, OVERRUN_STREAK_TICKS, PAUSE_RAMP_S, PROTECTIVE_CATCH_S, PROTECTIVE_REST_S,
+    PROTECTIVE_TIMEOUT_S, STALE_FRAME_TICKS, STALE_SENSOR_TICKS, START_TOLERANCE_M,
+    START_TOLERANCE_RAD, STOP_DECEL_S, STOP_MAX_S, STOP_RETURN_MAX_S,
 };
 
 use crate::exercise::ExercisePlan;
@@ -81,6 +85,9 @@ pub enum Phase {
     Holding,
     /// Idle, moving back to the home pose (after a reset); exercises start once home.
     Homing,
+    /// After a protective stop, on the therapist's "lower to rest": moving slowly to the
+    /// rest pose (the home pose the exercise started from) with power on.
+    Lowering,
 }
 
 impl Phase {
@@ -95,6 +102,7 @@ impl Phase {
             Phase::Stopping => "stopping",
             Phase::Holding => "holding",
             Phase::Homing => "homing",
+            Phase::Lowering => "lowering",
         }
     }
 }
@@ -147,7 +155,8 @@ pub enum Command {
     },
     /// Slow the exercise to a halt and hold.
     Pause,
-    /// Continue a paused exercise.
+    /// Continue a paused exercise, or one held by a resumable protective stop (the deadman:
+    /// the limb rejoins the exercise's path, then the exercise clock speeds up again).
     Resume,
     /// Controlled stop and return home.
     Stop,
@@ -155,6 +164,12 @@ pub enum Command {
     Estop,
     /// Leave Estop/Fault (device must be at rest).
     Reset,
+    /// After a protective stop (the limb held with power on): move slowly to the rest pose
+    /// (at most [`LOWER_TO_REST_SPEED_RAD_PER_S`] and [`LOWER_TO_REST_SPEED_M_PER_S`]), then
+    /// idle there.
+    LowerToRest,
+    /// After a protective stop: drives off (the brakes hold the limb; a reset is needed).
+    Release,
     /// The operator's client is alive: arms (first beat) and refreshes the deadman of the
     /// running exercise ([`DEADMAN_TIMEOUT_S`]); ignored without an exercise.
     Heartbeat,
@@ -178,6 +193,81 @@ pub enum CommandError {
         /// Human-readable reason.
         reason: &'static str,
     },
+}
+
+/// Stop categories of IEC 60204-1 §9.2.2, as the runtime applies them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum StopCategory {
+    /// Category 0: power to the drives removed at once (E-STOP; faults that make holding with
+    /// power unsafe: lost or implausible position data, a dead drive, the clock). Shorted
+    /// windings and the holding brakes keep the limb from falling.
+    Uncontrolled,
+    /// Category 2: a controlled stop, power left on: the limb is decelerated and then held,
+    /// its weight compensated, until the therapist lowers it to rest, releases it or (after a
+    /// deadman stop) resumes.
+    Controlled,
+}
+
+impl StopCategory {
+    /// The category's number in IEC 60204-1 (0 or 2).
+    pub fn number(&self) -> u8 {
+        match self {
+            StopCategory::Uncontrolled => 0,
+            StopCategory::Controlled => 2,
+        }
+    }
+}
+
+/// A protective stop in progress (category 2), as [`DeviceRuntime::protective_stop`] reports it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ProtectiveStopStatus {
+    /// What caused it.
+    pub kind: SafetyKind,
+    /// Always [`StopCategory::Controlled`] (category-0 reactions leave no stop in progress).
+    pub category: StopCategory,
+    /// Device time of the stop, s.
+    pub since_s: f64,
+    /// The limb has come to rest and is held (false while decelerating).
+    pub held: bool,
+    /// `Resume` continues the exercise (a deadman stop: nothing was wrong with the limb).
+    pub resumable: bool,
+}
+
+/// What a safety check measured against which limit (for the therapist's message: the
+/// server names the joint anatomically and shows the units of the screen).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Measured {
+    /// What was measured.
+    pub quantity: Quantity,
+    /// The measured value, SI (rad, m, rad/s, m/s, N, N·m, s, ticks).
+    pub value: f64,
+    /// The limit it broke, same unit.
+    pub limit: f64,
+}
+
+/// The quantity of a [`Measured`]; DoF and channel indices as in the device description.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Quantity {
+    /// Position of a DoF (rad or m) against the edge of its range it passed.
+    Position(u8),
+    /// Speed of a DoF (rad/s or m/s).
+    Speed(u8),
+    /// Speed of the GH centre in its plane, m/s.
+    GhSpeed,
+    /// Lag of a DoF behind a homing or lowering move (rad or m).
+    Tracking(u8),
+    /// One tick's change of an encoder reading (rad or m).
+    EncoderStep(u8),
+    /// Magnitude of the interaction force at the shoulder sensor, N.
+    InteractionForce,
+    /// Interaction torque at the shoulder sensor, N·m.
+    InteractionTorque,
+    /// A force/torque channel's reading against its full scale (N or N·m).
+    ForceChannel(u8),
+    /// Time since the operator's last heartbeat, s.
+    HeartbeatGap,
+    /// Late control ticks in a row.
+    LateTicks,
 }
 
 /// Kinds of safety event.
@@ -259,6 +349,8 @@ pub enum Event {
         kind: SafetyKind,
         /// Human-readable detail.
         detail: &'static str,
+        /// The value that broke the limit, where a check measured one.
+        measured: Option<Measured>,
     },
     /// An exercise ended.
     ExerciseEnded {
@@ -266,6 +358,12 @@ pub enum Event {
         token: u64,
         /// How.
         outcome: ExerciseOutcome,
+    },
+    /// A protective stop (category 2) began, came to hold, stopped being resumable, or
+    /// ended (`None`: lowered, released, resumed or overtaken by a category-0 stop).
+    ProtectiveStopChanged {
+        /// The stop now in progress.
+        stop: Option<ProtectiveStopStatus>,
     },
     /// A command was applied or refused.
     CommandDone {

@@ -2,17 +2,38 @@
 //! speeds and interaction forces. The runtime decides what to do with a violation
 //! (fault or protective stop).
 
-use super::{MAX_DOFS, SafetyKind};
+use super::{MAX_DOFS, Measured, Quantity, SafetyKind};
 use crate::device::DeviceDescription;
 use crate::hardware::SensorFrame;
 
 /// A violated limit.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Violation {
     /// Which kind of limit.
     pub kind: SafetyKind,
     /// Human-readable detail (names the DoF or channel).
     pub detail: &'static str,
+    /// The value that broke the limit, where the check measured one.
+    pub measured: Option<Measured>,
+}
+
+impl Violation {
+    /// A violation without a measured value (a state, not a reading: the bus, the clock).
+    pub const fn unmeasured(kind: SafetyKind, detail: &'static str) -> Self {
+        Self {
+            kind,
+            detail,
+            measured: None,
+        }
+    }
+}
+
+fn measured(quantity: Quantity, value: f64, limit: f64) -> Option<Measured> {
+    Some(Measured {
+        quantity,
+        value,
+        limit,
+    })
 }
 
 /// Generates, for every DoF name of every device, functions returning a `&'static str`
@@ -202,6 +223,15 @@ impl Supervisor {
             .map(|i| Violation {
                 kind: SafetyKind::PositionLimit,
                 detail: position_detail(self.names[i]),
+                measured: measured(
+                    Quantity::Position(i as u8),
+                    position[i],
+                    if position[i] < self.min[i] {
+                        self.min[i]
+                    } else {
+                        self.max[i]
+                    },
+                ),
             })
     }
 
@@ -225,6 +255,15 @@ impl Supervisor {
             .map(|i| Violation {
                 kind: SafetyKind::PositionLimit,
                 detail: tracking_detail(self.names[i]),
+                measured: measured(
+                    Quantity::Tracking(i as u8),
+                    (position[i] - reference[i]).abs(),
+                    if self.is_angle[i] {
+                        HOMING_TRACKING_LIMIT_RAD
+                    } else {
+                        HOMING_TRACKING_LIMIT_M
+                    },
+                ),
             })
     }
 
@@ -259,6 +298,15 @@ impl Supervisor {
             .map(|i| Violation {
                 kind: SafetyKind::SensorFault,
                 detail: jump_detail(self.names[i]),
+                measured: measured(
+                    Quantity::EncoderStep(i as u8),
+                    (position[i] - previous[i]).abs(),
+                    if self.is_angle[i] {
+                        angle_limit
+                    } else {
+                        translation_limit
+                    },
+                ),
             })
     }
 
@@ -269,6 +317,11 @@ impl Supervisor {
             return Some(Violation {
                 kind: SafetyKind::VelocityLimit,
                 detail: "GH translation faster than its speed limit",
+                measured: measured(
+                    Quantity::GhSpeed,
+                    velocity[x].hypot(velocity[z]),
+                    self.max_translation_speed_m_per_s,
+                ),
             });
         }
         // The device limits the speed of what it drives; measured-only DoFs (forearm, wrist,
@@ -286,6 +339,15 @@ impl Supervisor {
             .map(|i| Violation {
                 kind: SafetyKind::VelocityLimit,
                 detail: velocity_detail(self.names[i]),
+                measured: measured(
+                    Quantity::Speed(i as u8),
+                    velocity[i].abs(),
+                    if self.is_angle[i] {
+                        self.max_rotation_speed_rad_per_s
+                    } else {
+                        self.max_translation_speed_m_per_s
+                    },
+                ),
             })
     }
 
@@ -297,17 +359,19 @@ impl Supervisor {
         force: &[f64; super::MAX_FORCES],
         lowered_force_limit_n: Option<f64>,
     ) -> Option<Violation> {
-        if let Some((fx, fz, limit)) = self.interaction_force
-            && exceeds_hypot(
-                force[fx],
-                force[fz],
-                lowered_force_limit_n.map_or(limit, |l| l.min(limit)),
-            )
-        {
-            return Some(Violation {
-                kind: SafetyKind::ForceLimit,
-                detail: "interaction force at the shoulder above its limit",
-            });
+        if let Some((fx, fz, limit)) = self.interaction_force {
+            let limit = lowered_force_limit_n.map_or(limit, |l| l.min(limit));
+            if exceeds_hypot(force[fx], force[fz], limit) {
+                return Some(Violation {
+                    kind: SafetyKind::ForceLimit,
+                    detail: "interaction force at the shoulder above its limit",
+                    measured: measured(
+                        Quantity::InteractionForce,
+                        force[fx].hypot(force[fz]),
+                        limit,
+                    ),
+                });
+            }
         }
         if let Some((ty, limit)) = self.interaction_torque
             && force[ty].abs() > limit
@@ -315,6 +379,7 @@ impl Supervisor {
             return Some(Violation {
                 kind: SafetyKind::ForceLimit,
                 detail: "interaction torque at the shoulder above its limit",
+                measured: measured(Quantity::InteractionTorque, force[ty].abs(), limit),
             });
         }
         None
@@ -327,10 +392,15 @@ impl Supervisor {
             .iter()
             .zip(&self.full_scale)
             .take(self.force_count)
-            .any(|(f, full)| f.abs() >= *full)
-            .then_some(Violation {
+            .position(|(f, full)| f.abs() >= *full)
+            .map(|c| Violation {
                 kind: SafetyKind::SensorFault,
                 detail: "a force/torque sensor is saturated (reading at its full scale)",
+                measured: measured(
+                    Quantity::ForceChannel(c as u8),
+                    force[c].abs(),
+                    self.full_scale[c],
+                ),
             })
     }
 

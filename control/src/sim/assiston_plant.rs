@@ -30,7 +30,10 @@
 //!   0.00265 N·m). The handle F/T sensor has no channel in the device description (see
 //!   [`AssistOnArmSim::handle_generalized_force`]).
 //! * **Drives off** (`ActuatorCommand::enabled == false`): motor torques are zero from that
-//!   write on; the actuators are back-driven (friction and rotor inertia remain).
+//!   write on; the drives short the windings (dynamic braking, a viscous torque) and the
+//!   spring-applied holding brakes grip `brake_engage_s` later, as the device description's
+//!   [`PowerOffBraking`] of each motor says ([`AssistOnArmParams::without_power_off_braking`]:
+//!   the bare prototype, back-driven against friction and rotor inertia only).
 //!
 //! Integration: fixed substeps ≤ 1 ms (semi-implicit Euler; the 3RRP in momentum form).
 //! Nothing in [`Hardware::read`] / [`Hardware::write`] allocates.
@@ -44,7 +47,7 @@ use super::rng::SplitMix64;
 use super::rrp3_plant::{Rrp3Plant, Rrp3PlantParams};
 use super::substeps;
 use crate::MAX_DOFS;
-use crate::device::{DeviceDescription, DeviceModel, assiston};
+use crate::device::{DeviceDescription, DeviceModel, PowerOffBraking, assiston, power_off_braking};
 use crate::hardware::{ActuatorCommand, Hardware, SensorFrame};
 use crate::kinematics::KinematicsError;
 use crate::kinematics::rrp3::TaskPose;
@@ -81,6 +84,8 @@ pub struct RigidDriveParams {
     pub counts_per_rev: f64,
     /// End stops.
     pub stop: StopParams,
+    /// Shorted windings and holding brake while the drive is off.
+    pub power_off: PowerOffBraking,
 }
 
 impl RigidDriveParams {
@@ -119,6 +124,9 @@ pub struct ElbowDriveParams {
     pub flexion_limit_rad: f64,
     /// End stops (joint side).
     pub stop: StopParams,
+    /// Shorted windings and the brake on the motor shaft (motor side, ahead of the cable)
+    /// while the drive is off.
+    pub power_off: PowerOffBraking,
 }
 
 impl ElbowDriveParams {
@@ -256,6 +264,7 @@ impl Default for AssistOnArmParams {
                 peak_torque_nm: 338.0,
                 counts_per_rev: 4.0 * 2000.0 * 24.0,
                 stop: rot_stop,
+                power_off: power_off_braking(DeviceModel::AssistOnArm, assiston::ABDUCTION),
             },
             // 2 × 150 W DC (rotor 6.5e-6 kg·m² each, assumed), capstan 1:25, 100 N·m peak
             // (000 Table 4.6). Link inertia 0.024 kg·m² (was 0.05 − rotors, assumed), total
@@ -278,6 +287,7 @@ impl Default for AssistOnArmParams {
                 peak_torque_nm: 100.0,
                 counts_per_rev: 4.0 * 2000.0 * 25.0,
                 stop: rot_stop,
+                power_off: power_off_braking(DeviceModel::AssistOnArm, assiston::IE_ROTATION),
             },
             // 200 W DC + harmonic drive 1:50, Bowden cable (000 Table 4.6): rotor + wave
             // generator 1.4e-5 kg·m² (assumed) ⇒ 0.035 kg·m² motor side; link 0.015 kg·m²
@@ -311,6 +321,7 @@ impl Default for AssistOnArmParams {
                 counts_per_rev: 4.0 * 2000.0 * 50.0,
                 flexion_limit_rad: 170f64.to_radians(),
                 stop: rot_stop,
+                power_off: power_off_braking(DeviceModel::AssistOnArm, assiston::ELBOW),
             },
             measured: [
                 // Passive slider d_1: carriage of the 3RRP base, kg (assumed 1.0; 0.5–3),
@@ -378,6 +389,16 @@ impl AssistOnArmParams {
             m.friction = FrictionParams::NONE;
             m.stop.damping = 0.0;
         }
+        self.without_power_off_braking()
+    }
+
+    /// The same device with nothing holding its axes while the drives are off (windings open,
+    /// no brakes): the prototype of 000, whose backdrivability Table 4.8 reports.
+    pub fn without_power_off_braking(mut self) -> Self {
+        self.rrp3.power_off = PowerOffBraking::NONE;
+        self.abduction.power_off = PowerOffBraking::NONE;
+        self.ie_rotation.power_off = PowerOffBraking::NONE;
+        self.elbow.power_off = PowerOffBraking::NONE;
         self
     }
 }
@@ -425,6 +446,8 @@ pub struct AssistOnArmSim {
     /// Frames read and commands applied (the bus counters of [`SensorFrame`]).
     frames_read: u64,
     writes_applied: u64,
+    /// Since when the drives are off (dynamic braking, then the brakes).
+    drive_timer: super::DriveOffTimer,
 }
 
 impl core::fmt::Debug for AssistOnArmSim {
@@ -514,6 +537,7 @@ impl AssistOnArmSim {
             broken: false,
             frames_read: 0,
             writes_applied: 0,
+            drive_timer: super::DriveOffTimer::default(),
         }
     }
 
@@ -754,6 +778,9 @@ impl AssistOnArmSim {
 
         // 3RRP.
         let enabled = self.command.enabled;
+        self.drive_timer.update(t_s, enabled);
+        let timer = self.drive_timer;
+        let drives = |b: &PowerOffBraking| timer.state(t_s, b.brake_engage_s);
         let cmd = &self.command.motor_torque_nm;
         let rrp_cmd = [cmd[assiston::Q1], cmd[assiston::Q2], cmd[assiston::Q3]];
         let external = Vector3::new(
@@ -761,8 +788,15 @@ impl AssistOnArmSim {
             force[assiston::GH_Z] + g_z,
             force[assiston::FLEXION] + g_theta,
         );
-        self.rrp
-            .step(h, &kin, &task_inertia, rrp_cmd, enabled, &external, &added)?;
+        self.rrp.step(
+            h,
+            &kin,
+            &task_inertia,
+            rrp_cmd,
+            drives(&self.params.rrp3.power_off),
+            &external,
+            &added,
+        )?;
         for k in 0..3 {
             self.motor_nm[RRP_CHANNELS[k]] = self.rrp.applied_torque_nm[k];
         }
@@ -784,7 +818,8 @@ impl AssistOnArmSim {
                 tau,
                 d.inertia_kgm2() + inertia[i],
                 h,
-                &d.friction,
+                &d.friction
+                    .with_power_off(drives(&d.power_off), &d.power_off),
             );
             self.v[i] = v1;
             self.q[i] += h * v1;
@@ -808,7 +843,8 @@ impl AssistOnArmSim {
             motor - cable,
             e.motor_inertia_kgm2(),
             h,
-            &e.motor_friction,
+            &e.motor_friction
+                .with_power_off(drives(&e.power_off), &e.power_off),
         );
         let tau_j = cable + force[j] + g_elbow + self.stops[j].force(self.q[j], self.v[j]);
         let (vj, _) = friction_step(

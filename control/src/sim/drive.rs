@@ -42,6 +42,27 @@ impl FrictionParams {
     }
 }
 
+impl FrictionParams {
+    /// This friction plus what holds the axis with its drive off (`drives`): the shorted
+    /// windings' damping once off, the brake's dry friction once it grips (it slips, like any
+    /// dry friction, above its holding torque).
+    pub fn with_power_off(
+        &self,
+        drives: super::DriveState,
+        braking: &crate::device::PowerOffBraking,
+    ) -> FrictionParams {
+        let mut f = *self;
+        if drives != super::DriveState::On {
+            f.viscous_nm_s_per_rad += braking.dynamic_braking_nm_s_per_rad;
+        }
+        if drives == super::DriveState::Braked {
+            f.static_nm += braking.holding_brake_nm;
+            f.kinetic_nm += braking.holding_brake_nm;
+        }
+        f
+    }
+}
+
 /// One semi-implicit Euler velocity update of a joint of `inertia` under the net non-friction
 /// load `tau` with friction `f`: returns `(v_next, friction)`.
 pub fn friction_step(v: f64, tau: f64, inertia: f64, h: f64, f: &FrictionParams) -> (f64, f64) {

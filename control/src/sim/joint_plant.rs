@@ -23,7 +23,10 @@
 //! * gravity: the links' weight per [`Oc5Inertia`], times `1 − gravity_compensation` (001
 //!   describes no balancer; the default assumes a passive one as on AssistOn-Arm, see
 //!   [`Oc5Params::gravity_compensation`]);
-//! * drives off: motor torque zero, friction and rotor inertia remain (limp).
+//! * drives off: motor torque zero; the drives short the windings (dynamic braking) and the
+//!   spring-applied brakes grip `brake_engage_s` later (the description's
+//!   [`PowerOffBraking`]; [`Oc5Params::power_off`] = `NONE` leaves friction and rotor inertia
+//!   only).
 //!
 //! Parameters not printed in 001 are assumed (200 W DC motors, 1:50 reduction).
 //! Cost: three evaluations of the mechanism's kinematics per substep, the geometry's own
@@ -34,9 +37,9 @@ use nalgebra::{SMatrix, SVector};
 use super::body::{Body, BodyState, NoBody};
 use super::drive::saturate;
 use super::rng::SplitMix64;
-use super::{friction, quantize_angle, substeps};
+use super::{DriveState, friction, quantize_angle, substeps};
 use crate::MAX_DOFS;
-use crate::device::{DeviceDescription, DeviceModel, oc5};
+use crate::device::{DeviceDescription, DeviceModel, PowerOffBraking, oc5, power_off_braking};
 use crate::hardware::{ActuatorCommand, Hardware, SensorFrame};
 use crate::kinematics::KinematicsError;
 use crate::kinematics::oc5::dynamics::{mass_at, rigid_body_terms};
@@ -83,6 +86,9 @@ pub struct Oc5Params {
     pub stop_stiffness_nm_per_rad: f64,
     /// End-stop damping, N·m·s/rad (5).
     pub stop_damping_nm_s_per_rad: f64,
+    /// What holds each actuated joint while the drives are off (the device description's):
+    /// shorted windings and the shaft brake.
+    pub power_off: PowerOffBraking,
 }
 
 impl Default for Oc5Params {
@@ -101,6 +107,7 @@ impl Default for Oc5Params {
             stop_margin_rad: 0.1,
             stop_stiffness_nm_per_rad: 500.0,
             stop_damping_nm_s_per_rad: 5.0,
+            power_off: power_off_braking(DeviceModel::Overconstrained5Dof, 0),
         }
     }
 }
@@ -130,6 +137,8 @@ pub struct Oc5Sim {
     /// Frames read and commands applied (the bus counters of [`SensorFrame`]).
     frames_read: u64,
     writes_applied: u64,
+    /// Since when the drives are off (dynamic braking, then the brakes).
+    drive_timer: super::DriveOffTimer,
 }
 
 impl core::fmt::Debug for Oc5Sim {
@@ -183,6 +192,7 @@ impl Oc5Sim {
             broken: false,
             frames_read: 0,
             writes_applied: 0,
+            drive_timer: super::DriveOffTimer::default(),
         }
     }
 
@@ -321,11 +331,19 @@ impl Oc5Sim {
         }
         let q_motor = ja.transpose() * tau;
         let act_rate = ja * V5::from(qd);
+        self.drive_timer.update(t_s, self.command.enabled);
+        let drives = self.drive_timer.state(t_s, p.power_off.brake_engage_s);
+        let viscous = p.viscous_nm_s_per_rad
+            + if drives == DriveState::On {
+                0.0
+            } else {
+                p.power_off.dynamic_braking_nm_s_per_rad
+            };
         let mut tau_f = V5::zeros();
         for k in 0..5 {
             tau_f[k] = friction(
                 act_rate[k],
-                p.viscous_nm_s_per_rad,
+                viscous,
                 p.coulomb_nm,
                 p.coulomb_smoothing_rad_per_s,
             );
@@ -345,9 +363,22 @@ impl Oc5Sim {
             }
             total[j] += self.body_force[j];
         }
-        let mut m = m_link + self.rotor_mass;
-        for j in 0..5 {
-            m[(j, j)] += self.body_inertia[j];
+        let m = m_with_body(&m_link, &self.rotor_mass, &self.body_inertia);
+        if drives == DriveState::Braked && p.power_off.has_holding_brake() {
+            // The gripping brakes stick (Karnopp, in the actuated joints): the motor-side
+            // torques that stop the mechanism within this substep, if every brake can give
+            // its share; otherwise each slips at its holding torque.
+            let stop = -(m * V5::from(qd)) / h - total;
+            let hold = p.power_off.holding_brake_nm;
+            if let Some(tau_stop) = ja.transpose().lu().solve(&stop) {
+                if tau_stop.iter().all(|t| t.abs() <= hold) {
+                    self.velocity_rad_per_s = [0.0; oc5::DOF_COUNT];
+                    self.applied_torque_nm = [0.0; oc5::DOF_COUNT];
+                    self.motor_torque_nm = [0.0; oc5::DOF_COUNT];
+                    return Ok(());
+                }
+                total += ja.transpose() * tau_stop.map(|t| t.clamp(-hold, hold));
+            }
         }
         let qdd = m.cholesky().ok_or(KinematicsError::Singular)?.solve(&total);
         for j in 0..5 {
@@ -411,4 +442,13 @@ impl Hardware for Oc5Sim {
     fn observe_reference(&mut self, now_s: f64, reference: &[f64; MAX_DOFS]) {
         self.body.observe_target(now_s, reference);
     }
+}
+
+/// The mass matrix with the rotors and the body's diagonal inertia.
+fn m_with_body(m_link: &M5, rotor: &M5, body: &[f64; oc5::DOF_COUNT]) -> M5 {
+    let mut m = m_link + rotor;
+    for j in 0..5 {
+        m[(j, j)] += body[j];
+    }
+    m
 }

@@ -42,6 +42,44 @@ const SUBSTEP_ROUNDING: f64 = 1e-9;
 /// caller (10 s of simulated time).
 pub const MAX_SUBSTEPS_PER_READ: usize = 10_000;
 
+/// What the drives of a simulated device do in a substep.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DriveState {
+    /// Powered: the motors apply the commanded torques.
+    On,
+    /// Off, the windings shorted (dynamic braking); the holding brakes not yet gripping.
+    Off,
+    /// Off, and the holding brakes grip (where fitted).
+    Braked,
+}
+
+/// When the drives went off, and so what they do at `t_s` (the brakes grip
+/// `brake_engage_s` later).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub(crate) struct DriveOffTimer {
+    off_since_s: Option<f64>,
+}
+
+impl DriveOffTimer {
+    /// Notes whether the drives are `enabled` at `t_s` (call once per substep).
+    pub(crate) fn update(&mut self, t_s: f64, enabled: bool) {
+        if enabled {
+            self.off_since_s = None;
+        } else {
+            self.off_since_s.get_or_insert(t_s);
+        }
+    }
+
+    /// What a drive whose brake grips `brake_engage_s` after power-off does at `t_s`.
+    pub(crate) fn state(&self, t_s: f64, brake_engage_s: f64) -> DriveState {
+        match self.off_since_s {
+            None => DriveState::On,
+            Some(since) if t_s - since >= brake_engage_s => DriveState::Braked,
+            Some(_) => DriveState::Off,
+        }
+    }
+}
+
 /// A simulated device of `model`, with sensor noise seeded by `seed`.
 pub fn simulated_hardware(model: DeviceModel, seed: u64) -> Box<dyn Hardware + Send> {
     match model {

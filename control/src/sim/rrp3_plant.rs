@@ -87,6 +87,9 @@ pub struct Rrp3PlantParams {
     pub theta_stop_stiffness_nm_per_rad: f64,
     /// Rotational end-stop damping, N·m·s/rad.
     pub theta_stop_damping_nm_s_per_rad: f64,
+    /// What holds each arm joint while the drives are off (the device description's, per
+    /// motor): shorted windings and the shaft brake.
+    pub power_off: crate::device::PowerOffBraking,
 }
 
 impl Default for Rrp3PlantParams {
@@ -128,6 +131,10 @@ impl Default for Rrp3PlantParams {
             theta_stop_rad: geometry.theta_max_rad + 0.05,
             theta_stop_stiffness_nm_per_rad: 200.0,
             theta_stop_damping_nm_s_per_rad: 2.0,
+            power_off: crate::device::power_off_braking(
+                crate::device::DeviceModel::AssistOnArm,
+                crate::device::assiston::Q1,
+            ),
         }
     }
 }
@@ -344,10 +351,11 @@ impl Rrp3Plant {
         kin: &PoseKinematics,
         inertia: &TaskInertia,
         motor_nm: [f64; 3],
-        enabled: bool,
+        drives: super::DriveState,
         external: &Vector3<f64>,
         added: &Vector3<f64>,
     ) -> Result<(), KinematicsError> {
+        let enabled = drives == super::DriveState::On;
         let p = self.params;
         let x = self.pose;
         let j_inv = &kin.j_inv?;
@@ -357,12 +365,19 @@ impl Rrp3Plant {
         let v = m_inv * self.momentum;
         let q_dot = j_inv * v;
 
-        // Joint torques: motor (enabled, saturated at peak) + viscous friction.
+        // Joint torques: motor (enabled, saturated at peak) + viscous friction; with the
+        // drives off, the shorted windings' damping.
+        let viscous = p.viscous_nm_s_per_rad
+            + if enabled {
+                0.0
+            } else {
+                p.power_off.dynamic_braking_nm_s_per_rad
+            };
         let mut tau = Vector3::zeros();
         for i in 0..3 {
             let motor = saturate(motor_nm[i], enabled, p.peak_torque_nm);
             self.applied_torque_nm[i] = motor;
-            tau[i] = motor - p.viscous_nm_s_per_rad * q_dot[i];
+            tau[i] = motor - viscous * q_dot[i];
         }
         let mut force = j_inv.transpose() * tau + external;
         force[1] -= p.gravity_mass_kg * GRAVITY_M_PER_S2;
@@ -371,7 +386,12 @@ impl Rrp3Plant {
         force += self.inertial_force(kin, &v, &q_dot);
 
         let free = m_inv * (self.momentum + force * h);
-        let v_next = self.coulomb_impulses(kin, j_inv, &m_inv, free, h);
+        let brake_nm = if drives == super::DriveState::Braked {
+            p.power_off.holding_brake_nm
+        } else {
+            0.0
+        };
+        let v_next = self.coulomb_impulses(kin, j_inv, &m_inv, free, h, brake_nm);
         self.momentum = m * v_next;
         self.pose = x + v_next * h;
         Ok(())
@@ -439,12 +459,14 @@ impl Rrp3Plant {
         m_inv: &Matrix3<f64>,
         free: Vector3<f64>,
         h: f64,
+        brake_nm: f64,
     ) -> Vector3<f64> {
         let p = &self.params;
+        // A gripping shaft brake is one more dry friction on its arm joint.
         let levels = [
-            p.coulomb_nm,
-            p.coulomb_nm,
-            p.coulomb_nm,
+            p.coulomb_nm + brake_nm,
+            p.coulomb_nm + brake_nm,
+            p.coulomb_nm + brake_nm,
             p.slider_coulomb_n,
             p.slider_coulomb_n,
             p.slider_coulomb_n,

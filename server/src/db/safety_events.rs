@@ -9,11 +9,15 @@ pub struct SafetyEventRow {
     pub kind: String,
     pub detail: String,
     pub at: String,
+    /// How many times it happened in a row (merged repeats); 1 for a single event.
+    pub count: i64,
+    /// When the last repeat happened (`null` for a single event).
+    pub last_at: Option<String>,
 }
 
 pub async fn for_session(pool: &SqlitePool, session_id: &str) -> sqlx::Result<Vec<SafetyEventRow>> {
     sqlx::query_as(
-        "SELECT device_id, session_id, exercise_id, kind, detail, at FROM safety_events \
+        "SELECT device_id, session_id, exercise_id, kind, detail, at, count, last_at FROM safety_events \
          WHERE session_id = ? ORDER BY id",
     )
     .bind(session_id.to_owned())
@@ -24,7 +28,7 @@ pub async fn for_session(pool: &SqlitePool, session_id: &str) -> sqlx::Result<Ve
 /// Every safety event recorded in the patient's sessions, in order.
 pub async fn for_patient(pool: &SqlitePool, patient_id: &str) -> sqlx::Result<Vec<SafetyEventRow>> {
     sqlx::query_as(
-        "SELECT ev.device_id, ev.session_id, ev.exercise_id, ev.kind, ev.detail, ev.at \
+        "SELECT ev.device_id, ev.session_id, ev.exercise_id, ev.kind, ev.detail, ev.at, ev.count, ev.last_at \
          FROM safety_events ev JOIN sessions s ON s.id = ev.session_id \
          WHERE s.patient_id = ? ORDER BY ev.id",
     )

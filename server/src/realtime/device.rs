@@ -9,7 +9,7 @@ use exoarm_control::device::DeviceDescription;
 use exoarm_control::exercise::ExercisePlan;
 use exoarm_control::hardware::Hardware;
 use exoarm_control::runtime::{
-    Command, CommandError, DeviceRuntime, DeviceState, SafetyKind, Sample,
+    Command, CommandError, DeviceRuntime, DeviceState, ProtectiveStopStatus, SafetyKind, Sample,
 };
 use exoarm_control::sim::faults::{Fault, FaultSwitch};
 use tokio::sync::{broadcast, oneshot, watch};
@@ -35,14 +35,19 @@ const HEARTBEAT_MEMORY: Duration = Duration::from_secs(10);
 pub enum HubMessage {
     Samples(Arc<Vec<Sample>>),
     State(DeviceState),
+    /// A safety event in the therapist's words; `count` > 1: the same as the one before,
+    /// repeated (merged, not listed again).
     Safety {
         kind: SafetyKind,
-        detail: &'static str,
+        detail: String,
+        count: u32,
     },
     ExerciseEnded {
         exercise_id: String,
         state: &'static str,
     },
+    /// The protective stop in progress changed (began, came to hold, ended).
+    ProtectiveStop(Option<ProtectiveStopStatus>),
 }
 
 /// The exercise now on a device: which session and row its samples belong to.
@@ -98,6 +103,8 @@ pub struct DeviceHandle {
     /// The open therapy session using this device, if any.
     pub session: Mutex<Option<String>>,
     pub current: Mutex<Option<CurrentExercise>>,
+    /// The protective stop (category 2) in progress, as the loop last reported it.
+    pub protective_stop: Mutex<Option<ProtectiveStopStatus>>,
     /// When each login last sent a heartbeat over this device's telemetry WebSocket.
     heartbeats: Mutex<HashMap<String, std::time::Instant>>,
     pub(crate) recordings: Mutex<HashMap<u64, RecordingSpec>>,
@@ -147,6 +154,7 @@ impl DeviceHandle {
             faults: faults.clone(),
             session: Mutex::new(None),
             current: Mutex::new(None),
+            protective_stop: Mutex::new(None),
             heartbeats: Mutex::new(HashMap::new()),
             recordings: Mutex::new(HashMap::new()),
             pending: Mutex::new(HashMap::new()),

@@ -1,7 +1,7 @@
 use axum::extract::{Path, State};
 use axum::routing::{get, post};
 use axum::{Json, Router};
-use exoarm_control::runtime::{Command, CommandError, DeviceState};
+use exoarm_control::runtime::{Command, CommandError, DeviceState, ProtectiveStopStatus};
 use serde_json::{Value, json};
 
 use super::exercise_catalog::{exercises_json, narrow_to_prescription};
@@ -19,6 +19,8 @@ pub fn router() -> Router<AppState> {
         .route("/devices/{id}", get(get_one))
         .route("/devices/{id}/estop", post(estop))
         .route("/devices/{id}/reset", post(reset))
+        .route("/devices/{id}/lower_to_rest", post(lower_to_rest))
+        .route("/devices/{id}/release", post(release))
         .route("/devices/{id}/loop", get(loop_stats))
         .route("/devices/{id}/exercises", get(exercises))
         .route("/devices/{id}/kinematics/inverse", post(kinematics_inverse))
@@ -33,6 +35,7 @@ pub fn summary(d: &DeviceHandle) -> Value {
         .map(|s| json!({"name": s.name, "kind": s.kind.as_str(), "unit": s.unit, "min": s.min, "max": s.max}))
         .collect();
     let current = d.current.lock().unwrap().clone();
+    let stop = *d.protective_stop.lock().unwrap();
     json!({
         "id": d.id,
         "model": d.description.model.as_str(),
@@ -40,7 +43,52 @@ pub fn summary(d: &DeviceHandle) -> Value {
         "dofs": dofs,
         "session_id": d.session.lock().unwrap().clone(),
         "exercise_id": current.map(|c| c.exercise_id),
+        "protective_stop": protective_stop_json(stop.as_ref()),
     })
+}
+
+/// A protective stop in progress (IEC 60204-1 category 2: the limb decelerated, then held
+/// with power on) and what the therapist may do about it; `null` without one.
+pub fn protective_stop_json(stop: Option<&ProtectiveStopStatus>) -> Value {
+    let Some(stop) = stop else {
+        return Value::Null;
+    };
+    let mut actions = Vec::new();
+    if stop.held {
+        if stop.resumable {
+            actions.push("resume");
+        }
+        actions.push("lower_to_rest");
+    }
+    actions.push("release");
+    json!({
+        "kind": stop.kind.as_str(),
+        "stop_category": stop.category.number(),
+        "held": stop.held,
+        "resumable": stop.resumable,
+        "actions": actions,
+    })
+}
+
+/// What holds each motor's axis while its drive is off (E-STOP, category-0 faults, release).
+fn power_off_json(d: &DeviceHandle) -> Value {
+    let axes: Vec<Value> = d
+        .description
+        .limits
+        .actuators
+        .iter()
+        .map(|a| {
+            json!({
+                "dof": a.dof,
+                "dynamic_braking": a.power_off.dynamic_braking_nm_s_per_rad > 0.0,
+                "dynamic_braking_nm_s_per_rad": a.power_off.dynamic_braking_nm_s_per_rad,
+                "holding_brake": a.power_off.has_holding_brake(),
+                "holding_brake_nm": a.power_off.holding_brake_nm,
+                "brake_engage_s": a.power_off.brake_engage_s,
+            })
+        })
+        .collect();
+    Value::Array(axes)
 }
 
 fn detail(d: &DeviceHandle) -> Value {
@@ -54,6 +102,7 @@ fn detail(d: &DeviceHandle) -> Value {
     v["force_channels"] = Value::Array(forces);
     v["geometry"] = serde_json::to_value(d.description.geometry).unwrap_or_default();
     v["limits"] = serde_json::to_value(d.description.limits).unwrap_or_default();
+    v["power_off_braking"] = power_off_json(d);
     v
 }
 
@@ -124,6 +173,30 @@ async fn reset(
     user.require_operator("reset a device")?;
     let d = device(&state, &id)?;
     command_and_await(d, Command::Reset, DeviceState::Idle).await
+}
+
+/// After a protective stop, with the limb held: move it slowly (≤ 10°/s, ≤ 10 mm/s) to the
+/// rest pose, then idle there. 409 without a held protective stop.
+async fn lower_to_rest(
+    user: CurrentUser,
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> ApiResult<Json<Value>> {
+    user.require_operator("lower the arm to rest")?;
+    let d = device(&state, &id)?;
+    d.send(Command::LowerToRest).await.map_err(command_error)?;
+    Ok(Json(summary(d)))
+}
+
+/// After a protective stop: drives off, the brakes hold the arm (a reset is needed after).
+async fn release(
+    user: CurrentUser,
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> ApiResult<Json<Value>> {
+    user.require_operator("release the arm")?;
+    let d = device(&state, &id)?;
+    command_and_await(d, Command::Release, DeviceState::Fault).await
 }
 
 async fn loop_stats(

@@ -239,6 +239,9 @@ async fn control(
 ) -> ApiResult<Json<Value>> {
     user.require_operator(what.action)?;
     let (device, _) = running_exercise(&state, &session_id, &exercise_id).await?;
+    if matches!(what.command, Command::Resume) {
+        resumer_may_resume(&device, &user)?;
+    }
     device.send(what.command).await.map_err(command_error)?;
     db::sessions::set_exercise_state(&state.pool, &exercise_id, what.new_state).await?;
     let row = db::sessions::exercise(&state.pool, &session_id, &exercise_id)
@@ -247,6 +250,28 @@ async fn control(
     let mut v = exercise_json(&row);
     v["device_state"] = json!(device.state().as_str());
     Ok(Json(v))
+}
+
+/// An exercise held by a deadman stop (its operator's client went quiet) resumes only for
+/// the login that started it: the therapist who was there, back on a live page.
+fn resumer_may_resume(device: &DeviceHandle, user: &CurrentUser) -> ApiResult<()> {
+    let held = device
+        .protective_stop
+        .lock()
+        .unwrap()
+        .is_some_and(|s| s.resumable);
+    let owner = device
+        .current
+        .lock()
+        .unwrap()
+        .as_ref()
+        .is_some_and(|c| c.owner == user.login);
+    if held && !owner {
+        return Err(ApiError::Conflict(
+            "the exercise is held after its operator's connection was lost; only the therapist who started it can resume it (or lower the arm to rest)".into(),
+        ));
+    }
+    Ok(())
 }
 
 type Ids = Path<(String, String)>;

@@ -5,7 +5,7 @@
 
 mod auth;
 mod characterization;
-mod devices;
+pub(crate) mod devices;
 mod exercise_catalog;
 mod exercises;
 mod health;

@@ -5,4 +5,5 @@ pub mod codec;
 pub mod csv;
 pub mod pump;
 pub mod recorder;
+pub mod safety_text;
 pub mod ws;

@@ -6,7 +6,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use exoarm_control::metrics::MetricsAccumulator;
-use exoarm_control::runtime::{DeviceState, Event, ExerciseOutcome, Sample};
+use exoarm_control::runtime::{DeviceState, Event, ExerciseOutcome, Quantity, SafetyKind, Sample};
 use tokio::sync::watch;
 
 use super::codec;
@@ -23,6 +23,47 @@ pub const DRAIN_INTERVAL: Duration = Duration::from_millis(5);
 /// store less (BENCHMARKS.md, 2026-12-20); a crash loses at most the chunk being gathered, and
 /// the exercise's end stores what is left.
 pub const CHUNK_SAMPLES: usize = 1000;
+/// A safety event the same as the one before (kind, joint or channel, check) within this
+/// long is merged into it with a count, not listed again.
+pub const MERGE_WINDOW: Duration = Duration::from_secs(10);
+
+/// Merges a safety event into the one before when it repeats it (same kind, check and joint
+/// or channel, within [`MERGE_WINDOW`]).
+#[derive(Debug, Default)]
+struct EventMerger {
+    last: Option<(
+        SafetyKind,
+        &'static str,
+        Option<Quantity>,
+        u32,
+        std::time::Instant,
+    )>,
+}
+
+impl EventMerger {
+    /// How many times in a row this event has now happened (1: a new one).
+    fn offer(
+        &mut self,
+        kind: SafetyKind,
+        detail: &'static str,
+        quantity: Option<Quantity>,
+        now: std::time::Instant,
+    ) -> u32 {
+        let count = match self.last {
+            Some((k, d, q, n, at))
+                if k == kind
+                    && d == detail
+                    && q == quantity
+                    && now.duration_since(at) < MERGE_WINDOW =>
+            {
+                n + 1
+            }
+            _ => 1,
+        };
+        self.last = Some((kind, detail, quantity, count, now));
+        count
+    }
+}
 
 struct ActiveRecording {
     token: u64,
@@ -63,6 +104,7 @@ struct Pump {
     state_tx: watch::Sender<DeviceState>,
     recorder: Recorder,
     active: Option<ActiveRecording>,
+    events: EventMerger,
 }
 
 impl Pump {
@@ -140,26 +182,59 @@ impl Pump {
                 self.state_tx.send_replace(state);
                 let _ = self.device.hub.send(HubMessage::State(state));
             }
-            Event::Safety { kind, detail } => {
+            Event::Safety {
+                kind,
+                detail,
+                measured,
+            } => {
                 if let Some(active) = self.active.as_mut() {
                     // The exercise being recorded (until its ExerciseEnded, which follows an
                     // event that ends it).
                     active.metrics.push_event(kind);
                 }
+                let text = super::safety_text::describe(
+                    &self.device.description,
+                    kind,
+                    detail,
+                    measured.as_ref(),
+                );
+                let count = self.events.offer(
+                    kind,
+                    detail,
+                    measured.map(|m| m.quantity),
+                    std::time::Instant::now(),
+                );
+                let _ = self.device.hub.send(HubMessage::Safety {
+                    kind,
+                    detail: text.clone(),
+                    count,
+                });
+                if count > 1 {
+                    self.recorder.send(WriteJob::SafetyEventRepeated {
+                        device_id: self.device.id.clone(),
+                        kind: kind.as_str().to_owned(),
+                        count,
+                        at: now_rfc3339(),
+                    });
+                    return;
+                }
                 let current = self.device.current.lock().unwrap().clone();
                 let session = self.device.session.lock().unwrap().clone();
-                tracing::warn!(device = %self.device.id, kind = kind.as_str(), detail, "safety event");
+                tracing::warn!(device = %self.device.id, kind = kind.as_str(), detail = %text, "safety event");
                 self.recorder.send(WriteJob::SafetyEvent {
                     device_id: self.device.id.clone(),
                     session_id: current.as_ref().map(|c| c.session_id.clone()).or(session),
                     exercise_id: current.map(|c| c.exercise_id),
                     kind: kind.as_str().to_owned(),
-                    detail: detail.to_owned(),
+                    detail: text,
                     at: now_rfc3339(),
                 });
-                let _ = self.device.hub.send(HubMessage::Safety { kind, detail });
             }
             Event::ExerciseEnded { token, outcome } => self.exercise_ended(token, outcome),
+            Event::ProtectiveStopChanged { stop } => {
+                *self.device.protective_stop.lock().unwrap() = stop;
+                let _ = self.device.hub.send(HubMessage::ProtectiveStop(stop));
+            }
             Event::CommandDone { request_id, result } => {
                 if let Some(tx) = self.device.pending.lock().unwrap().remove(&request_id) {
                     let _ = tx.send(result);
@@ -180,6 +255,7 @@ pub async fn run(
         state_tx,
         recorder,
         active: None,
+        events: EventMerger::default(),
     };
     let mut interval = tokio::time::interval(DRAIN_INTERVAL);
     interval.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
@@ -212,5 +288,40 @@ pub async fn run(
             }
             return;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::Instant;
+
+    #[test]
+    fn repeats_of_the_same_check_on_the_same_joint_merge_and_others_do_not() {
+        let mut m = EventMerger::default();
+        let t0 = Instant::now();
+        let speed = Some(Quantity::Speed(9));
+        let limit = SafetyKind::VelocityLimit;
+        assert_eq!(m.offer(limit, "too fast", speed, t0), 1);
+        assert_eq!(
+            m.offer(limit, "too fast", speed, t0 + Duration::from_secs(1)),
+            2
+        );
+        assert_eq!(
+            m.offer(limit, "too fast", speed, t0 + Duration::from_secs(2)),
+            3
+        );
+        // Another joint, then the first again: new events.
+        assert_eq!(m.offer(limit, "too fast", Some(Quantity::Speed(4)), t0), 1);
+        assert_eq!(
+            m.offer(limit, "too fast", speed, t0 + Duration::from_secs(3)),
+            1
+        );
+        // The same after the window: a new event.
+        assert_eq!(
+            m.offer(limit, "too fast", speed, t0 + Duration::from_secs(30)),
+            1
+        );
+        assert_eq!(m.offer(SafetyKind::TorqueLimit, "too fast", speed, t0), 1);
     }
 }

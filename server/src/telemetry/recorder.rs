@@ -36,6 +36,13 @@ pub enum WriteJob {
         detail: String,
         at: String,
     },
+    /// The device's last safety event of `kind` happened again (`count` times in all).
+    SafetyEventRepeated {
+        device_id: String,
+        kind: String,
+        count: u32,
+        at: String,
+    },
 }
 
 /// Handle to the writer task; dropping every sender lets it drain and finish.
@@ -264,6 +271,23 @@ async fn write_batch(pool: &SqlitePool, jobs: &[(Instant, WriteJob)]) -> sqlx::R
                 .bind(kind.clone())
                 .bind(detail.clone())
                 .bind(at.clone())
+                .execute(&mut *tx)
+                .await?;
+            }
+            WriteJob::SafetyEventRepeated {
+                device_id,
+                kind,
+                count,
+                at,
+            } => {
+                sqlx::query(
+                    "UPDATE safety_events SET count = ?, last_at = ? WHERE id = \
+                     (SELECT max(id) FROM safety_events WHERE device_id = ? AND kind = ?)",
+                )
+                .bind(i64::from(*count))
+                .bind(at.clone())
+                .bind(device_id.clone())
+                .bind(kind.clone())
                 .execute(&mut *tx)
                 .await?;
             }

@@ -128,12 +128,20 @@ fn hub_text(msg: &HubMessage) -> Option<String> {
     let v = match msg {
         HubMessage::Samples(_) => return None,
         HubMessage::State(state) => serde_json::json!({"type": "state", "state": state.as_str()}),
-        HubMessage::Safety { kind, detail } => {
-            serde_json::json!({"type": "event", "kind": kind.as_str(), "detail": detail})
+        HubMessage::Safety {
+            kind,
+            detail,
+            count,
+        } => {
+            serde_json::json!({"type": "event", "kind": kind.as_str(), "detail": detail, "count": count})
         }
         HubMessage::ExerciseEnded { exercise_id, state } => {
             serde_json::json!({"type": "exercise", "exercise_id": exercise_id, "state": state})
         }
+        HubMessage::ProtectiveStop(stop) => serde_json::json!({
+            "type": "protective_stop",
+            "stop": crate::routes::devices::protective_stop_json(stop.as_ref()),
+        }),
     };
     Some(v.to_string())
 }

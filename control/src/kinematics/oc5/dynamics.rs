@@ -532,6 +532,24 @@ pub fn actuated_rate_jacobian(
     Ok(ja)
 }
 
+/// [`actuated_rate_jacobian`] with the geometry prepared once (allocation-free: the control
+/// tick maps its movement-space torques to the motors with it).
+pub fn actuated_rate_jacobian_with(
+    model: &Oc5Model,
+    q: &[f64; 5],
+) -> Result<SMatrix<f64, 5, 5>, KinematicsError> {
+    let c = configure_with(model, &Oc5Inertia::default(), q)?;
+    let mut ja = SMatrix::<f64, 5, 5>::zeros();
+    let mut vel = NO_TWISTS;
+    for j in 0..5 {
+        let act = velocities(&c, &basis(j), &mut vel)?;
+        for k in 0..5 {
+            ja[(k, j)] = act[k];
+        }
+    }
+    Ok(ja)
+}
+
 /// Generalized forces `Q` (N·m, conjugate to the movement angles `q`) needed for the
 /// trajectory point `(q, q', q'')`: left-hand side of the equations of motion (module docs).
 pub fn generalized_forces(

@@ -40,7 +40,8 @@ use nalgebra::{Matrix3, Vector3};
 use super::KinematicsError;
 
 pub use dynamics::{
-    Oc5Inertia, actuated_rate_jacobian, energy, generalized_forces, inverse_dynamics,
+    Oc5Inertia, actuated_rate_jacobian, actuated_rate_jacobian_with, energy, generalized_forces,
+    inverse_dynamics,
 };
 pub use lower::{
     LowerModel, LowerPose, LowerSolution, lower_inverse, lower_jacobian, lower_jacobian_at,
