@@ -1,4 +1,4 @@
-//! One AssistOn-Arm control tick, and the 3RRP kinematics it relies on.
+//! One control tick of each device, and the 3RRP kinematics it relies on.
 //!
 //! `cargo bench -p exoarm-control --bench tick -- --quick`
 
@@ -7,12 +7,12 @@ use std::hint::black_box;
 use criterion::{Criterion, criterion_group, criterion_main};
 use exoarm_control::device::{DeviceDescription, DeviceModel};
 use exoarm_control::exercise::ParamValue::{Number as N, Text as T};
-use exoarm_control::exercise::{ExerciseType, Mode, ParamList, plan_exercise};
+use exoarm_control::exercise::{ExercisePlan, ExerciseType, Mode, ParamList, plan_exercise};
 use exoarm_control::hardware::{ActuatorCommand, Hardware, SensorFrame};
 use exoarm_control::kinematics::rrp3::{self, Rrp3Geometry, TaskPose};
 use exoarm_control::metrics::MetricsAccumulator;
 use exoarm_control::patient::PatientParams;
-use exoarm_control::sim::{AssistOnArmSim, simulated_patient_hardware};
+use exoarm_control::sim::{AssistOnArmSim, Oc5Sim, simulated_patient_hardware};
 use exoarm_control::{Command, DeviceRuntime, DeviceState};
 
 /// Hardware that reports the same frame (with a force reading that changes in the last bit,
@@ -24,6 +24,10 @@ impl Hardware for Frozen {
         self.1 += 1;
         *frame = self.0;
         frame.force[0] += (self.1 % 2) as f64 * 1e-9;
+        // A fresh frame each tick as far as the bus checks go (a repeated counter is a
+        // sensor fault, and the bench would measure a limp device).
+        frame.sequence = Some(self.1);
+        frame.actuator_writes = None;
     }
 
     fn write(&mut self, _now_s: f64, command: &ActuatorCommand) {
@@ -31,9 +35,46 @@ impl Hardware for Frozen {
     }
 }
 
-fn running_runtime<H: Hardware>(hardware: H) -> DeviceRuntime<H> {
+/// Benchmarks `rt`'s tick with `plan` running, started again whenever it has ended (a plan
+/// can end within one run of the benchmark), and checks that (nearly) every measured tick
+/// ran an exercise — not a device at rest or limp after a fault.
+fn bench_running<H: Hardware>(
+    c: &mut Criterion,
+    name: &str,
+    mut rt: DeviceRuntime<H>,
+    plan: ExercisePlan,
+) {
+    let mut t = 0.0;
+    rt.tick(t, &mut |_| {});
+    let mut token = 1;
+    rt.command(token, Command::Start { token, plan }, &mut |_| {});
+    let (mut ticks, mut not_running) = (0u64, 0u64);
+    c.bench_function(name, |b| {
+        b.iter(|| {
+            t += 1e-3;
+            let s = rt.tick(t, &mut |e| {
+                black_box(e);
+            });
+            ticks += 1;
+            if s.state != DeviceState::Running {
+                not_running += 1;
+                if s.state == DeviceState::Idle {
+                    token += 1;
+                    rt.command(token, Command::Start { token, plan }, &mut |_| {});
+                }
+            }
+            black_box(s)
+        })
+    });
+    assert!(
+        not_running * 100 <= ticks,
+        "{name}: {not_running} of {ticks} measured ticks were not running an exercise"
+    );
+}
+
+fn gh_circle_plan() -> ExercisePlan {
     let description = DeviceDescription::for_model(DeviceModel::AssistOnArm);
-    let plan = plan_exercise(
+    plan_exercise(
         &description,
         ExerciseType::GhMobilisation,
         Mode::Passive,
@@ -44,11 +85,14 @@ fn running_runtime<H: Hardware>(hardware: H) -> DeviceRuntime<H> {
             ("repetitions", N(200.0)),
         ]),
     )
-    .unwrap();
-    let mut rt = DeviceRuntime::new(description, hardware);
-    rt.tick(0.0, &mut |_| {});
-    rt.command(1, Command::Start { token: 1, plan }, &mut |_| {});
-    rt
+    .unwrap()
+}
+
+fn assiston<H: Hardware>(hardware: H) -> DeviceRuntime<H> {
+    DeviceRuntime::new(
+        DeviceDescription::for_model(DeviceModel::AssistOnArm),
+        hardware,
+    )
 }
 
 /// The full tick the issue names: plant + simulated patient + controller + supervisor +
@@ -114,33 +158,47 @@ fn full_tick(c: &mut Criterion) {
 }
 
 fn bench(c: &mut Criterion) {
-    let mut rt = running_runtime(AssistOnArmSim::new(1));
-    let mut t = 0.0;
-    c.bench_function(
+    bench_running(
+        c,
         "assiston_tick_with_sim (runtime + 1 ms of 3RRP physics)",
-        |b| {
-            b.iter(|| {
-                t += 1e-3;
-                black_box(rt.tick(t, &mut |e| {
-                    black_box(e);
-                }))
-            })
-        },
+        assiston(AssistOnArmSim::new(1)),
+        gh_circle_plan(),
     );
 
     let mut sim = AssistOnArmSim::new(1);
     let mut frame = SensorFrame::default();
     sim.read(0.0, &mut frame);
-    let mut rt = running_runtime(Frozen(frame, 0));
-    let mut t = 0.0;
-    c.bench_function("assiston_tick_runtime_only", |b| {
-        b.iter(|| {
-            t += 1e-3;
-            black_box(rt.tick(t, &mut |e| {
-                black_box(e);
-            }))
-        })
-    });
+    bench_running(
+        c,
+        "assiston_tick_runtime_only",
+        assiston(Frozen(frame, 0)),
+        gh_circle_plan(),
+    );
+
+    // The 5-DoF device's tick maps its movement-space torques to the five motors through
+    // `J_a^{-T}` (issue 14: limits per motor), one actuated-rate Jacobian per tick.
+    let description = DeviceDescription::for_model(DeviceModel::Overconstrained5Dof);
+    let mut sim = Oc5Sim::new(1);
+    let mut frame = SensorFrame::default();
+    sim.read(0.0, &mut frame);
+    let plan = plan_exercise(
+        &description,
+        ExerciseType::ElbowFlexionExtension,
+        Mode::Passive,
+        &ParamList(&[
+            ("center_rad", N(1.94)),
+            ("amplitude_rad", N(0.3)),
+            ("frequency_hz", N(0.25)),
+            ("repetitions", N(200.0)),
+        ]),
+    )
+    .unwrap();
+    bench_running(
+        c,
+        "oc5_tick_runtime_only",
+        DeviceRuntime::new(description, Frozen(frame, 0)),
+        plan,
+    );
 
     let g = Rrp3Geometry::default();
     let pose = TaskPose {
