@@ -673,21 +673,13 @@ impl<H: Hardware> DeviceRuntime<H> {
         for &i in self.controlled {
             from[i] = self.position[i];
         }
-        let supervisor = self.supervisor;
-        let duration_s = QuinticMove::duration_for(
-            &from,
-            &self.home,
-            self.controlled,
-            |i| supervisor.is_angle(i),
+        self.motion = Motion::Move(self.quintic_move(
+            now_s,
+            from,
+            self.home,
             (LOWER_TO_REST_SPEED_M_PER_S, LOWER_TO_REST_SPEED_RAD_PER_S),
             (HOMING_MIN_S, LOWER_TO_REST_MAX_S),
-        );
-        self.motion = Motion::Move(QuinticMove {
-            from,
-            to: self.home,
-            t0_s: now_s,
-            duration_s,
-        });
+        ));
     }
 
     /// Resume after a resumable protective stop (the deadman): the limb moves from where it
@@ -713,23 +705,15 @@ impl<H: Hardware> DeviceRuntime<H> {
         for &i in self.controlled {
             from[i] = self.position[i];
         }
-        let supervisor = self.supervisor;
-        let duration_s = QuinticMove::duration_for(
-            &from,
-            &to,
-            self.controlled,
-            |i| supervisor.is_angle(i),
-            (HOMING_SPEED_M_PER_S, HOMING_SPEED_RAD_PER_S),
-            (HOMING_MIN_S, HOMING_MAX_S),
-        );
         ex.rate = RateRamp::constant(0.0);
         self.exercise = Some(ex);
-        self.motion = Motion::Move(QuinticMove {
+        self.motion = Motion::Move(self.quintic_move(
+            now_s,
             from,
             to,
-            t0_s: now_s,
-            duration_s,
-        });
+            (HOMING_SPEED_M_PER_S, HOMING_SPEED_RAD_PER_S),
+            (HOMING_MIN_S, HOMING_MAX_S),
+        ));
         self.protective = None;
         self.rejoining = true;
         // The resuming client is alive: the deadman runs again from now.
@@ -1038,22 +1022,40 @@ impl<H: Hardware> DeviceRuntime<H> {
             self.homing = false;
             return;
         }
-        let supervisor = self.supervisor;
-        let duration_s = QuinticMove::duration_for(
-            &from,
-            &self.home,
-            self.controlled,
-            |i| supervisor.is_angle(i),
+        self.motion = Motion::Move(self.quintic_move(
+            now_s,
+            from,
+            self.home,
             (HOMING_SPEED_M_PER_S, HOMING_SPEED_RAD_PER_S),
             (HOMING_MIN_S, HOMING_MAX_S),
-        );
-        self.motion = Motion::Move(QuinticMove {
-            from,
-            to: self.home,
-            t0_s: now_s,
-            duration_s,
-        });
+        ));
         self.homing = true;
+    }
+
+    /// A quintic move of the controlled DoFs from `from` to `to` starting now, as fast as
+    /// `speeds` (m/s, rad/s peak) allow within `bounds_s` (min, max duration).
+    fn quintic_move(
+        &self,
+        now_s: f64,
+        from: [f64; MAX_DOFS],
+        to: [f64; MAX_DOFS],
+        speeds: (f64, f64),
+        bounds_s: (f64, f64),
+    ) -> QuinticMove {
+        let supervisor = self.supervisor;
+        QuinticMove {
+            from,
+            to,
+            t0_s: now_s,
+            duration_s: QuinticMove::duration_for(
+                &from,
+                &to,
+                self.controlled,
+                |i| supervisor.is_angle(i),
+                speeds,
+                bounds_s,
+            ),
+        }
     }
 
     /// Within a tenth of the start tolerance: close enough to skip a homing move.
@@ -1208,21 +1210,13 @@ impl<H: Hardware> DeviceRuntime<H> {
                 self.gains
                     .retarget(now_s, ex.plan.full_support_gains(&self.description));
             }
-            let supervisor = self.supervisor;
-            let duration_s = QuinticMove::duration_for(
-                &from,
-                &self.home,
-                self.controlled,
-                |i| supervisor.is_angle(i),
+            self.motion = Motion::Move(self.quintic_move(
+                now_s,
+                from,
+                self.home,
                 (HOMING_SPEED_M_PER_S, HOMING_SPEED_RAD_PER_S),
                 (0.2, STOP_RETURN_MAX_S),
-            );
-            self.motion = Motion::Move(QuinticMove {
-                from,
-                to: self.home,
-                t0_s: now_s,
-                duration_s,
-            });
+            ));
         }
     }
 

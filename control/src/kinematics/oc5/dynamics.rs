@@ -520,16 +520,9 @@ pub fn actuated_rate_jacobian(
     g: &Oc5Geometry,
     q: &[f64; 5],
 ) -> Result<SMatrix<f64, 5, 5>, KinematicsError> {
-    let c = configure(g, &Oc5Inertia::default(), q)?;
-    let mut ja = SMatrix::<f64, 5, 5>::zeros();
-    let mut vel = NO_TWISTS;
-    for j in 0..5 {
-        let act = velocities(&c, &basis(j), &mut vel)?;
-        for k in 0..5 {
-            ja[(k, j)] = act[k];
-        }
-    }
-    Ok(ja)
+    // The same error order as solving with the free functions: the pose, then the geometry.
+    check_q(q, &Q_NAMES)?;
+    actuated_rate_jacobian_with(&Oc5Model::new(g)?, q)
 }
 
 /// [`actuated_rate_jacobian`] with the geometry prepared once (allocation-free: the control
