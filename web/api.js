@@ -97,6 +97,10 @@ export const deviceExercises = (id, patientId) =>
   request('GET', `/devices/${enc(id)}/exercises${patientId ? `?patient_id=${enc(patientId)}` : ''}`);
 export const estop = (id) => request('POST', `/devices/${enc(id)}/estop`, undefined, { timeoutMs: 4000 });
 export const resetDevice = (id) => request('POST', `/devices/${enc(id)}/reset`);
+/** After a protective stop, the arm held: move it slowly (≤ 10°/s, ≤ 10 mm/s) to rest, then idle. */
+export const lowerToRest = (id) => request('POST', `/devices/${enc(id)}/lower_to_rest`);
+/** After a protective stop: drives off, the brakes hold the arm (a reset is needed after). */
+export const releaseArm = (id) => request('POST', `/devices/${enc(id)}/release`);
 export const rrp3Workspace = (geometry, gridN = 41) =>
   request('POST', '/kinematics/rrp3/workspace', { theta_rad: 0, grid_n: gridN, ...(geometry ? { geometry } : {}) });
 

@@ -1,13 +1,15 @@
 // exoarm therapist dashboard — entry module: login gating, screens, telemetry wiring, rendering.
 import * as api from './api.js';
-import { state, update, subscribe, exerciseActive, SCREENS } from './store.js';
+import { state, update, subscribe, exerciseActive, armInUse, SCREENS } from './store.js';
 import { TelemetryClient } from './telemetry.js';
 import { showMsg } from './format.js';
 import { initLogin, resetLogin } from './views/login.js';
 import { renderTopbar } from './views/topbar.js';
 import { initPatients, loadPatients, loadHistory, renderPatients } from './views/patients.js';
 import { initDevices, loadDevices, loadCatalog, refreshDevice, renderDevices } from './views/devices.js';
-import { initSession, renderSession, restoreSession, refreshSession, forget, observeDeviceSession } from './views/session.js';
+import {
+  initSession, renderSession, restoreSession, refreshSession, forget, observeDeviceSession, reattach, rememberDevice,
+} from './views/session.js';
 import { initExercise, renderExercise, watchExercise, stopWatching, onDeviceState, onExerciseMessage } from './views/exercise.js';
 import { initDryRun, renderDryRun } from './views/dryrun.js';
 import { initSafety, renderSafety, showEvent, homingSamples, startHoming, endHoming } from './views/safety.js';
@@ -17,6 +19,8 @@ import { renderSummary } from './views/summary.js';
 const $ = (id) => document.getElementById(id);
 const CONTROL_ROLES = new Set(['therapist', 'admin']);
 const AUTH_CHECK_MS = 60000;
+const LOGOUT_CONFIRM_S = 10;
+const CONFIRM_GUARD_MS = 600; // as the reset: a double tap on "Log out" does not confirm it
 
 let authCheckPending = false;
 let expiredUser = null; // the user whose login expired: the same user logging in again resumes
@@ -32,7 +36,14 @@ const telemetry = new TelemetryClient({
       if (state.session) refreshSession().catch(() => {});
     }
   },
-  onSamples: (samples) => { pushSamples(samples); homingSamples(samples); },
+  onSamples: (samples) => {
+    pushSamples(samples);
+    homingSamples(samples);
+    // The phase tells holding / lowering / homing; the store only hears of changes (50 samples/s).
+    const last = samples[samples.length - 1];
+    const phase = last && typeof last.phase === 'string' ? last.phase : null;
+    if (phase !== state.phase) update({ phase });
+  },
   onGap: () => telemetryGap(),
   onState: (devState) => {
     // Reset (by anyone): the device now drives back to its home pose while reported "idle".
@@ -44,7 +55,13 @@ const telemetry = new TelemetryClient({
   },
   onEvent: (msg) => showEvent(msg),
   onExercise: (msg) => onExerciseMessage(msg),
+  onProtectiveStop: (stop) => {
+    update({ protectiveStop: stop });
+    // Which exercise is held (kept during a deadman hold) and its session: from the device.
+    if (state.deviceId) refreshDevice(state.deviceId);
+  },
   onDisconnect: () => checkAuth(),
+  beats: () => state.canControl, // only an operator's heartbeats feed the deadman
 });
 
 /** Find out whether the login has expired (a WebSocket upgrade cannot report a 401). */
@@ -75,7 +92,11 @@ const ctx = {
     if (state.session && !state.canControl) update({ session: null, exercise: null, results: null }); // stop watching it
     if (id === state.deviceId && !force && telemetry.deviceId != null) return;
     const dev = state.devices.find((d) => String(d.id) === id);
-    update({ deviceId: id, deviceState: dev ? dev.state : null, deviceStateLive: false, deviceDetail: null, catalog: null, dryRun: null });
+    update({
+      deviceId: id, deviceState: dev ? dev.state : null, deviceStateLive: false, deviceDetail: null, catalog: null, dryRun: null,
+      protectiveStop: dev ? dev.protective_stop || null : null, phase: null,
+    });
+    rememberDevice(id);
     if (id) {
       telemetry.connect(id, 50);
       refreshDevice(id);
@@ -112,6 +133,11 @@ const ctx = {
       if (e.status !== 401) ctx.showError(`Could not load session ${id}: ${e.message}`);
     }
   },
+  /** A held exercise resumed (protective-stop panel): follow it live again. */
+  onResumed() {
+    go('live');
+    watchExercise();
+  },
   onLoggedIn: (user) => {
     if (expiredUser && user && String(user.id) === String(expiredUser.id)) resumeApp(user);
     else { teardown(); enterApp(user); }
@@ -133,7 +159,7 @@ function teardown() {
   update({
     user: null, canControl: false, patients: [], patientId: '', history: null, devices: [], deviceId: '',
     deviceDetail: null, catalog: null, deviceState: null, deviceStateLive: false, session: null, exercise: null,
-    results: null, dryRun: null, summaryUnseen: false,
+    results: null, dryRun: null, summaryUnseen: false, protectiveStop: null, phase: null,
   });
 }
 
@@ -151,6 +177,8 @@ async function enterApp(user) {
   showView('app');
   await Promise.all([loadPatients(ctx), loadDevices(ctx)]);
   if (state.user) await restoreSession(ctx);
+  // A reload during an exercise (or with the arm held): straight back to it, live.
+  if (state.user) await reattach(ctx);
   if (!state.deviceId && state.devices.length === 1) ctx.selectDevice(String(state.devices[0].id));
   if (state.patientId) loadHistory(state.patientId);
 }
@@ -180,6 +208,55 @@ function expired() {
 
 let deviceKey = '';
 let lastScreen = '';
+
+// ---- log out: a deliberate second step while the arm is in use ----
+let logoutArmedAt = 0;
+let logoutTimer = null;
+
+function logoutWarning() {
+  if (state.phase === 'lowering') return 'The arm is being lowered to rest; that carries on after you log out.';
+  if (state.protectiveStop) {
+    return 'The arm is held after a protective stop. It stays held with power on after you log out, until someone lowers it to rest or releases it.';
+  }
+  return "An exercise is running. Logging out ends this tablet's heartbeat: within half a second the device stops the exercise " +
+    'and holds the arm with power on (the deadman). After logging in again it cannot be resumed, only lowered to rest or released.';
+}
+
+function disarmLogout() {
+  clearTimeout(logoutTimer);
+  logoutTimer = null;
+  $('logout-confirm').hidden = true;
+}
+
+function armLogout() {
+  logoutArmedAt = performance.now();
+  $('logout-confirm-text').textContent = logoutWarning();
+  $('logout-confirm').hidden = false;
+  $('logout-confirm-button').disabled = true;
+  setTimeout(() => { $('logout-confirm-button').disabled = false; }, CONFIRM_GUARD_MS);
+  clearTimeout(logoutTimer);
+  logoutTimer = setTimeout(disarmLogout, LOGOUT_CONFIRM_S * 1000);
+  $('logout-cancel-button').focus();
+}
+
+async function logout() {
+  disarmLogout();
+  $('logout-button').disabled = true;
+  try { await api.logout(); } catch { /* leave anyway */ }
+  $('logout-button').disabled = false;
+  forget();
+  teardown();
+  showView('login');
+  resetLogin('');
+}
+
+/** Leaving the page while an exercise runs stops the heartbeats: the deadman holds the arm. */
+function warnBeforeUnload(ev) {
+  if (document.body.dataset.view !== 'app' || !state.canControl || !state.session) return;
+  if (!exerciseActive(state.exercise) || state.protectiveStop) return; // held already: nothing changes
+  ev.preventDefault();
+  ev.returnValue = ''; // older Chromium needs it set
+}
 
 function render(s) {
   if (document.body.dataset.view !== 'app') return;
@@ -213,15 +290,15 @@ async function boot() {
   for (const b of document.querySelectorAll('.tab')) b.addEventListener('click', () => go(b.dataset.screen));
   window.addEventListener('hashchange', () => { if (state.user) go(location.hash.replace('#', '')); });
   $('global-error-dismiss').addEventListener('click', () => { $('global-error').hidden = true; });
-  $('logout-button').addEventListener('click', async () => {
-    $('logout-button').disabled = true;
-    try { await api.logout(); } catch { /* leave anyway */ }
-    $('logout-button').disabled = false;
-    forget();
-    teardown();
-    showView('login');
-    resetLogin('');
+  $('logout-button').addEventListener('click', () => {
+    if (!armInUse()) { logout(); return; }
+    if ($('logout-confirm').hidden) armLogout();
   });
+  $('logout-confirm-button').addEventListener('click', () => {
+    if (performance.now() - logoutArmedAt >= CONFIRM_GUARD_MS) logout();
+  });
+  $('logout-cancel-button').addEventListener('click', disarmLogout);
+  window.addEventListener('beforeunload', warnBeforeUnload);
   api.onUnauthorized(expired);
   setInterval(checkAuth, AUTH_CHECK_MS);
   document.addEventListener('visibilitychange', () => { if (document.visibilityState === 'visible') checkAuth(); });

@@ -22,6 +22,8 @@ export const state = {
   exercise: null,        // the current/last exercise {id, type, mode, params, state, ...}
   results: null,         // {sessionId, exercises: [...], safety_events: [...]} from GET /sessions/{id}
   homing: false,         // after a reset: the device returns to its home pose (still "idle" on the API)
+  protectiveStop: null,  // the selected device's protective stop: null | {kind, held, resumable, actions}
+  phase: null,           // phase of the latest live sample (holding, lowering, homing, ...)
   setup: { type: '', mode: '' },
   dryRun: null,          // {key, status: running|done|error, result, series, tracked, truncated, error}
   summaryUnseen: false,  // an exercise ended since the summary was last shown
@@ -58,4 +60,15 @@ export function exerciseActive(ex) {
   if (!ex) return false;
   if (ex.ended_at) return false;
   return ACTIVE.has(ex.state);
+}
+
+/**
+ * This therapist has the arm in use on the selected device: an exercise of their session under
+ * way, or the arm held after a protective stop (or being lowered). Logging out or leaving the
+ * page then stops the heartbeats, and the deadman holds the arm.
+ */
+export function armInUse(s = state) {
+  if (!s.canControl || !s.deviceId) return false;
+  if (s.protectiveStop || s.phase === 'lowering') return true;
+  return !!s.session && exerciseActive(s.exercise);
 }

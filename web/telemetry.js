@@ -1,20 +1,96 @@
-// Telemetry WebSocket client: heartbeat every 200 ms, automatic reconnect with
-// exponential backoff, and a watchdog so data is never presented as live when
-// nothing has arrived recently (the server sends samples even when idle).
+// Telemetry WebSocket client: automatic reconnect with exponential backoff, a watchdog so data
+// is never presented as live when nothing has arrived recently (the server sends samples even
+// when idle), and the deadman heartbeat.
+//
+// Heartbeats (an operator's, every 200 ms; the server holds the exercise after 500 ms without
+// one) come from a dedicated Worker (heartbeat-worker.js) with a socket of its own, because
+// timers on this thread are starved on a busy tablet. This thread only tells the Worker that the
+// page is alive (every 250 ms, and on incoming messages: those are not throttled in a background
+// tab as timers are); the Worker stops beating when that goes quiet for 1.5 s. Without Worker
+// support the page's own socket beats, as before.
 
 import { telemetryWsUrl } from './api.js';
 
-const HEARTBEAT_MS = 200;
+const HEARTBEAT_MS = 200;       // fallback beats on this thread (no Worker)
+const ALIVE_MS = 250;           // "the page is alive" to the Worker
 const STALE_MS = 1000;          // no message for this long → "stale"
 const BACKOFF_MIN_MS = 500;
 const BACKOFF_MAX_MS = 10000;
+const WORKER_URL = '/heartbeat-worker.js';
+
+/** Where the heartbeats come from now, read by the browser test. */
+export const heartbeatStats = { source: 'none', open: false, beats: 0, withheld: 0 };
+window.exoarmHeartbeat = heartbeatStats;
+
+/** The heartbeat Worker of one page: started on the first connect, reused after. */
+class Beater {
+  constructor() {
+    this.worker = null;
+    this.failed = false;     // no Worker here (or its script would not load): beat on the page
+    this.aliveTimer = null;
+    this.lastAlive = 0;
+  }
+
+  get usable() { return !this.failed; }
+
+  _worker() {
+    if (this.worker || this.failed) return this.worker;
+    try {
+      this.worker = new Worker(WORKER_URL);
+    } catch {
+      this.failed = true;
+      return null;
+    }
+    this.worker.onmessage = (ev) => {
+      const m = ev.data || {};
+      if (m.type !== 'status') return;
+      Object.assign(heartbeatStats, { source: 'worker', open: !!m.open, beats: m.beats, withheld: m.withheld });
+    };
+    this.worker.onerror = () => {
+      // The script failed to load or threw: fall back to beats on this thread.
+      try { this.worker.terminate(); } catch { /* gone */ }
+      this.worker = null;
+      this.failed = true;
+      heartbeatStats.source = 'page';
+    };
+    return this.worker;
+  }
+
+  start(deviceId) {
+    const w = this._worker();
+    if (!w) { heartbeatStats.source = 'page'; return; }
+    w.postMessage({ type: 'connect', url: telemetryWsUrl(deviceId, 1) });
+    clearInterval(this.aliveTimer);
+    this.aliveTimer = setInterval(() => this.alive(true), ALIVE_MS);
+  }
+
+  /** The page is running; `force` from the timer, else at most every 100 ms (per message). */
+  alive(force) {
+    if (!this.worker) return;
+    const now = performance.now();
+    if (!force && now - this.lastAlive < 100) return;
+    this.lastAlive = now;
+    this.worker.postMessage({ type: 'alive' });
+  }
+
+  retry() { if (this.worker) this.worker.postMessage({ type: 'retry' }); }
+
+  stop() {
+    clearInterval(this.aliveTimer);
+    this.aliveTimer = null;
+    if (this.worker) this.worker.postMessage({ type: 'stop' });
+    Object.assign(heartbeatStats, { open: false });
+  }
+}
 
 export class TelemetryClient {
   /**
    * @param {object} h handlers
    *   onStatus({status, retryInS, gaps})  status: connecting|live|stale|lost|offline
    *   onSamples(samples, msg)  onState(state, msg)  onEvent(msg)  onExercise(msg)
+   *   onProtectiveStop(stop|null, msg)  — a protective stop began, came to hold or ended
    *   onDisconnect()  — after a failed/closed connection (e.g. to re-check auth)
+   *   beats()  — true if this login's heartbeats matter (operators); default true
    */
   constructor(h) {
     this.h = h;
@@ -29,6 +105,7 @@ export class TelemetryClient {
     this.heartbeatTimer = null;
     this.watchdogTimer = null;
     this.retryTimer = null;
+    this.beater = new Beater();
   }
 
   /** Connect to a device's telemetry (closing any previous connection). */
@@ -38,6 +115,7 @@ export class TelemetryClient {
     this.rateHz = rateHz;
     this.attempt = 0;
     this.watchdogTimer = setInterval(() => this._watchdog(), 250);
+    if (this.h.beats ? this.h.beats() : true) this.beater.start(deviceId);
     this._open();
   }
 
@@ -46,6 +124,7 @@ export class TelemetryClient {
     this.deviceId = null;
     clearInterval(this.watchdogTimer); this.watchdogTimer = null;
     clearTimeout(this.retryTimer); this.retryTimer = null;
+    this.beater.stop();
     this._closeSocket();
     this._setStatus('offline');
   }
@@ -79,7 +158,9 @@ export class TelemetryClient {
     };
   }
 
+  /** Beats on this thread only where the Worker cannot run (see the top of this file). */
   _heartbeat() {
+    if (this.beater.usable || !(this.h.beats ? this.h.beats() : true)) return;
     const ws = this.ws;
     if (ws && ws.readyState === WebSocket.OPEN) {
       try { ws.send('{"type":"heartbeat"}'); } catch { /* closing */ }
@@ -91,8 +172,10 @@ export class TelemetryClient {
     try { msg = JSON.parse(data); } catch { return; }
     if (!msg || typeof msg !== 'object') return;
     this.lastMsgAt = performance.now();
+    this.beater.alive(false);
     if (this.status !== 'live') {
       this.attempt = 0; // a working connection resets the backoff
+      this.beater.retry();
       this._setStatus('live');
     }
     switch (msg.type) {
@@ -115,6 +198,9 @@ export class TelemetryClient {
         break;
       case 'exercise': // server extension: an exercise ended (completed|stopped|aborted)
         this.h.onExercise?.(msg);
+        break;
+      case 'protective_stop': // {stop: null | {kind, held, resumable, actions, ...}}
+        this.h.onProtectiveStop?.(msg.stop && typeof msg.stop === 'object' ? msg.stop : null, msg);
         break;
       default:
         break; // unknown message types are ignored (forward compatible)

@@ -356,11 +356,13 @@ async function canvasImage(sel) {
 }
 
 await step('the exercise starts and the live view shows it', async () => {
+  // 8 repetitions (16 s): the E-STOP step below must find it still running on a loaded machine.
+  await page.fill('#param-repetitions', '8');
   await page.locator('#exercise-start').scrollIntoViewIfNeeded();
   await page.tap('#exercise-start');
   await page.waitForSelector('#screen-live:not([hidden])');
   await page.waitForFunction(() => document.getElementById('exercise-state').dataset.state === 'running');
-  await page.waitForFunction(() => /of 3/.test(document.getElementById('live-rep').textContent), null, { timeout: 5000 });
+  await page.waitForFunction(() => /of 8/.test(document.getElementById('live-rep').textContent), null, { timeout: 5000 });
 });
 
 await step("the live plot's canvas changes between two frames", async () => {
@@ -560,6 +562,179 @@ await step('a clinician sees read-only views: no control buttons, no E-STOP', as
   await shot(C.page, '14-clinician-live-5dof');
   await C.context.close();
   pages.splice(pages.indexOf(C.page), 1);
+}, { flow: false });
+
+// ======================= deadman, protective stop, leaving the page =======================
+/** Keep the page's main thread busy (a loaded tablet, a long task): no timers, no messages. */
+const busyMainThread = (p, ms) => p.evaluate((n) => { const end = performance.now() + n; while (performance.now() < end) { /* busy */ } }, ms);
+const deviceJson = async () => (await api(T.context, 'GET', `/devices/${DEVICE}`)).body || {};
+/** The device held after a deadman stop (state stopping, the arm held with power on). */
+const heldByDeadman = async () => {
+  const d = await deviceJson();
+  return d.state === 'stopping' && d.protective_stop && d.protective_stop.kind === 'deadman' && d.protective_stop.held ? d : null;
+};
+let heldExerciseId = null;
+
+await step('heartbeats come from a Worker: the exercise keeps running while the main thread is blocked for 700 ms', async () => {
+  await goScreen(page, 'session');
+  await pickExercise('gh_mobilisation', 'passive');
+  await page.tap('label.seg:has([data-testid="param-pattern-circle"])');
+  await page.fill('#param-amplitude_m', '8');
+  await page.fill('#param-frequency_hz', '0.5');
+  await page.fill('#param-repetitions', '60'); // two minutes: it ends by the deadman and "lower to rest"
+  await page.waitForSelector('#exercise-start:not([disabled])', { timeout: 30000 });
+  await page.tap('#exercise-start');
+  await page.waitForSelector('#screen-live:not([hidden])');
+  await page.waitForFunction(() => document.getElementById('exercise-state').dataset.state === 'running');
+  heldExerciseId = await page.getAttribute('#exercise-state', 'data-exercise-id');
+  await page.waitForFunction(() => window.exoarmHeartbeat.source === 'worker' && window.exoarmHeartbeat.open && window.exoarmHeartbeat.beats > 0);
+  await sleep(600); // the deadman is armed by now
+  for (let i = 0; i < 2; i++) {
+    const t0 = Date.now();
+    await busyMainThread(page, 700);
+    facts.blockedMs = Date.now() - t0;
+    await sleep(400);
+    const d = await deviceJson();
+    assert(d.state === 'running' && d.protective_stop === null, `after blocking the page for 700 ms the device is ${d.state}, stop ${JSON.stringify(d.protective_stop)}`);
+  }
+  assert(await page.isHidden('#pstop-banner'), 'no protective-stop panel');
+  const hb = await page.evaluate(() => ({ ...window.exoarmHeartbeat }));
+  log(`# heartbeat: from the ${hb.source}, ${hb.beats} beats sent, ${hb.withheld} withheld; main thread blocked ${facts.blockedMs} ms twice, still running`);
+});
+
+await step('"Log out" while an exercise runs asks for confirmation first and says the deadman will hold the arm', async () => {
+  await page.tap('#logout-button');
+  await page.waitForSelector('#logout-confirm:not([hidden])');
+  const text = await page.textContent('#logout-confirm');
+  assert(/deadman/.test(text) && /holds the arm/.test(text) && /exercise/.test(text), `the warning: ${text}`);
+  assert(await page.isVisible('#app-view') && await page.isHidden('#login-view'), 'still logged in');
+  await shot(page, '16-logout-confirm');
+  await page.tap('[data-testid="logout-cancel"]');
+  await page.waitForSelector('#logout-confirm', { state: 'hidden' });
+  assert((await page.textContent('#current-user')) === THERAPIST[0], 'still the therapist');
+  const d = await deviceJson();
+  assert(d.state === 'running', `the exercise runs on: ${d.state}`);
+});
+
+await step('a reload during the exercise warns first (beforeunload), then re-attaches to the live view of that exercise', async () => {
+  await goScreen(page, 'patients'); // the reload comes back to #patients: the live view is the app's doing
+  let dialog = null;
+  page.once('dialog', async (d) => { dialog = d.type(); await d.accept(); });
+  await page.reload();
+  assert(dialog === 'beforeunload', `a warning before leaving: ${dialog}`);
+  await page.waitForSelector('#app-view:not([hidden])');
+  await page.waitForSelector('#screen-live:not([hidden])', { timeout: 8000 });
+  await page.waitForFunction((id) => document.getElementById('exercise-state').dataset.exerciseId === id, heldExerciseId, { timeout: 8000 });
+  await page.waitForSelector('#connection-status[data-state="live"]');
+  assert(await page.getAttribute('#session-status', 'data-session-id') === sessionId, 'the same session');
+  await page.waitForFunction(() => window.exoarmHeartbeat.source === 'worker' && window.exoarmHeartbeat.open);
+  // The page was away for a moment: the deadman may have held the arm meanwhile, and then the
+  // panel offers to resume it (same login). Nothing resumes by itself.
+  await sleep(700);
+  const d = await deviceJson();
+  if (d.state === 'stopping' && d.protective_stop) {
+    log(`# reload: the deadman held the arm while the page reloaded (${JSON.stringify(d.protective_stop)})`);
+    await page.waitForSelector('#pstop-resume:not([hidden])', { timeout: 5000 });
+    await shot(page, '17-reattached-held');
+    assert((await deviceJson()).state === 'stopping', 'still held: no resume by itself');
+    await page.tap('#pstop-resume');
+    await until(async () => (await deviceJson()).state === 'running', 8000, 'the exercise running again');
+  } else {
+    assert(d.state === 'running' && String(d.exercise_id) === heldExerciseId, `device after the reload: ${JSON.stringify({ state: d.state, exercise_id: d.exercise_id })}`);
+  }
+  await page.waitForFunction(() => document.getElementById('exercise-state').dataset.state === 'running');
+  await shot(page, '17-reattached');
+});
+
+await step('a page stuck for 3 s lets the deadman hold the arm: the panel gives the reason and resume, lower to rest and release', async () => {
+  await busyMainThread(page, 3000); // longer than the Worker's 1.5 s "is the page alive" and the 500 ms deadman
+  const d = await until(heldByDeadman, 5000, 'the arm held after a deadman stop');
+  assert(String(d.exercise_id) === heldExerciseId && String(d.session_id) === sessionId, `the exercise is kept: ${JSON.stringify(d)}`);
+  assert(JSON.stringify(d.protective_stop.actions) === '["resume","lower_to_rest","release"]', `actions: ${JSON.stringify(d.protective_stop.actions)}`);
+  await page.waitForSelector('#pstop-banner:not([hidden])[data-held="true"]');
+  const text = await page.textContent('#pstop-banner');
+  for (const part of ['Arm held after a protective stop', "the tablet's connection was lost", 'Held with power on', 'no signal from the therapist']) {
+    assert(text.includes(part), `the panel lacks "${part}": ${text}`);
+  }
+  assert(!/deadman|_limit|protective_stop/.test(text.replace(/Resume exercise|Lower arm to rest|Release arm/g, '')), `no code names: ${text}`);
+  for (const id of ['pstop-resume', 'pstop-lower', 'pstop-release']) assert(await page.isVisible(`#${id}`), `${id} is offered`);
+  // Release is behind a confirmation.
+  await page.tap('#pstop-release');
+  await page.waitForSelector('#pstop-release-confirm-wrap:not([hidden])');
+  assert((await page.textContent('#pstop-release-confirm-wrap')).includes('brakes hold the arm'), 'the confirmation says what release does');
+  assert((await deviceJson()).state === 'stopping', 'one tap does not release');
+  await shot(page, '18-protective-stop');
+  await page.tap('#pstop-release-cancel');
+  await page.waitForSelector('#pstop-release-confirm-wrap', { state: 'hidden' });
+  // On a phone in portrait the panel's buttons wrap: no sideways scrolling, touch targets ≥ 44 px.
+  await page.setViewportSize({ width: 390, height: 844 });
+  await sleep(150);
+  const problems = await layoutProblems(page);
+  await shot(page, '18c-protective-stop-phone');
+  await page.setViewportSize(TABLET);
+  assert(!problems.length, `phone layout with the panel: ${problems.join('; ')}`);
+  await sleep(1000);
+  assert((await heldByDeadman()) !== null, 'still held: nothing resumes by itself');
+  // A clinician sees the panel, not its buttons.
+  const C = await newTablet();
+  try {
+    await login(C.page, CLINICIAN);
+    await goScreen(C.page, 'session');
+    await C.page.tap(`[data-device-id="${DEVICE}"]`);
+    await C.page.waitForSelector('#pstop-banner:not([hidden])');
+    for (const id of ['pstop-resume', 'pstop-lower', 'pstop-release']) assert(!(await C.page.isVisible(`#${id}`)), `a clinician sees ${id}`);
+    await shot(C.page, '18b-protective-stop-clinician');
+  } finally {
+    pages.splice(pages.indexOf(C.page), 1);
+    await C.context.close();
+  }
+  // The therapist who started it resumes it.
+  await page.tap('#pstop-resume');
+  await until(async () => (await deviceJson()).state === 'running', 8000, 'the exercise running again after "Resume exercise"');
+  await page.waitForSelector('#pstop-banner', { state: 'hidden' });
+});
+
+await step('after another deadman stop, "Lower arm to rest" shows its progress and brings the device to idle', async () => {
+  await sleep(800);
+  await busyMainThread(page, 3000);
+  await until(heldByDeadman, 5000, 'the arm held after a deadman stop');
+  await page.waitForSelector('#pstop-lower:not([hidden])');
+  await page.tap('#pstop-lower');
+  await page.waitForSelector('#lowering-banner:not([hidden])');
+  const t0 = Date.now();
+  await shot(page, '19-lowering');
+  await until(async () => (await deviceJson()).state === 'idle', 45000, 'the device idle after lowering to rest');
+  facts.loweringS = (Date.now() - t0) / 1000;
+  await page.waitForSelector('#lowering-banner[data-done="true"]', { timeout: 5000 });
+  assert((await page.textContent('#lowering-banner')).includes('at rest'), 'the banner says the arm is at rest');
+  assert(await page.isHidden('#pstop-banner'), 'the panel is gone');
+  const d = await deviceJson();
+  assert(d.protective_stop === null && !d.exercise_id, `idle without a stop or exercise: ${JSON.stringify(d)}`);
+  await page.waitForFunction(() => document.getElementById('exercise-state').dataset.state === 'aborted', null, { timeout: 8000 });
+  log(`# lower to rest: the device was idle ${facts.loweringS.toFixed(1)} s after the tap`);
+  await shot(page, '20-at-rest');
+});
+
+await step('repeated safety events merge into one banner ("×3"); at most 4 are shown', async () => {
+  await page.evaluate(async () => {
+    const { showEvent } = await import('/views/safety.js'); // the page's own module instance
+    document.getElementById('event-list').replaceChildren();
+    const detail = 'Speed limit: Elbow flexion/extension moved at 100°/s; the limit is 86°/s';
+    for (const count of [1, 2, 3]) showEvent({ type: 'event', kind: 'velocity_limit', detail, count });
+  });
+  const merged = page.locator('#event-list [data-testid="event-banner"]');
+  assert(await merged.count() === 1, `one banner for three repeats: ${await merged.count()}`);
+  const text = await merged.first().textContent();
+  assert(text.includes('×3') && text.includes('Speed limit: Elbow flexion/extension moved at 100°/s; the limit is 86°/s'), `merged banner: ${text}`);
+  await shot(page, '21-event-merged', { clip: { x: 0, y: 0, width: TABLET.width, height: 260 } });
+  const shown = await page.evaluate(async () => {
+    const { showEvent } = await import('/views/safety.js');
+    for (let i = 0; i < 6; i++) showEvent({ type: 'event', kind: 'force_limit', detail: `Force limit: ${41 + i} N at the shoulder; the limit is 40 N`, count: 1 });
+    return document.querySelectorAll('#event-list [data-testid="event-banner"]').length;
+  });
+  assert(shown === 4, `banners shown after 7 different events: ${shown}`);
+  await page.evaluate(() => document.querySelectorAll('#event-list button[data-dismiss]').forEach((b) => b.click()));
+  assert(await merged.count() === 0, 'dismissed');
 }, { flow: false });
 
 // ======================= losing the server =======================

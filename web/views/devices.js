@@ -19,6 +19,7 @@ export async function loadDevices(ctx) {
     const patch = { devices };
     const cur = devices.find((d) => String(d.id) === String(state.deviceId));
     if (cur && !state.deviceStateLive) patch.deviceState = cur.state;
+    if (cur && 'protective_stop' in cur) patch.protectiveStop = cur.protective_stop || null;
     update(patch);
     showMsg($('device-error'), '');
   } catch (e) {
@@ -26,14 +27,20 @@ export async function loadDevices(ctx) {
   }
 }
 
-/** Re-read one device (its state and details) after an action or a reconnect. */
+/** Re-read one device (its state and details) after an action or a reconnect; returns it. */
 export async function refreshDevice(id) {
   try {
     const d = await api.getDevice(id);
-    if (!d || String(id) !== String(state.deviceId)) return;
+    if (!d || String(id) !== String(state.deviceId)) return null;
     const devices = state.devices.map((x) => (String(x.id) === String(id) ? { ...x, ...d } : x));
-    update({ devices, deviceDetail: d, deviceState: state.deviceStateLive ? state.deviceState : (d.state ?? state.deviceState) });
+    // The socket only reports changes of a protective stop: the one in progress comes from here.
+    update({
+      devices, deviceDetail: d, deviceState: state.deviceStateLive ? state.deviceState : (d.state ?? state.deviceState),
+      protectiveStop: d.protective_stop || null,
+    });
+    return d;
   } catch { /* the status pill shows the connection problem */ }
+  return null;
 }
 
 /** The selected device's exercise catalogue (every type × mode with parameter specs). */

@@ -8,7 +8,7 @@ import {
   showMsg, h, fmtNum, fmtClock, displayUnit, toDisplay, fromDisplay, paramLabel, optionLabel,
   typeLabel, modeLabel,
 } from '../format.js';
-import { refreshSession, persist } from './session.js';
+import { refreshSession, persist, rememberStarted } from './session.js';
 import { builtinPresets, savedPresets, savePreset, deletePreset } from './presets.js';
 
 const $ = (id) => document.getElementById(id);
@@ -430,6 +430,7 @@ export function initExercise(ctx) {
       const ex = await api.startExercise(state.session.id, body);
       const exercise = { type: body.type, mode: body.mode, params: body.params, state: 'running', ...ex };
       update({ exercise, summaryUnseen: false });
+      rememberStarted(exercise.id); // this login alone may resume it after a deadman stop
       persist();
       ctx.onExerciseStarted?.(exercise);
       watchExercise();
@@ -530,12 +531,15 @@ export function renderExercise(s) {
     : s.homing ? 'Device returning to home pose…'
     : 'Start exercise';
 
-  $('exercise-pause').disabled = busyAction || !ex || ex.state !== 'running';
-  $('exercise-resume').disabled = busyAction || !ex || ex.state !== 'paused';
+  // Held after a protective stop the record may still say "running": pause and resume do not
+  // apply (the panel above offers resume, lower to rest, release); Stop ends a held exercise.
+  const held = active && (!!s.protectiveStop || s.phase === 'holding' || s.phase === 'lowering');
+  $('exercise-pause').disabled = busyAction || !ex || ex.state !== 'running' || held;
+  $('exercise-resume').disabled = busyAction || !ex || ex.state !== 'paused' || held;
   $('exercise-stop').disabled = busyAction || !active;
 
   const es = $('exercise-state');
-  es.textContent = ex ? `${ex.state || '—'}` : '—';
+  es.textContent = ex ? (held ? 'held' : `${ex.state || '—'}`) : '—';
   es.dataset.state = ex ? ex.state || '' : '';
   es.dataset.exerciseId = ex ? String(ex.id) : '';
 }

@@ -1,5 +1,6 @@
 // Therapy session: start (patient + device), close, and keeping the session's exercises (and
-// their metrics) up to date. The open session survives a reload (sessionStorage).
+// their metrics) up to date. The open session survives a reload (sessionStorage); an exercise
+// under way or an arm held after a protective stop brings the live view back after a reload.
 import * as api from '../api.js';
 import { state, update, exerciseActive, sessionPatient, selectedDevice } from '../store.js';
 import { showMsg, h } from '../format.js';
@@ -8,6 +9,39 @@ import { rememberSession, loadHistory } from './patients.js';
 
 const $ = (id) => document.getElementById(id);
 const STORE_KEY = 'exoarm.current';
+const STARTED_KEY = 'exoarm.started';      // exercises this browser's therapists started
+const DEVICE_KEY = 'exoarm.lastDevice';    // the device each therapist used last on this tablet
+const STARTED_KEPT = 20;
+
+// localStorage, not sessionStorage: a new tab of the same browser shares the login cookie, and so
+// the right to resume (the server binds an exercise to the login that started it).
+function readLocal(key, dflt) {
+  try { return JSON.parse(localStorage.getItem(key) || 'null') ?? dflt; } catch { return dflt; }
+}
+function writeLocal(key, value) {
+  try { localStorage.setItem(key, JSON.stringify(value)); } catch { /* storage unavailable */ }
+}
+
+/** This therapist started exercise `exerciseId` here (so may resume it after a deadman stop). */
+export function rememberStarted(exerciseId) {
+  if (!state.user || exerciseId == null) return;
+  const list = readLocal(STARTED_KEY, []).filter((x) => x && x.e !== String(exerciseId));
+  list.push({ e: String(exerciseId), u: String(state.user.id) });
+  writeLocal(STARTED_KEY, list.slice(-STARTED_KEPT));
+}
+
+export function startedHere(exerciseId, userId) {
+  return readLocal(STARTED_KEY, []).some((x) => x && x.e === String(exerciseId) && x.u === String(userId));
+}
+
+export function rememberDevice(deviceId) {
+  if (!state.user || !state.canControl || !deviceId) return;
+  const all = readLocal(DEVICE_KEY, {});
+  all[String(state.user.id)] = String(deviceId);
+  writeLocal(DEVICE_KEY, all);
+}
+
+const lastDevice = (userId) => readLocal(DEVICE_KEY, {})[String(userId)] || '';
 
 /** Remember the open session across a page reload (tablets reload/sleep). */
 export function persist() {
@@ -44,6 +78,47 @@ export async function restoreSession(ctx) {
   } catch (e) {
     if (e.status === 404) forget();
   }
+}
+
+/**
+ * After the session is restored (or without one): if this therapist's device has an exercise under
+ * way or the arm held after a protective stop, show it live, with that exercise, and keep following
+ * it; the protective-stop panel offers its actions. Nothing is resumed here. True if it did.
+ */
+export async function reattach(ctx) {
+  if (!state.canControl || !state.user) return false;
+  let id = state.deviceId || lastDevice(state.user.id);
+  if (!id || !state.devices.some((d) => String(d.id) === String(id))) return false;
+  let d;
+  try { d = await api.getDevice(id); } catch { return false; }
+  if (!d || (!d.exercise_id && !d.protective_stop)) return false;
+  const sid = d.session_id && d.session_id !== '(opening)' ? String(d.session_id) : '';
+  if (!state.session && sid) {
+    // Another tab's or browser's session of this therapist (this tab's own was restored above).
+    try {
+      const s = await api.getSession(sid);
+      const mine = !!s && (String(s.created_by) === String(state.user.id) || (d.exercise_id && startedHere(d.exercise_id, state.user.id)));
+      if (mine && (!s.state || s.state === 'open')) {
+        const exs = Array.isArray(s.exercises) ? s.exercises : [];
+        update({ session: s, patientId: String(s.patient_id ?? ''), results: { sessionId: s.id, exercises: exs, safety_events: s.safety_events || [] } });
+      }
+    } catch { /* not readable: the device alone is shown */ }
+  }
+  const ours = !!sid && !!state.session && String(state.session.id) === sid;
+  // A colleague's exercise on what was this therapist's device is not theirs to follow; a held
+  // arm outside any session is everybody's business.
+  if (!ours && !(d.protective_stop && !sid)) return false;
+  if (ours && d.exercise_id) {
+    const exs = state.results && Array.isArray(state.results.exercises) ? state.results.exercises : [];
+    const ex = exs.find((e) => String(e.id) === String(d.exercise_id));
+    if (ex) update({ exercise: ex });
+  }
+  if (String(state.deviceId) !== String(id)) ctx.selectDevice(String(id), { force: true });
+  update({ protectiveStop: d.protective_stop || null });
+  persist();
+  ctx.go('live');
+  if (exerciseActive(state.exercise)) ctx.watchExercise();
+  return true;
 }
 
 /**
