@@ -85,6 +85,13 @@ pub enum ApiError {
 
 impl From<sqlx::Error> for ApiError {
     fn from(e: sqlx::Error) -> Self {
+        if crate::db::is_storage_full(&e) {
+            // Not a bug but a state of the machine the operator can fix: say so.
+            return Self::Unavailable(
+                "the database cannot be written (the disk is full); free disk space and try again"
+                    .into(),
+            );
+        }
         Self::Internal(e.into())
     }
 }

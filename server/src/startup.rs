@@ -89,6 +89,13 @@ impl Application {
             allowed_origins: Arc::new(crate::origin::AllowedOrigins(
                 settings.allowed_origins.clone(),
             )),
+            database_dir: Some(Arc::from(
+                settings
+                    .database_path
+                    .parent()
+                    .filter(|d| !d.as_os_str().is_empty())
+                    .unwrap_or(std::path::Path::new(".")),
+            )),
         };
         let listener = TcpListener::bind(settings.bind)
             .await

@@ -23,4 +23,6 @@ pub struct AppState {
     pub login_throttle: Arc<LoginThrottle>,
     /// Origins besides the server's own allowed to send state-changing requests.
     pub allowed_origins: Arc<AllowedOrigins>,
+    /// The folder of the database file (its free space is shown on `/health`).
+    pub database_dir: Option<Arc<std::path::Path>>,
 }

@@ -21,4 +21,5 @@ mod persistence;
 mod reports;
 mod security;
 mod simulations;
+mod storage;
 mod telemetry;

@@ -44,7 +44,7 @@ const INTERFACE_SENSORS: [(&str, &str); 6] = [
 ];
 
 /// Every [`SafetyKind`], in the order of [`safety_index`].
-const SAFETY_KINDS: [SafetyKind; 10] = [
+const SAFETY_KINDS: [SafetyKind; 11] = [
     SafetyKind::PositionLimit,
     SafetyKind::VelocityLimit,
     SafetyKind::TorqueLimit,
@@ -55,6 +55,7 @@ const SAFETY_KINDS: [SafetyKind; 10] = [
     SafetyKind::LoopOverrun,
     SafetyKind::Deadman,
     SafetyKind::ActuatorFault,
+    SafetyKind::RecordingFailed,
 ];
 
 fn safety_index(kind: SafetyKind) -> usize {
@@ -69,6 +70,7 @@ fn safety_index(kind: SafetyKind) -> usize {
         SafetyKind::LoopOverrun => 7,
         SafetyKind::Deadman => 8,
         SafetyKind::ActuatorFault => 9,
+        SafetyKind::RecordingFailed => 10,
     }
 }
 

@@ -619,6 +619,12 @@ impl<H: Hardware> DeviceRuntime<H> {
                 self.end_exercise(ExerciseOutcome::Aborted, events);
                 Ok(())
             }
+            Command::HostFault { kind, detail } => {
+                if self.exercise.is_some() && self.protective.is_none() && !self.lowering {
+                    self.begin_protective_stop(now_s, Violation::unmeasured(kind, detail), events);
+                }
+                Ok(())
+            }
             Command::Reset => match self.state {
                 DeviceState::Estop | DeviceState::Fault => {
                     if !self.sensors_ok {

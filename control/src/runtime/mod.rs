@@ -170,6 +170,14 @@ pub enum Command {
     LowerToRest,
     /// After a protective stop: drives off (the brakes hold the limb; a reset is needed).
     Release,
+    /// The host found a fault the loop cannot see (`kind`, `detail`): a running exercise
+    /// ends in a protective stop (category 2); without one it changes nothing.
+    HostFault {
+        /// What the host found (e.g. [`SafetyKind::RecordingFailed`]).
+        kind: SafetyKind,
+        /// Why, for the therapist.
+        detail: &'static str,
+    },
     /// The operator's client is alive: arms (first beat) and refreshes the deadman of the
     /// running exercise ([`DEADMAN_TIMEOUT_S`]); ignored without an exercise.
     Heartbeat,
@@ -293,6 +301,9 @@ pub enum SafetyKind {
     Deadman,
     /// A drive stopped acknowledging commands.
     ActuatorFault,
+    /// The host could not record the exercise (e.g. the disk is full): what the therapist
+    /// will need afterwards is being lost, so the exercise ends in a protective stop.
+    RecordingFailed,
 }
 
 impl SafetyKind {
@@ -309,6 +320,7 @@ impl SafetyKind {
             SafetyKind::LoopOverrun => "loop_overrun",
             SafetyKind::Deadman => "deadman",
             SafetyKind::ActuatorFault => "actuator_fault",
+            SafetyKind::RecordingFailed => "recording_failed",
         }
     }
 }

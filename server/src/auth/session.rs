@@ -70,11 +70,18 @@ pub async fn authenticate(pool: &SqlitePool, token: &str) -> sqlx::Result<Option
     let last_seen = parse_rfc3339(&row.last_seen_at);
     let idle = last_seen.is_none_or(|t| now - t >= IDLE_TIMEOUT);
     if expired || idle || row.user.disabled {
-        auth_sessions::delete(pool, &hash).await?;
+        // Best effort: the session is refused whether or not its row can be deleted now.
+        if let Err(e) = auth_sessions::delete(pool, &hash).await {
+            tracing::warn!(error = %e, "could not delete an ended session");
+        }
         return Ok(None);
     }
     if last_seen.is_some_and(|t| now - t >= TOUCH_EVERY) {
-        auth_sessions::touch(pool, &hash).await?;
+        // The idle refresh is a write: a full disk must not turn an authenticated request —
+        // an E-STOP above all — into an error. The session stays valid until its idle limit.
+        if let Err(e) = auth_sessions::touch(pool, &hash).await {
+            tracing::warn!(error = %e, "could not refresh a session's idle time");
+        }
     }
     let role = row.user.role();
     Ok(Some(CurrentUser {

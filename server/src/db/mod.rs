@@ -19,6 +19,18 @@ use anyhow::Context;
 use sqlx::SqlitePool;
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
 
+/// Whether `e` says the database could not grow: SQLite's `SQLITE_FULL` (13, the disk or
+/// the `max_page_count` quota is full) or an I/O error while writing (`SQLITE_IOERR`, 10).
+pub fn is_storage_full(e: &sqlx::Error) -> bool {
+    match e {
+        sqlx::Error::Database(d) => d
+            .code()
+            .and_then(|c| c.parse::<i32>().ok())
+            .is_some_and(|c| c & 0xff == 13 || c & 0xff == 10),
+        _ => false,
+    }
+}
+
 /// The migrations in `/migrations`, embedded in the binary.
 pub static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("../migrations");
 

@@ -67,6 +67,12 @@ async fn start(
     JsonObject(body): JsonObject,
 ) -> ApiResult<(StatusCode, Json<Value>)> {
     user.require_operator("start exercises")?;
+    if let Some(why) = state.recorder.stats().write_failure() {
+        // An exercise that cannot be recorded is not started (issue 21).
+        return Err(ApiError::Unavailable(format!(
+            "{why}; exercises start again once it can (free disk space)"
+        )));
+    }
     let session = load_session(&state, &session_id).await?;
     if session.state != "open" {
         return Err(ApiError::Conflict(format!(

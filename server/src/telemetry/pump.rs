@@ -6,7 +6,9 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use exoarm_control::metrics::MetricsAccumulator;
-use exoarm_control::runtime::{DeviceState, Event, ExerciseOutcome, Quantity, SafetyKind, Sample};
+use exoarm_control::runtime::{
+    Command, DeviceState, Event, ExerciseOutcome, Quantity, SafetyKind, Sample,
+};
 use tokio::sync::watch;
 
 use super::codec;
@@ -105,6 +107,8 @@ struct Pump {
     recorder: Recorder,
     active: Option<ActiveRecording>,
     events: EventMerger,
+    /// The exercise token a recording failure has already stopped.
+    stopped_for_recording: Option<u64>,
 }
 
 impl Pump {
@@ -139,6 +143,25 @@ impl Pump {
                 active.flush(&self.recorder);
             }
         }
+    }
+
+    /// An exercise whose samples cannot be stored (the database takes no writes: a full
+    /// disk) ends in a protective stop: the therapist and the report need what is being lost.
+    fn stop_if_not_recording(&mut self) {
+        let Some(token) = self.active.as_ref().map(|a| a.token) else {
+            return;
+        };
+        if self.stopped_for_recording == Some(token)
+            || self.recorder.stats().write_failure().is_none()
+        {
+            return;
+        }
+        self.stopped_for_recording = Some(token);
+        tracing::error!(device = %self.device.id, "recording failed: stopping the exercise");
+        self.device.fire(Command::HostFault {
+            kind: SafetyKind::RecordingFailed,
+            detail: "the exercise cannot be recorded (the database takes no writes: is the disk full?); the arm is held",
+        });
     }
 
     fn exercise_ended(&mut self, token: u64, outcome: ExerciseOutcome) {
@@ -256,6 +279,7 @@ pub async fn run(
         recorder,
         active: None,
         events: EventMerger::default(),
+        stopped_for_recording: None,
     };
     let mut interval = tokio::time::interval(DRAIN_INTERVAL);
     interval.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
@@ -281,6 +305,7 @@ pub async fn run(
         if !batch.is_empty() {
             let _ = pump.device.hub.send(HubMessage::Samples(Arc::new(batch)));
         }
+        pump.stop_if_not_recording();
         if ring.is_abandoned() && ring.is_empty() {
             // The loop thread has ended (shutdown): store what is left.
             if let Some(mut active) = pump.active.take() {

@@ -63,6 +63,9 @@ pub struct RecorderStats {
     pub chunk_bytes_committed: AtomicU64,
     pub transactions: AtomicU64,
     pub failed_transactions: AtomicU64,
+    /// Why the last write failed, while the database has taken none since (`None`: writes
+    /// work).
+    write_failure: Mutex<Option<String>>,
     /// ns per transaction, begin to commit (the fsync included).
     commit_ns: Mutex<Histogram<u64>>,
     /// ns per job, handed to [`Recorder::send`] to committed.
@@ -79,6 +82,7 @@ impl Default for RecorderStats {
             chunk_bytes_committed: AtomicU64::new(0),
             transactions: AtomicU64::new(0),
             failed_transactions: AtomicU64::new(0),
+            write_failure: Mutex::new(None),
             commit_ns: Mutex::new(crate::realtime::stats::new_histogram()),
             job_latency_ns: Mutex::new(crate::realtime::stats::new_histogram()),
         }
@@ -156,13 +160,73 @@ impl Recorder {
         let task = tokio::spawn(async move {
             let stats = writer_stats;
             let mut batch = Vec::with_capacity(MAX_JOBS_PER_TRANSACTION);
-            while rx.recv_many(&mut batch, MAX_JOBS_PER_TRANSACTION).await > 0 {
+            // Records (exercise ends, safety events) a failed transaction held, written again
+            // once the database takes writes; telemetry chunks of an outage are lost.
+            let mut retry: Vec<(Instant, WriteJob)> = Vec::new();
+            loop {
+                let failing = stats.write_failure().is_some();
+                let received = if failing {
+                    // Probe at least every PROBE_EVERY, with or without new jobs.
+                    tokio::time::timeout(
+                        PROBE_EVERY,
+                        rx.recv_many(&mut batch, MAX_JOBS_PER_TRANSACTION),
+                    )
+                    .await
+                    .unwrap_or(usize::MAX)
+                } else {
+                    rx.recv_many(&mut batch, MAX_JOBS_PER_TRANSACTION).await
+                };
+                if received == 0 {
+                    break; // every sender dropped and the queue drained
+                }
                 let began = Instant::now();
-                match write_batch(&pool, &batch).await {
-                    Ok(()) => stats.committed(&batch, began),
+                let result = if failing { probe(&pool).await } else { Ok(()) };
+                let result = match result {
+                    Ok(()) if !retry.is_empty() => {
+                        let kept = std::mem::take(&mut retry);
+                        match write_batch(&pool, &kept).await {
+                            Ok(()) => {
+                                stats.committed(&kept, began);
+                                Ok(())
+                            }
+                            Err(e) => {
+                                retry = kept;
+                                Err(e)
+                            }
+                        }
+                    }
+                    other => other,
+                };
+                let result = match result {
+                    Ok(()) => write_batch(&pool, &batch).await,
+                    Err(e) => Err(e),
+                };
+                match result {
+                    Ok(()) => {
+                        stats.committed(&batch, began);
+                        if failing {
+                            tracing::info!("the database takes writes again");
+                        }
+                        *stats.write_failure.lock().unwrap() = None;
+                    }
                     Err(e) => {
                         stats.failed_transactions.fetch_add(1, Relaxed);
-                        tracing::error!(error = ?e, jobs = batch.len(), "telemetry write failed");
+                        let why = if crate::db::is_storage_full(&e) {
+                            "the database cannot be written: the disk is full"
+                        } else {
+                            "the database cannot be written"
+                        };
+                        if !failing {
+                            tracing::error!(error = ?e, jobs = batch.len(), "telemetry write failed");
+                        }
+                        *stats.write_failure.lock().unwrap() = Some(why.to_owned());
+                        for job in batch.drain(..) {
+                            if !matches!(job.1, WriteJob::Chunk { .. })
+                                && retry.len() < MAX_RETRY_JOBS
+                            {
+                                retry.push(job);
+                            }
+                        }
                     }
                 }
                 batch.clear();
@@ -188,7 +252,37 @@ impl Recorder {
     }
 }
 
+/// While writes fail, the writer tries the database this often.
+const PROBE_EVERY: std::time::Duration = std::time::Duration::from_secs(1);
+/// Records kept for a retry while writes fail; beyond, the oldest are kept and new ones
+/// dropped (the restart's repair marks what stayed open as interrupted).
+const MAX_RETRY_JOBS: usize = 10_000;
+
+/// Room the probe asks for, bytes: a few pages, as a telemetry chunk needs.
+const PROBE_BYTES: i64 = 16_384;
+
+/// A committed write that needs fresh pages (written and removed in one transaction): does
+/// the database take writes again?
+async fn probe(pool: &SqlitePool) -> sqlx::Result<()> {
+    let mut tx = pool.begin().await?;
+    sqlx::query("INSERT INTO write_probe (id, at, room) VALUES (2, ?, zeroblob(?))")
+        .bind(crate::time_fmt::now_rfc3339())
+        .bind(PROBE_BYTES)
+        .execute(&mut *tx)
+        .await?;
+    sqlx::query("DELETE FROM write_probe WHERE id = 2")
+        .execute(&mut *tx)
+        .await?;
+    tx.commit().await
+}
+
 impl RecorderStats {
+    /// Why the database does not take writes now, if it does not (the last write failed
+    /// and none has succeeded since).
+    pub fn write_failure(&self) -> Option<String> {
+        self.write_failure.lock().unwrap().clone()
+    }
+
     fn committed(&self, batch: &[(Instant, WriteJob)], began: Instant) {
         let now = Instant::now();
         let mut samples = 0;

@@ -46,6 +46,7 @@ pub fn kind_name(kind: SafetyKind) -> &'static str {
         SafetyKind::LoopOverrun => "Control loop late",
         SafetyKind::Deadman => "Tablet connection lost",
         SafetyKind::ActuatorFault => "Drive fault",
+        SafetyKind::RecordingFailed => "Recording failed",
     }
 }
 
