@@ -86,6 +86,7 @@ impl Application {
             shutdown: shutdown_rx,
             characterization: Arc::default(),
             login_throttle: Arc::default(),
+            hashing: Default::default(),
             allowed_origins: Arc::new(crate::origin::AllowedOrigins(
                 settings.allowed_origins.clone(),
             )),

@@ -21,6 +21,8 @@ pub struct AppState {
     pub characterization: Arc<ReportCache>,
     /// Failed-login counters per account and client address.
     pub login_throttle: Arc<LoginThrottle>,
+    /// The bounded pool that checks passwords.
+    pub hashing: crate::auth::hashing::HashingPool,
     /// Origins besides the server's own allowed to send state-changing requests.
     pub allowed_origins: Arc<AllowedOrigins>,
     /// The folder of the database file (its free space is shown on `/health`).

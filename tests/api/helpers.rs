@@ -173,8 +173,17 @@ impl TestApp {
     }
 
     pub fn anonymous(&self) -> Client {
+        self.anonymous_from(std::net::Ipv4Addr::LOCALHOST.into())
+    }
+
+    /// An anonymous client whose connections come from `address` (any of 127.0.0.0/8 on
+    /// Linux): another machine, as far as the server's per-address rules can tell.
+    pub fn anonymous_from(&self, address: std::net::IpAddr) -> Client {
         Client {
-            http: reqwest::Client::builder().build().unwrap(),
+            http: reqwest::Client::builder()
+                .local_address(address)
+                .build()
+                .unwrap(),
             base: self.address.clone(),
             cookie: None,
             settled: Some(self.settled.clone()),

@@ -302,6 +302,84 @@ async fn repeated_failed_logins_are_throttled_per_account_even_with_the_right_pa
 }
 
 #[tokio::test]
+async fn simultaneous_guesses_are_counted_before_any_password_is_checked() {
+    let app = spawn_app().await;
+    app.create_user("lena.l", Role::Therapist).await;
+    let guesses = (0..200).map(|_| {
+        let client = app.anonymous();
+        async move {
+            client
+                .clone()
+                .login("lena.l", "wrong password here")
+                .await
+                .status()
+        }
+    });
+    let statuses = futures_util::future::join_all(guesses).await;
+    let checked = statuses
+        .iter()
+        .filter(|s| **s == StatusCode::UNAUTHORIZED)
+        .count();
+    // Five reach the password check; the rest are refused before it (429), or find the
+    // bounded password pool full (503).
+    assert!(checked <= 5, "{checked} passwords checked");
+    assert!(
+        statuses
+            .iter()
+            .all(|s| [401, 429, 503].contains(&s.as_u16())),
+        "{statuses:?}"
+    );
+}
+
+#[tokio::test]
+async fn a_lock_out_holds_for_the_guessing_address_not_for_the_owner_and_an_admin_lifts_it() {
+    let app = spawn_app().await;
+    app.create_user("lena.l", Role::Therapist).await;
+    let guesser: std::net::IpAddr = "127.0.0.7".parse().unwrap();
+    for _ in 0..5 {
+        let r = app
+            .anonymous_from(guesser)
+            .login("lena.l", "wrong password here")
+            .await;
+        assert_eq!(r.status(), StatusCode::UNAUTHORIZED);
+    }
+    let r = app.anonymous_from(guesser).login("lena.l", PASSWORD).await;
+    assert_eq!(r.status(), StatusCode::TOO_MANY_REQUESTS);
+    // The owner, from her own tablet, is not locked out by somebody else's guesses.
+    assert_eq!(
+        app.anonymous().login("lena.l", PASSWORD).await.status(),
+        StatusCode::OK
+    );
+    // An admin's password reset lifts the lock-out everywhere.
+    let admin = app.logged_in(Role::Admin).await;
+    let users = body(admin.get("/api/v1/users").await).await;
+    let id = users
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|u| u["username"] == "lena.l")
+        .unwrap()["id"]
+        .as_str()
+        .unwrap()
+        .to_owned();
+    let new_password = "another long password for lena";
+    let r = admin
+        .post(
+            &format!("/api/v1/users/{id}/password"),
+            &json!({"password": new_password}),
+        )
+        .await;
+    assert_eq!(r.status(), StatusCode::NO_CONTENT);
+    assert_eq!(
+        app.anonymous_from(guesser)
+            .login("lena.l", new_password)
+            .await
+            .status(),
+        StatusCode::OK
+    );
+}
+
+#[tokio::test]
 async fn one_address_failing_on_many_accounts_is_throttled() {
     let app = spawn_app().await;
     app.create_user("lena.l", Role::Therapist).await;

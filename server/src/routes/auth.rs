@@ -49,33 +49,39 @@ async fn login(
     let pw = f.required_str("password");
     let (username, pw) = f.finish(username.zip(pw))?;
 
-    // Refused before the password is looked at: a locked-out guesser learns nothing.
-    if let Err(refusal) = state.login_throttle.check(username, client, Instant::now()) {
-        let e = ApiError::TooManyRequests {
-            retry_after_s: refusal.retry_after_s(),
-        };
-        let mut entry = login_entry("auth.login_throttled", username, e.status(), client);
-        entry.detail = Some(format!("{refusal:?}"));
-        audit::write(&state, entry).await;
-        return Err(e);
-    }
+    // Counted, or refused, before the password is looked at: a locked-out guesser learns
+    // nothing, and simultaneous guesses count one by one.
+    let attempt = match state
+        .login_throttle
+        .attempt(username, client, Instant::now())
+    {
+        Ok(attempt) => attempt,
+        Err(refusal) => {
+            let e = ApiError::TooManyRequests {
+                retry_after_s: refusal.retry_after_s(),
+            };
+            let mut entry = login_entry("auth.login_throttled", username, e.status(), client);
+            entry.detail = Some(format!("{refusal:?}"));
+            audit::write(&state, entry).await;
+            return Err(e);
+        }
+    };
     let user = db::users::by_username(&state.pool, username).await?;
     let stored = user
         .as_ref()
         .map_or(password::dummy_hash(), |u| u.password_hash.as_str())
         .to_owned();
     let candidate = pw.to_owned();
-    // argon2 takes tens of milliseconds of CPU: keep it off the async workers.
-    let ok = tokio::task::spawn_blocking(move || password::verify(&candidate, &stored))
+    // argon2 takes tens of milliseconds and 19 MiB: on the bounded password pool.
+    let ok = state
+        .hashing
+        .run(move || password::verify(&candidate, &stored))
         .await
-        .map_err(|e| ApiError::Internal(e.into()))?;
+        .map_err(|busy| ApiError::Unavailable(busy.to_string()))?;
     let user = match user {
         Some(u) if ok && !u.disabled => u,
         _ => {
             tracing::info!(username, "failed login");
-            state
-                .login_throttle
-                .failed(username, client, Instant::now());
             let e = ApiError::BadCredentials;
             audit::write(
                 &state,
@@ -85,7 +91,7 @@ async fn login(
             return Err(e);
         }
     };
-    state.login_throttle.succeeded(username);
+    state.login_throttle.succeeded(username, client, attempt);
     let token = session::create(&state.pool, &user.id).await?;
     let mut entry = login_entry("auth.login", &user.username, StatusCode::OK, client);
     entry.user_id = Some(user.id.clone());

@@ -104,7 +104,13 @@ async fn update(
     let disabled = f.optional_bool("disabled");
     let (role, disabled) = f.finish(Some((role, disabled)))?;
     match db::users::update(&state.pool, &id, role, disabled).await {
-        Ok(user) => Ok(Json(user)),
+        Ok(user) => {
+            if disabled == Some(false) {
+                // Re-enabled by an admin: its lock-outs end too.
+                state.login_throttle.unlock(&user.username);
+            }
+            Ok(Json(user))
+        }
         Err(UpdateError::NotFound) => Err(ApiError::not_found("user", id)),
         // Never leave the server without an enabled administrator.
         Err(UpdateError::LastAdmin) => Err(ApiError::Conflict(
@@ -138,6 +144,10 @@ async fn reset_password(
     .await
     .map_err(|e| ApiError::Internal(e.into()))??;
     if found {
+        // A new password from an admin ends the account's lock-outs everywhere.
+        if let Some(u) = db::users::summary(&state.pool, &id).await? {
+            state.login_throttle.unlock(&u.username);
+        }
         Ok(StatusCode::NO_CONTENT)
     } else {
         Err(ApiError::not_found("user", id))
