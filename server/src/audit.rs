@@ -97,6 +97,21 @@ pub async fn write(state: &AppState, entry: NewEntry) {
     }
 }
 
+/// An audit row names at most this much of a request's path, bytes (an id-bearing path of the
+/// API is under 200): an anonymous client cannot make rows large.
+pub const MAX_TARGET_BYTES: usize = 256;
+
+fn truncate_target(target: &mut String) {
+    if target.len() > MAX_TARGET_BYTES {
+        let mut end = MAX_TARGET_BYTES;
+        while !target.is_char_boundary(end) {
+            end -= 1;
+        }
+        target.truncate(end);
+        target.push('…');
+    }
+}
+
 /// Middleware on the API router: see the module documentation.
 pub async fn record(State(state): State<AppState>, mut request: Request, next: Next) -> Response {
     let method = request.method().clone();
@@ -108,11 +123,12 @@ pub async fn record(State(state): State<AppState>, mut request: Request, next: N
     let status = response.status();
     if let Some(action) = classify(&method, &path, status) {
         let user = slot.take();
-        let target = if path.starts_with("/api/v1") {
+        let mut target = if path.starts_with("/api/v1") {
             path
         } else {
             format!("/api/v1{path}")
         };
+        truncate_target(&mut target);
         write(
             &state,
             NewEntry {

@@ -66,6 +66,10 @@ pub struct RestoreOptions {
 pub enum BackupError {
     #[error("{0} already exists; pass --force to replace it")]
     Exists(PathBuf),
+    #[error(
+        "{0} is not a regular file (a device, a folder or a pipe); --force replaces only files"
+    )]
+    NotAFile(PathBuf),
     #[error("{0} does not exist")]
     Missing(PathBuf),
     #[error("{0} and {1} are the same file")]
@@ -666,6 +670,11 @@ fn refuse_existing(database: &Path, to: &Path, force: bool) -> Result<(), Backup
     if !force {
         return Err(BackupError::Exists(to.to_owned()));
     }
+    // `--force` replaces a backup, never a device node such as `/dev/full`, a folder or a
+    // pipe (the rename would put a database where the system expects something else).
+    if !std::fs::symlink_metadata(to).is_ok_and(|m| m.file_type().is_file()) {
+        return Err(BackupError::NotAFile(to.to_owned()));
+    }
     Ok(())
 }
 
@@ -1036,6 +1045,30 @@ mod ffi {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn force_replaces_a_file_but_never_a_device_or_a_folder() {
+        let dir = tempfile::tempdir().unwrap();
+        let db = dir.path().join("exoarm.db");
+        std::fs::write(&db, b"x").unwrap();
+        let old = dir.path().join("old.db");
+        std::fs::write(&old, b"y").unwrap();
+        assert!(matches!(
+            refuse_existing(&db, &old, false),
+            Err(BackupError::Exists(_))
+        ));
+        assert!(refuse_existing(&db, &old, true).is_ok());
+        for target in [Path::new("/dev/full"), Path::new("/dev/null"), dir.path()] {
+            assert!(
+                matches!(
+                    refuse_existing(&db, target, true),
+                    Err(BackupError::NotAFile(_))
+                ),
+                "{}",
+                target.display()
+            );
+        }
+    }
 
     fn ours() -> Vec<AppliedMigration> {
         crate::db::MIGRATOR

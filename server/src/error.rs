@@ -72,6 +72,9 @@ pub enum ApiError {
     /// 422 without a particular field (unreachable, unsafe).
     #[error("{0}")]
     Unprocessable(String),
+    /// 414: a request target longer than [`MAX_URI_BYTES`].
+    #[error("the request target is {0} bytes long; at most {MAX_URI_BYTES} are accepted")]
+    UriTooLong(usize),
     /// 429: too many failed logins for this account or from this client address.
     #[error("too many failed logins; try again in {retry_after_s} s")]
     TooManyRequests { retry_after_s: u64 },
@@ -81,6 +84,23 @@ pub enum ApiError {
     /// 500: logged, never shown.
     #[error(transparent)]
     Internal(#[from] anyhow::Error),
+}
+
+/// The longest request target (path and query) served, bytes: every route of the API fits in
+/// a few hundred; anything longer is refused before routing, the audit log or any handler
+/// sees it (issue 21: 60 000-character paths filled the audit table).
+pub const MAX_URI_BYTES: usize = 2048;
+
+/// Middleware: refuses an over-long request target (414) at once.
+pub async fn limit_uri(request: axum::extract::Request, next: axum::middleware::Next) -> Response {
+    let len = request
+        .uri()
+        .path_and_query()
+        .map_or(0, |p| p.as_str().len());
+    if len > MAX_URI_BYTES {
+        return ApiError::UriTooLong(len).into_response();
+    }
+    next.run(request).await
 }
 
 impl From<sqlx::Error> for ApiError {
@@ -120,6 +140,7 @@ impl ApiError {
             Self::Conflict(_) => StatusCode::CONFLICT,
             Self::Validation(_) | Self::Unprocessable(_) => StatusCode::UNPROCESSABLE_ENTITY,
             Self::TooManyRequests { .. } => StatusCode::TOO_MANY_REQUESTS,
+            Self::UriTooLong(_) => StatusCode::URI_TOO_LONG,
             Self::Unavailable(_) => StatusCode::SERVICE_UNAVAILABLE,
             Self::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
         }
@@ -140,6 +161,7 @@ impl ApiError {
             Self::Validation(_) => "validation",
             Self::Unprocessable(_) => "unprocessable",
             Self::TooManyRequests { .. } => "too-many-requests",
+            Self::UriTooLong(_) => "uri-too-long",
             Self::Unavailable(_) => "unavailable",
             Self::Internal(_) => "internal",
         }

@@ -528,6 +528,24 @@ impl Ws {
         out
     }
 
+    /// Waits (at most `timeout`) for the server to close the socket: its close code, or
+    /// `None` if it is still open then.
+    pub async fn closed_within(&mut self, timeout: Duration) -> Option<u16> {
+        use futures_util::StreamExt;
+        use tokio_tungstenite::tungstenite::Message;
+        let deadline = tokio::time::Instant::now() + timeout;
+        loop {
+            match tokio::time::timeout_at(deadline, self.stream.next()).await {
+                Err(_) => return None,
+                Ok(Some(Ok(Message::Close(frame)))) => {
+                    return Some(frame.map_or(1005, |f| u16::from(f.code)));
+                }
+                Ok(None | Some(Err(_))) => return Some(1006),
+                Ok(Some(Ok(_))) => {}
+            }
+        }
+    }
+
     pub async fn send_json(&mut self, v: &Value) {
         use futures_util::SinkExt;
         self.stream

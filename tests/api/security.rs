@@ -1,6 +1,8 @@
 //! Access control (OWASP ASVS level 2): admin user management, login throttling, same-origin
 //! checks, security headers and the audit log.
 
+use std::time::Duration;
+
 use exoarm_server::domain::Role;
 use reqwest::{Method, StatusCode};
 use serde_json::{Value, json};
@@ -377,6 +379,76 @@ async fn a_lock_out_holds_for_the_guessing_address_not_for_the_owner_and_an_admi
             .status(),
         StatusCode::OK
     );
+}
+
+#[tokio::test]
+async fn revoking_a_login_closes_its_websockets_within_a_second() {
+    let app = spawn_app().await;
+    let admin = app.logged_in(Role::Admin).await;
+    let device = admin.device_of("assiston_arm").await;
+    // Logout.
+    let gone = app.therapist().await;
+    let mut ws = gone.telemetry_ws(&device, 10).await;
+    assert_eq!(
+        ws.closed_within(Duration::from_millis(700)).await,
+        None,
+        "open while valid"
+    );
+    let t0 = std::time::Instant::now();
+    assert_eq!(gone.post_empty("/api/v1/auth/logout").await.status(), 204);
+    assert_eq!(ws.closed_within(Duration::from_secs(1)).await, Some(4001));
+    assert!(t0.elapsed() < Duration::from_secs(1), "{:?}", t0.elapsed());
+    // An admin disables the account, or changes its role.
+    for change in [json!({"disabled": true}), json!({"role": "clinician"})] {
+        let user = app.therapist().await;
+        let me = body(user.get("/api/v1/auth/me").await).await;
+        let mut ws = user.telemetry_ws(&device, 10).await;
+        let r = admin
+            .send(
+                Method::PATCH,
+                &format!("/api/v1/users/{}", me["id"].as_str().unwrap()),
+                Some(&change),
+                &[],
+            )
+            .await;
+        assert_eq!(r.status(), 200, "{change}");
+        assert_eq!(
+            ws.closed_within(Duration::from_secs(1)).await,
+            Some(4001),
+            "{change}"
+        );
+    }
+}
+
+#[tokio::test]
+async fn long_paths_are_refused_before_the_audit_log_and_its_rows_stay_small() {
+    let app = spawn_app().await;
+    let rows = |app: &crate::helpers::TestApp| {
+        let pool = app.pool.clone();
+        async move {
+            let (n, longest): (i64, Option<i64>) =
+                sqlx::query_as("SELECT count(*), max(length(target)) FROM audit_log")
+                    .fetch_one(&pool)
+                    .await
+                    .unwrap();
+            (n, longest.unwrap_or(0))
+        }
+    };
+    let before = rows(&app).await;
+    let anonymous = app.anonymous();
+    let huge = format!("/api/v1/patients/{}", "x".repeat(60_000));
+    for _ in 0..20 {
+        let r = anonymous.get(&huge).await;
+        assert_eq!(r.status(), 414);
+        assert_eq!(r.headers()["content-type"], "application/problem+json");
+    }
+    assert_eq!(rows(&app).await, before, "nothing audited");
+    // Under the limit, an anonymous refusal is audited with its path cut short.
+    let long = format!("/api/v1/patients/{}", "y".repeat(1500));
+    assert_eq!(anonymous.get(&long).await.status(), 401);
+    let (n, longest) = rows(&app).await;
+    assert_eq!(n, before.0 + 1);
+    assert!(longest <= 260, "{longest} characters");
 }
 
 #[tokio::test]

@@ -9,6 +9,7 @@ use time::{Duration, OffsetDateTime};
 
 use super::CurrentUser;
 use crate::db::auth_sessions;
+use crate::domain::Role;
 use crate::time_fmt::parse_rfc3339;
 
 pub const COOKIE_NAME: &str = "exoarm_session";
@@ -90,6 +91,25 @@ pub async fn authenticate(pool: &SqlitePool, token: &str) -> sqlx::Result<Option
         role,
         login: hash,
     }))
+}
+
+/// Whether the login `hash` still stands as it was (`role`): not logged out, expired, idle,
+/// disabled or given another role. Read-only: long-lived connections (the telemetry
+/// WebSocket) ask it every half second. A database that cannot be read says nothing new
+/// (`true`): the E-STOP path must not depend on it.
+pub async fn still_valid(pool: &SqlitePool, hash: &str, role: Role) -> bool {
+    let row = match auth_sessions::lookup(pool, hash).await {
+        Ok(row) => row,
+        Err(e) => {
+            tracing::warn!(error = %e, "could not re-check a login");
+            return true;
+        }
+    };
+    let Some(row) = row else { return false };
+    let now = OffsetDateTime::now_utc();
+    let expired = parse_rfc3339(&row.expires_at).is_none_or(|t| now >= t);
+    let idle = parse_rfc3339(&row.last_seen_at).is_none_or(|t| now - t >= IDLE_TIMEOUT);
+    !(expired || idle || row.user.disabled || row.user.role() != role)
 }
 
 pub async fn revoke(pool: &SqlitePool, token: &str) -> sqlx::Result<()> {

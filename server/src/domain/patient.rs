@@ -10,8 +10,24 @@ use crate::json::Fields;
 pub struct DisplayName(String);
 
 impl DisplayName {
+    /// A name as it will be shown and printed: trimmed, 1–100 characters, any script, but no
+    /// control characters (they corrupt reports and FHIR strings), no bidirectional
+    /// overrides or isolates (they make a name read as another one) and not only invisible
+    /// characters (zero-width spaces and joiners).
     pub fn parse(s: &str) -> Result<Self, String> {
-        let s = s.trim();
+        let s = s.trim_matches(|c: char| c.is_whitespace() || is_invisible(c));
+        if let Some(c) = s.chars().find(|c| c.is_control()) {
+            return Err(format!(
+                "must not contain control characters (found U+{:04X})",
+                u32::from(c)
+            ));
+        }
+        if let Some(c) = s.chars().find(|c| is_bidi_control(*c)) {
+            return Err(format!(
+                "must not contain text-direction overrides (found U+{:04X})",
+                u32::from(c)
+            ));
+        }
         match s.chars().count() {
             0 => Err("must not be empty".into()),
             n if n > 100 => Err("must be at most 100 characters".into()),
@@ -22,6 +38,16 @@ impl DisplayName {
     pub fn as_str(&self) -> &str {
         &self.0
     }
+}
+
+/// Unicode's bidirectional formatting characters: embeddings, overrides, isolates, marks.
+fn is_bidi_control(c: char) -> bool {
+    matches!(c, '\u{202A}'..='\u{202E}' | '\u{2066}'..='\u{2069}' | '\u{200E}' | '\u{200F}' | '\u{061C}')
+}
+
+/// Characters that show nothing: zero-width space, non-joiner, joiner, word joiner, BOM.
+fn is_invisible(c: char) -> bool {
+    matches!(c, '\u{200B}'..='\u{200D}' | '\u{2060}' | '\u{FEFF}')
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -489,5 +515,37 @@ mod tests {
         };
         let fields: Vec<_> = errors.iter().map(|e| e.field.as_str()).collect();
         assert_eq!(fields, ["display_name", "affected_side", "height_m"]);
+    }
+}
+
+#[cfg(test)]
+mod display_name_tests {
+    use super::DisplayName;
+
+    #[test]
+    fn names_in_any_script_pass_and_hidden_or_controlling_characters_do_not() {
+        for ok in [
+            "Łucja Żak",
+            "Иван Петров",
+            "محمد علي",
+            "山田 太郎",
+            "O'Brien-Smith",
+        ] {
+            assert_eq!(DisplayName::parse(ok).unwrap().as_str(), ok);
+        }
+        assert_eq!(
+            DisplayName::parse("  Ada \u{200B}").unwrap().as_str(),
+            "Ada"
+        );
+        for bad in [
+            "Ada\u{0000}",
+            "Ada\nLovelace",
+            "Ada\u{202E}ecalevol",
+            "\u{2066}x",
+            "\u{200B}\u{200D}",
+            "   ",
+        ] {
+            assert!(DisplayName::parse(bad).is_err(), "{bad:?}");
+        }
     }
 }

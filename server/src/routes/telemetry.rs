@@ -85,7 +85,10 @@ async fn telemetry_ws(
         )),
     })?;
     let shutdown = state.shutdown.clone();
-    // Heartbeats count for the deadman only from logins that may operate the device.
-    let login = user.role.can_operate().then_some(user.login);
+    let login = ws::SocketLogin {
+        pool: state.pool.clone(),
+        hash: user.login,
+        role: user.role,
+    };
     Ok(upgrade.on_upgrade(move |socket| ws::serve(socket, device, rate_hz, login, shutdown)))
 }

@@ -153,13 +153,33 @@ fn is_heartbeat(text: &str) -> bool {
             .is_ok_and(|v| v.get("type").and_then(|t| t.as_str()) == Some("heartbeat"))
 }
 
+/// The login a socket rides on, re-checked every [`REVALIDATE_EVERY`]: a logout, an expiry
+/// or an admin disabling the account or changing its role closes the socket (and with it its
+/// heartbeats) within that time.
+#[derive(Debug, Clone)]
+pub struct SocketLogin {
+    pub pool: sqlx::SqlitePool,
+    /// The login's token hash ([`crate::auth::CurrentUser::login`]).
+    pub hash: String,
+    pub role: crate::domain::Role,
+}
+
+/// How often a socket's login is re-checked (issue 21: revocation within 1 s).
+pub const REVALIDATE_EVERY: Duration = Duration::from_millis(500);
+/// Close code of a socket whose login ended (an application code: 4000–4999).
+pub const CLOSE_LOGIN_ENDED: u16 = 4001;
+
 pub async fn serve(
     socket: WebSocket,
     device: Arc<DeviceHandle>,
     rate_hz: u32,
-    login: Option<String>,
+    login: SocketLogin,
     mut shutdown: watch::Receiver<bool>,
 ) {
+    // Heartbeats count for the deadman only from logins that may operate the device.
+    let beats_for = login.role.can_operate().then(|| login.hash.clone());
+    let mut revalidate = tokio::time::interval(REVALIDATE_EVERY);
+    revalidate.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     let (mut tx, mut rx) = socket.split();
     let mut hub = device.hub.subscribe();
     let mut decimator = Decimator::new(rate_hz);
@@ -213,7 +233,7 @@ pub async fn serve(
             incoming = rx.next() => match incoming {
                 Some(Ok(Message::Close(_))) | None | Some(Err(_)) => return,
                 Some(Ok(Message::Text(text))) => {
-                    if let Some(login) = &login
+                    if let Some(login) = &beats_for
                         && is_heartbeat(&text)
                     {
                         device.heartbeat(login);
@@ -221,6 +241,16 @@ pub async fn serve(
                 }
                 Some(Ok(_)) => {}
             },
+            _ = revalidate.tick() => {
+                if !crate::auth::session::still_valid(&login.pool, &login.hash, login.role).await {
+                    let frame = axum::extract::ws::CloseFrame {
+                        code: CLOSE_LOGIN_ENDED,
+                        reason: "the login has ended".into(),
+                    };
+                    let _ = tx.send(Message::Close(Some(frame))).await;
+                    return;
+                }
+            }
             _ = shutdown.changed() => {
                 let _ = tx.send(Message::Close(None)).await;
                 return;
