@@ -20,6 +20,7 @@ pub mod demo;
 pub mod domain;
 pub mod error;
 pub mod json;
+pub mod net;
 pub mod origin;
 pub mod patient_report;
 pub mod realtime;

@@ -147,8 +147,11 @@ impl Application {
             signal.await;
             let _ = shutdown_tx.send(true);
         };
+        // Connection caps and header/idle deadlines (`net.rs`); `tap_io` is what lets axum
+        // hand the client's address to the handlers through a listener of our own.
+        use axum::serve::ListenerExt;
         axum::serve(
-            listener,
+            crate::net::GuardedListener::new(listener).tap_io(|_| {}),
             router.into_make_service_with_connect_info::<SocketAddr>(),
         )
         .with_graceful_shutdown(shutdown)

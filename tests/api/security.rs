@@ -452,6 +452,58 @@ async fn long_paths_are_refused_before_the_audit_log_and_its_rows_stay_small() {
 }
 
 #[tokio::test]
+async fn five_thousand_slow_connections_do_not_keep_the_operator_from_the_estop() {
+    use tokio::io::AsyncWriteExt;
+    let app = spawn_app().await;
+    let therapist = app.therapist().await;
+    let device = therapist.device_of("assiston_arm").await;
+    let server: std::net::SocketAddr = app.address.trim_start_matches("http://").parse().unwrap();
+    // An attacker's machine (another loopback address) opens 5 000 connections and trickles
+    // a header line now and then, never finishing a request.
+    let attacker: std::net::IpAddr = "127.0.0.9".parse().unwrap();
+    let mut slow = Vec::new();
+    for _ in 0..5000 {
+        let socket = tokio::net::TcpSocket::new_v4().unwrap();
+        socket.bind((attacker, 0).into()).unwrap();
+        if let Ok(mut c) = socket.connect(server).await {
+            let _ = c.write_all(b"GET /health HTTP/1.1\r\nX-Slow: 1\r\n").await;
+            slow.push(c);
+        }
+    }
+    for c in slow.iter_mut().take(300) {
+        let _ = c.write_all(b"X-Slower: 1\r\n").await;
+    }
+    // The operator's tablet: a new connection, the E-STOP answered at once.
+    let mut operator = therapist.clone();
+    operator.http = reqwest::Client::builder().build().unwrap();
+    let t0 = std::time::Instant::now();
+    let r = operator
+        .post_empty(&format!("/api/v1/devices/{device}/estop"))
+        .await;
+    let took = t0.elapsed();
+    assert_eq!(r.status(), 200);
+    assert!(took < Duration::from_millis(100), "E-STOP took {took:?}");
+    assert_eq!(app.anonymous().get("/health").await.status(), 200);
+    // The server closed what is over the attacker's address cap (it reads end of stream).
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let mut buf = [0u8; 16];
+    let closed = slow
+        .iter()
+        .filter(|c| match c.try_read(&mut buf) {
+            Ok(0) => true,
+            Ok(_) => false,
+            Err(e) => e.kind() != std::io::ErrorKind::WouldBlock,
+        })
+        .count();
+    assert!(
+        closed >= slow.len() - exoarm_server::net::MAX_CONNECTIONS_PER_ADDRESS,
+        "{closed} of {} closed",
+        slow.len()
+    );
+    drop(slow);
+}
+
+#[tokio::test]
 async fn one_address_failing_on_many_accounts_is_throttled() {
     let app = spawn_app().await;
     app.create_user("lena.l", Role::Therapist).await;

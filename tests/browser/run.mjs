@@ -503,8 +503,9 @@ await step('an expired login returns to the login screen and the page comes back
   await page.fill('#param-amplitude_m', '12');
   const r = await api(T.context, 'POST', '/auth/logout'); // the server forgets this login
   assert(r.status === 204, `logout: ${r.status}`);
-  await page.tap('#device-refresh');
-  await page.waitForSelector('#login-view:not([hidden])');
+  // The page finds out by itself: the server closes the ended login's WebSockets within a
+  // second, and the page then asks who is logged in.
+  await page.waitForSelector('#login-view:not([hidden])', { timeout: 5000 });
   assert((await page.textContent('#login-notice')).includes('expired'), 'the notice says the login expired');
   await shot(page, '12-login-expired');
   await page.fill('#login-password', THERAPIST[1]);

@@ -166,6 +166,8 @@ pub struct SocketLogin {
 
 /// How often a socket's login is re-checked (issue 21: revocation within 1 s).
 pub const REVALIDATE_EVERY: Duration = Duration::from_millis(500);
+/// A ping every this many re-checks (20 s), well inside `net::IDLE_TIMEOUT`.
+const PING_EVERY_TICKS: u64 = 40;
 /// Close code of a socket whose login ended (an application code: 4000–4999).
 pub const CLOSE_LOGIN_ENDED: u16 = 4001;
 
@@ -180,6 +182,7 @@ pub async fn serve(
     let beats_for = login.role.can_operate().then(|| login.hash.clone());
     let mut revalidate = tokio::time::interval(REVALIDATE_EVERY);
     revalidate.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    let mut ticks: u64 = 0;
     let (mut tx, mut rx) = socket.split();
     let mut hub = device.hub.subscribe();
     let mut decimator = Decimator::new(rate_hz);
@@ -242,6 +245,14 @@ pub async fn serve(
                 Some(Ok(_)) => {}
             },
             _ = revalidate.tick() => {
+                ticks += 1;
+                // A client that only listens still answers pings: its connection is never
+                // idle to the listener's timeout (`net::IDLE_TIMEOUT`).
+                if ticks.is_multiple_of(PING_EVERY_TICKS)
+                    && tx.send(Message::Ping(Vec::new().into())).await.is_err()
+                {
+                    return;
+                }
                 if !crate::auth::session::still_valid(&login.pool, &login.hash, login.role).await {
                     let frame = axum::extract::ws::CloseFrame {
                         code: CLOSE_LOGIN_ENDED,
