@@ -86,10 +86,11 @@ pub enum ApiError {
     Internal(#[from] anyhow::Error),
 }
 
-/// The longest request target (path and query) served, bytes: every route of the API fits in
-/// a few hundred; anything longer is refused before routing, the audit log or any handler
-/// sees it (issue 21: 60 000-character paths filled the audit table).
-pub const MAX_URI_BYTES: usize = 2048;
+/// The longest request target (path and query) served, bytes: RFC 9110 §4.1 asks for at least
+/// 8000 octets, every route of the API fits in a few hundred; anything longer is refused before
+/// routing, the audit log or any handler sees it (issue 21: 60 000-character paths filled the
+/// audit table).
+pub const MAX_URI_BYTES: usize = 8192;
 
 /// Middleware: refuses an over-long request target (414) at once.
 pub async fn limit_uri(request: axum::extract::Request, next: axum::middleware::Next) -> Response {

@@ -482,6 +482,7 @@ async fn five_thousand_slow_connections_do_not_keep_the_operator_from_the_estop(
         .await;
     let took = t0.elapsed();
     assert_eq!(r.status(), 200);
+    println!("E-STOP behind {} slow connections: {took:?}", slow.len());
     assert!(took < Duration::from_millis(100), "E-STOP took {took:?}");
     assert_eq!(app.anonymous().get("/health").await.status(), 200);
     // The server closed what is over the attacker's address cap (it reads end of stream).

@@ -67,6 +67,10 @@ async fn a_full_disk_stops_the_exercise_under_control_and_never_the_estop() {
         seen.extend(ws.drain_for(Duration::from_millis(100)).await);
     }
     assert!(stopped(&seen), "no recording_failed event");
+    println!(
+        "recording failure to protective stop: {:?} after the quota",
+        t0.elapsed()
+    );
     let event = seen
         .iter()
         .find(|m| m["kind"] == "recording_failed")

@@ -15,7 +15,8 @@ impl DisplayName {
     /// overrides or isolates (they make a name read as another one) and not only invisible
     /// characters (zero-width spaces and joiners).
     pub fn parse(s: &str) -> Result<Self, String> {
-        let s = s.trim_matches(|c: char| c.is_whitespace() || is_invisible(c));
+        // Checked before trimming: a control character is refused wherever it stands (the
+        // OpenAPI pattern says the same).
         if let Some(c) = s.chars().find(|c| c.is_control()) {
             return Err(format!(
                 "must not contain control characters (found U+{:04X})",
@@ -28,6 +29,7 @@ impl DisplayName {
                 u32::from(c)
             ));
         }
+        let s = s.trim_matches(|c: char| c.is_whitespace() || is_invisible(c));
         match s.chars().count() {
             0 => Err("must not be empty".into()),
             n if n > 100 => Err("must be at most 100 characters".into()),

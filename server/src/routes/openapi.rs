@@ -40,6 +40,7 @@ fn reason(code: u16) -> &'static str {
         404 => "Unknown id",
         409 => "Conflict (device busy, wrong state)",
         413 => "Body too large (over 256 KiB)",
+        414 => "Request target too long (over 8192 bytes)",
         415 => "Body not sent as application/json",
         429 => "Too many failed logins (Retry-After says when to try again)",
         422 => "Invalid (out of range, unreachable, unsafe)",
@@ -49,9 +50,37 @@ fn reason(code: u16) -> &'static str {
     }
 }
 
-/// A string with a character that is not white space (Unicode `White_Space`, what Rust's
-/// `str::trim` drops), written out: `\s` differs between regex dialects.
-const NOT_BLANK: &str = "[^\\t\\n\\u000b\\f\\r \\u0085\\u00a0\\u1680\\u2000-\\u200a\\u2028\\u2029\\u202f\\u205f\\u3000]";
+/// Every operation answers 414 to a request target over `error::MAX_URI_BYTES` (refused
+/// before routing).
+fn every_operation_may_refuse_a_long_target(doc: &mut Value) {
+    let Some(paths) = doc["paths"].as_object_mut() else {
+        return;
+    };
+    for item in paths.values_mut() {
+        let Some(ops) = item.as_object_mut() else {
+            continue;
+        };
+        for (method, op) in ops.iter_mut() {
+            if method == "parameters" {
+                continue;
+            }
+            if let Some(responses) = op["responses"].as_object_mut() {
+                responses
+                    .entry("414")
+                    .or_insert_with(|| problem_response(reason(414)));
+            }
+        }
+    }
+}
+
+/// A patient's name: no control characters or text-direction overrides anywhere
+/// (`DisplayName::parse`).
+const NO_CONTROLS: &str =
+    "^[^\\u0000-\\u001f\\u007f-\\u009f\\u202a-\\u202e\\u2066-\\u2069\\u200e\\u200f\\u061c]*$";
+
+/// A character that is neither white space nor invisible (zero-width space, joiners, word
+/// joiner, BOM): what must be left of a name once its ends are trimmed.
+const VISIBLE: &str = "[^\\t\\n\\u000b\\f\\r \\u0085\\u00a0\\u1680\\u2000-\\u200d\\u2028\\u2029\\u202f\\u205f\\u2060\\u3000\\ufeff]";
 
 /// The refusals of every operation with a JSON request body ([`crate::json::JsonObject`]).
 const BODY_ERRORS: [u16; 4] = [400, 413, 415, 422];
@@ -920,6 +949,7 @@ pub fn document() -> Value {
         );
     }
     request_bodies_read_null_as_absent(&mut doc);
+    every_operation_may_refuse_a_long_target(&mut doc);
     // A start and a simulation that succeed (on either device model): few arbitrary parameter
     // sets pass every rule of an exercise plan.
     let elbow = json!({"type": "elbow_flexion_extension", "mode": "passive",
@@ -1004,7 +1034,7 @@ fn schemas() -> Value {
             "epoch_unix_ns": {"type": "integer", "minimum": 0, "description": "wall-clock time of the loop's epoch, ns since the Unix epoch: a sample's wall time is epoch_unix_ns + t_s·10⁹"}}},
         "Percentiles": {"type": "object", "required": ["p50", "p99", "max"], "properties": {"p50": num, "p99": num, "max": num}},
         "NewPatient": {"type": "object", "required": ["display_name", "affected_side"], "properties": {
-            "display_name": {"type": "string", "minLength": 1, "maxLength": 100, "pattern": NOT_BLANK,
+            "display_name": {"type": "string", "minLength": 1, "maxLength": 100, "allOf": [{"pattern": VISIBLE}, {"pattern": NO_CONTROLS}],
                 "description": "leading and trailing white space is dropped; what is left must not be empty"}, "affected_side": {"enum": ["left", "right"]},
             "birth_year": {"type": "integer", "minimum": 1900, "maximum": 2026}, "sex": {"enum": ["female", "male", "other"]},
             "height_m": {"type": "number", "minimum": 1.0, "maximum": 2.3}, "mass_kg": {"type": "number", "minimum": 25, "maximum": 250},
