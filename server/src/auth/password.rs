@@ -1,7 +1,7 @@
 //! argon2id with the crate's default (OWASP-recommended) parameters: m = 19 MiB, t = 2, p = 1.
 
 use argon2::Argon2;
-use argon2::password_hash::{PasswordHash, PasswordHasher, PasswordVerifier, SaltString};
+use argon2::password_hash::{PasswordHash, PasswordHasher, SaltString};
 
 use crate::domain::Password;
 
@@ -16,12 +16,54 @@ pub fn hash(password: &Password) -> anyhow::Result<String> {
         .map_err(|e| anyhow::anyhow!("hashing a password: {e}"))
 }
 
+/// Whether `candidate` is the password of `stored_hash` (a PHC string; argon2 only).
+///
+/// The argon2 working memory (19 MiB with the default parameters) is this thread's, allocated
+/// once and reused: letting argon2 allocate it afresh per check left every thread's
+/// allocator holding on to ~100 MiB after a few logins. Checks run on the two threads of
+/// [`super::hashing::HashingPool`], so the memory is bounded by two such blocks.
 pub fn verify(candidate: &str, stored_hash: &str) -> bool {
-    PasswordHash::new(stored_hash).is_ok_and(|h| {
-        Argon2::default()
-            .verify_password(candidate.as_bytes(), &h)
-            .is_ok()
-    })
+    use argon2::password_hash::Output;
+    use argon2::{Algorithm, Block, Params, Version};
+    thread_local! {
+        static MEMORY: std::cell::RefCell<Vec<Block>> = const { std::cell::RefCell::new(Vec::new()) };
+    }
+    let Ok(h) = PasswordHash::new(stored_hash) else {
+        return false;
+    };
+    let (Ok(algorithm), Ok(params), Some(salt), Some(expected)) = (
+        Algorithm::try_from(h.algorithm),
+        Params::try_from(&h),
+        h.salt,
+        h.hash,
+    ) else {
+        return false;
+    };
+    let Ok(version) = Version::try_from(h.version.unwrap_or(Version::V0x13 as u32)) else {
+        return false;
+    };
+    let mut salt_buf = [0u8; 64];
+    let Ok(salt) = salt.decode_b64(&mut salt_buf) else {
+        return false;
+    };
+    let mut out = [0u8; Output::MAX_LENGTH];
+    let out = &mut out[..expected.len()];
+    let blocks = params.block_count();
+    let hashed = MEMORY.with(|memory| {
+        let mut memory = memory.borrow_mut();
+        if memory.len() != blocks {
+            memory.clear();
+            memory.resize(blocks, Block::default());
+        }
+        Argon2::new(algorithm, version, params).hash_password_into_with_memory(
+            candidate.as_bytes(),
+            salt,
+            out,
+            &mut memory[..],
+        )
+    });
+    // `Output`'s equality is constant-time.
+    hashed.is_ok() && Output::new(out).is_ok_and(|o| o == expected)
 }
 
 /// A hash of a random password, verified against when the username is unknown,
@@ -56,6 +98,25 @@ mod tests {
         assert!(verify("a long enough secret", &h));
         assert!(!verify("a long enough secreT", &h));
         assert!(!verify("anything", "not a hash"));
+    }
+
+    #[test]
+    fn verify_reads_the_parameters_of_the_stored_hash_as_the_crate_does() {
+        use argon2::password_hash::PasswordVerifier;
+        // Hashes made with other parameters (an older or a stronger policy) still verify.
+        for (m, t, p) in [(8, 1, 1), (64, 3, 2), (19 * 1024, 2, 1)] {
+            let params = argon2::Params::new(m, t, p, None).unwrap();
+            let a = Argon2::new(argon2::Algorithm::Argon2id, argon2::Version::V0x13, params);
+            let salt = SaltString::encode_b64(b"sixteen byte slt").unwrap();
+            let h = a
+                .hash_password(b"correct horse battery", &salt)
+                .unwrap()
+                .to_string();
+            let parsed = PasswordHash::new(&h).unwrap();
+            assert!(a.verify_password(b"correct horse battery", &parsed).is_ok());
+            assert!(verify("correct horse battery", &h), "{h}");
+            assert!(!verify("correct horse battery!", &h), "{h}");
+        }
     }
 
     #[test]
