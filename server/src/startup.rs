@@ -86,7 +86,8 @@ impl Application {
             shutdown: shutdown_rx,
             characterization: Arc::default(),
             login_throttle: Arc::default(),
-            hashing: Default::default(),
+            hashing: crate::pool::BoundedPool::passwords(),
+            simulations: crate::pool::BoundedPool::simulations(),
             allowed_origins: Arc::new(crate::origin::AllowedOrigins(
                 settings.allowed_origins.clone(),
             )),

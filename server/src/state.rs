@@ -22,7 +22,9 @@ pub struct AppState {
     /// Failed-login counters per account and client address.
     pub login_throttle: Arc<LoginThrottle>,
     /// The bounded pool that checks passwords.
-    pub hashing: crate::auth::hashing::HashingPool,
+    pub hashing: crate::pool::BoundedPool,
+    /// The bounded, low-priority pool that runs headless simulations.
+    pub simulations: crate::pool::BoundedPool,
     /// Origins besides the server's own allowed to send state-changing requests.
     pub allowed_origins: Arc<AllowedOrigins>,
     /// The folder of the database file (its free space is shown on `/health`).

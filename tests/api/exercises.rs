@@ -159,6 +159,28 @@ async fn a_device_in_use_cannot_get_a_second_session() {
 }
 
 #[tokio::test]
+async fn racing_pauses_and_resumes_never_leave_the_database_contradicting_the_device() {
+    let app = spawn_app().await;
+    let client = app.therapist().await;
+    let (session, device) = client.new_session().await;
+    let e = body(client.start_exercise(&session, &circle(0.02, 60.0)).await).await;
+    let eid = e["id"].as_str().unwrap().to_owned();
+    let path = |action: &str| format!("/api/v1/sessions/{session}/exercises/{eid}/{action}");
+    let mut contradictions = Vec::new();
+    for round in 0..40 {
+        let (a, b) = (client.clone(), client.clone());
+        let (pause, resume) = (path("pause"), path("resume"));
+        let _ = tokio::join!(a.post_empty(&pause), b.post_empty(&resume));
+        let stored = client.session(&session).await["exercises"][0]["state"].clone();
+        let live = client.device(&device).await["state"].clone();
+        if stored != live {
+            contradictions.push(format!("round {round}: stored {stored}, device {live}"));
+        }
+    }
+    assert!(contradictions.is_empty(), "{contradictions:#?}");
+}
+
+#[tokio::test]
 async fn pause_resume_and_stop_drive_the_device_state() {
     let app = spawn_app().await;
     let client = app.therapist().await;

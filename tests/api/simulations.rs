@@ -49,6 +49,36 @@ async fn a_headless_simulation_runs_faster_than_real_time_and_keeps_every_sample
 }
 
 #[tokio::test]
+async fn a_flood_of_simulations_is_bounded_and_the_loops_never_stop_for_it() {
+    let app = spawn_app().await;
+    let clinician = app.logged_in(exoarm_server::domain::Role::Clinician).await;
+    let device = clinician.device_of("assiston_arm").await;
+    let request = json!({
+        "device_model": "assiston_arm",
+        "patient": {"preset": "healthy"},
+        "exercise": {"type": "shoulder_flexion_extension", "mode": "passive",
+                     "params": {"center_rad": 0.6, "amplitude_rad": 0.4, "frequency_hz": 0.25, "duration_s": 60}}
+    });
+    let flood = (0..40).map(|_| {
+        let (c, r) = (clinician.clone(), request.clone());
+        async move { c.post("/api/v1/simulations", &r).await.status() }
+    });
+    let statuses = futures_util::future::join_all(flood).await;
+    let ran = statuses.iter().filter(|s| **s == StatusCode::OK).count();
+    let refused = statuses
+        .iter()
+        .filter(|s| **s == StatusCode::SERVICE_UNAVAILABLE)
+        .count();
+    // One running and four queued at most when forty arrive together; the rest are told to
+    // come back, at once.
+    assert!((1..=5).contains(&ran), "{statuses:?}");
+    assert_eq!(ran + refused, 40, "{statuses:?}");
+    let d = clinician.device(&device).await;
+    assert_eq!(d["state"], "idle", "no stop of the real device: {d}");
+    assert_eq!(d["protective_stop"], serde_json::Value::Null);
+}
+
+#[tokio::test]
 async fn a_simulation_request_with_bad_fields_names_each() {
     let app = spawn_app().await;
     let c = app.therapist().await;

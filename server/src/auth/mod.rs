@@ -2,7 +2,6 @@
 //! HttpOnly SameSite=Strict cookie, and the [`CurrentUser`] extractor that every
 //! protected handler takes (deny by default: no extractor, no access).
 
-pub mod hashing;
 pub mod password;
 pub mod session;
 pub mod throttle;

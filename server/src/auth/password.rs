@@ -21,7 +21,8 @@ pub fn hash(password: &Password) -> anyhow::Result<String> {
 /// The argon2 working memory (19 MiB with the default parameters) is this thread's, allocated
 /// once and reused: letting argon2 allocate it afresh per check left every thread's
 /// allocator holding on to ~100 MiB after a few logins. Checks run on the two threads of
-/// [`super::hashing::HashingPool`], so the memory is bounded by two such blocks.
+/// the password pool ([`crate::pool::BoundedPool::passwords`]), so the memory is bounded by
+/// two such blocks.
 pub fn verify(candidate: &str, stored_hash: &str) -> bool {
     use argon2::password_hash::Output;
     use argon2::{Algorithm, Block, Params, Version};

@@ -105,6 +105,9 @@ pub struct DeviceHandle {
     pub current: Mutex<Option<CurrentExercise>>,
     /// The protective stop (category 2) in progress, as the loop last reported it.
     pub protective_stop: Mutex<Option<ProtectiveStopStatus>>,
+    /// Held across an exercise command and the stored state it leads to: one at a time per
+    /// device, so the database never contradicts the loop (a pause and a resume racing).
+    pub exercise_control: tokio::sync::Mutex<()>,
     /// When each login last sent a heartbeat over this device's telemetry WebSocket.
     heartbeats: Mutex<HashMap<String, std::time::Instant>>,
     pub(crate) recordings: Mutex<HashMap<u64, RecordingSpec>>,
@@ -155,6 +158,7 @@ impl DeviceHandle {
             session: Mutex::new(None),
             current: Mutex::new(None),
             protective_stop: Mutex::new(None),
+            exercise_control: tokio::sync::Mutex::new(()),
             heartbeats: Mutex::new(HashMap::new()),
             recordings: Mutex::new(HashMap::new()),
             pending: Mutex::new(HashMap::new()),

@@ -248,6 +248,8 @@ async fn control(
     if matches!(what.command, Command::Resume) {
         resumer_may_resume(&device, &user)?;
     }
+    // The loop's acknowledgement and the stored state, in the order the loop applied them.
+    let _one_at_a_time = device.exercise_control.lock().await;
     device.send(what.command).await.map_err(command_error)?;
     db::sessions::set_exercise_state(&state.pool, &exercise_id, what.new_state).await?;
     let row = db::sessions::exercise(&state.pool, &session_id, &exercise_id)

@@ -45,7 +45,9 @@ fn reason(code: u16) -> &'static str {
         429 => "Too many failed logins (Retry-After says when to try again)",
         422 => "Invalid (out of range, unreachable, unsafe)",
         426 => "Not a WebSocket handshake (the response names Upgrade: websocket)",
-        503 => "Device loop unavailable",
+        503 => {
+            "Unavailable: the device loop did not answer, the database cannot be written, or the server is busy with requests of this kind"
+        }
         _ => "Error",
     }
 }
@@ -846,7 +848,8 @@ pub fn document() -> Value {
                                "400": problem_response(reason(400)), "401": problem_response("Wrong username or password (or the account is disabled)"),
                                "413": problem_response(reason(413)), "415": problem_response(reason(415)),
                                "422": problem_response("Missing field, or not a string"),
-                               "429": problem_response("Too many failed logins for this account (5 in 15 min) or from this address (20); Retry-After gives the seconds to wait")}}},
+                               "429": problem_response("Too many failed logins for this account from this address (5 in 15 min) or from this address (20); Retry-After gives the seconds to wait"),
+                               "503": problem_response("Too many logins at once (the password checks' queue is full), or the database cannot be written; try again")}}},
             "/auth/logout": {"post": {
                 "security": [],
                 "summary": "Log out: revokes the session of the cookie sent, if any (without one, or with an expired one, there is nothing to revoke: 204 all the same); clears the cookie",
@@ -895,7 +898,7 @@ pub fn document() -> Value {
                 200, json!({"type": "object", "required": ["id", "metrics", "samples", "sim_time_s", "wall_time_s"], "properties": {
                     "id": {"type": "string"}, "metrics": {"type": "object"}, "samples": {"type": "integer"}, "sim_time_s": {"type": "number"},
                     "wall_time_s": {"type": "number"}, "speedup": {"type": "number"}, "outcome": {"type": ["string", "null"]}, "events": {"type": "array"}}}),
-                &[400, 401, 422])},
+                &[400, 401, 422, 503])},
             "/simulations/{id}": with_params(json!({"get": op("A stored simulation's request and outcome", None, 200, json!({"type": "object"}), &[401, 404])}), &["id"]),
             "/simulations/{id}/telemetry.csv": with_params(json!({"get": {
                 "summary": "Every simulated control-loop sample (same columns as a session's telemetry)",

@@ -206,21 +206,25 @@ async fn create(
         CHUNK_SAMPLES,
     );
     let started = Instant::now();
-    let run = tokio::task::spawn_blocking(move || {
-        let mut chunks: Vec<(i64, Vec<u8>)> = Vec::new();
-        let hardware = simulated_patient_hardware(&description, patient, seed as u64);
-        let result = run_exercise(description, hardware, plan, &mut |s| {
-            if let Some(c) = chunker.push(s) {
+    // On the bounded, low-priority simulation pool: the device loops never wait for it, and
+    // a flood of requests is refused (503) instead of queued without end.
+    let run = state
+        .simulations
+        .run(move || {
+            let mut chunks: Vec<(i64, Vec<u8>)> = Vec::new();
+            let hardware = simulated_patient_hardware(&description, patient, seed as u64);
+            let result = run_exercise(description, hardware, plan, &mut |s| {
+                if let Some(c) = chunker.push(s) {
+                    chunks.push((c.n_samples, c.data));
+                }
+            });
+            if let Some(c) = chunker.flush() {
                 chunks.push((c.n_samples, c.data));
             }
-        });
-        if let Some(c) = chunker.flush() {
-            chunks.push((c.n_samples, c.data));
-        }
-        result.map(|r| (r, chunks))
-    })
-    .await
-    .map_err(|e| ApiError::Internal(e.into()))?;
+            result.map(|r| (r, chunks))
+        })
+        .await
+        .map_err(|busy| ApiError::Unavailable(format!("{busy} (headless simulations)")))?;
     let (result, chunks) = run.map_err(|e| ApiError::Unprocessable(e.to_string()))?;
     let wall_time_s = started.elapsed().as_secs_f64();
 

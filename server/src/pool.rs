@@ -1,9 +1,9 @@
-//! Password checks on a bounded pool of their own: argon2id takes 19 MiB and tens of
-//! milliseconds per check, and the login route is reachable without an account, so the work
-//! an anonymous flood can cause is bounded here — [`THREADS`] dedicated threads (their
-//! allocator arenas are the only ones the hashes ever use, so the memory is bounded and
-//! reused, not a new arena per blocking thread) and a queue of [`QUEUE`] checks; beyond
-//! it a login is refused at once (503, try again) rather than queued without end.
+//! Bounded pools of dedicated threads for work a client can ask for at will: password checks
+//! (argon2id takes 19 MiB and tens of milliseconds, and the login route is reachable without
+//! an account) and headless simulations (seconds of CPU each). A pool has a fixed number of
+//! threads and a bounded queue; beyond it a request is refused at once (503, try again)
+//! rather than queued without end. The simulation pool's threads run under `SCHED_IDLE`: the
+//! control loops never wait for them.
 
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
 use std::sync::{Arc, Mutex};
@@ -11,39 +11,69 @@ use std::sync::{Arc, Mutex};
 use tokio::sync::oneshot;
 
 /// Threads that check passwords (issue 21: "a semaphore of 2").
-pub const THREADS: usize = 2;
+pub const PASSWORD_THREADS: usize = 2;
 /// Checks waiting for a thread at most (a second or two of work on two threads).
-pub const QUEUE: usize = 32;
+pub const PASSWORD_QUEUE: usize = 32;
+/// Threads that run headless simulations (one: the machine's other core is the loops').
+pub const SIMULATION_THREADS: usize = 1;
+/// Simulations waiting at most (a 300 s simulation takes about a second and a half).
+pub const SIMULATION_QUEUE: usize = 4;
 
 type Job = Box<dyn FnOnce() + Send>;
 
-/// The pool; cloning shares it.
+/// A pool; cloning shares it.
 #[derive(Debug, Clone)]
-pub struct HashingPool {
+pub struct BoundedPool {
     jobs: SyncSender<Job>,
 }
 
 /// Every thread is busy and the queue is full.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
-#[error("too many logins at once; try again in a moment")]
+#[error("the server is busy with requests of this kind; try again in a moment")]
 pub struct Busy;
 
-impl Default for HashingPool {
-    fn default() -> Self {
-        Self::new(THREADS, QUEUE)
-    }
+/// How a pool's threads are scheduled.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Priority {
+    /// As any other thread.
+    Normal,
+    /// `SCHED_IDLE`: only when a core has nothing else to run.
+    Idle,
 }
 
-impl HashingPool {
-    /// `threads` workers and a queue of `queue` jobs.
-    pub fn new(threads: usize, queue: usize) -> Self {
+impl BoundedPool {
+    /// The password checks' pool.
+    pub fn passwords() -> Self {
+        Self::new(
+            "password",
+            PASSWORD_THREADS,
+            PASSWORD_QUEUE,
+            Priority::Normal,
+        )
+    }
+
+    /// The headless simulations' pool.
+    pub fn simulations() -> Self {
+        Self::new(
+            "simulation",
+            SIMULATION_THREADS,
+            SIMULATION_QUEUE,
+            Priority::Idle,
+        )
+    }
+
+    /// `threads` workers called `name-N` and a queue of `queue` jobs.
+    pub fn new(name: &str, threads: usize, queue: usize, priority: Priority) -> Self {
         let (jobs, rx) = sync_channel::<Job>(queue);
         let rx = Arc::new(Mutex::new(rx));
         for i in 0..threads.max(1) {
             let rx: Arc<Mutex<Receiver<Job>>> = rx.clone();
             std::thread::Builder::new()
-                .name(format!("password-{i}"))
+                .name(format!("{name}-{i}"))
                 .spawn(move || {
+                    if priority == Priority::Idle {
+                        lower_this_thread();
+                    }
                     loop {
                         // The lock is held only while taking a job, not while running it.
                         let job = rx.lock().unwrap_or_else(|p| p.into_inner()).recv();
@@ -53,7 +83,7 @@ impl HashingPool {
                         }
                     }
                 })
-                .expect("spawning a password thread");
+                .expect("spawning a pool thread");
         }
         Self { jobs }
     }
@@ -74,6 +104,21 @@ impl HashingPool {
     }
 }
 
+/// `SCHED_IDLE` for the calling thread (lowering needs no privilege; a failure is logged).
+fn lower_this_thread() {
+    use thread_priority::unix::{
+        NormalThreadSchedulePolicy, ThreadSchedulePolicy, set_thread_priority_and_policy,
+        thread_native_id,
+    };
+    if let Err(e) = set_thread_priority_and_policy(
+        thread_native_id(),
+        thread_priority::ThreadPriority::Min,
+        ThreadSchedulePolicy::Normal(NormalThreadSchedulePolicy::Idle),
+    ) {
+        tracing::warn!(error = ?e, "could not lower a pool thread to SCHED_IDLE");
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -82,7 +127,7 @@ mod tests {
 
     #[tokio::test]
     async fn at_most_the_pool_runs_at_once_and_a_full_queue_is_refused() {
-        let pool = HashingPool::new(2, 3);
+        let pool = BoundedPool::new("test", 2, 3, Priority::Idle);
         let running = Arc::new(AtomicUsize::new(0));
         let most = Arc::new(AtomicUsize::new(0));
         let mut tasks = Vec::new();
