@@ -91,12 +91,10 @@ async fn a_full_disk_stops_the_exercise_under_control_and_never_the_estop() {
     let r = therapist
         .post_empty(&format!("/api/v1/devices/{device}/estop"))
         .await;
+    let took = t.elapsed();
     assert_eq!(r.status(), 200, "{}", r.text().await.unwrap());
-    assert!(
-        t.elapsed() < Duration::from_millis(500),
-        "{:?}",
-        t.elapsed()
-    );
+    println!("E-STOP with the database full: {took:?}");
+    assert!(took < Duration::from_millis(500), "{took:?}");
     assert_eq!(therapist.device(&device).await["state"], "estop");
 
     // Nothing new starts while nothing can be recorded; a login says why (503, not 500).
