@@ -249,6 +249,18 @@ mod tests {
     use super::*;
     use tokio::io::{AsyncReadExt, AsyncWriteExt};
 
+    /// Reads until the stream fails; its error's kind.
+    async fn read_until_error(mut stream: GuardedStream) -> io::ErrorKind {
+        let mut buf = [0u8; 64];
+        loop {
+            match stream.read(&mut buf).await {
+                Ok(0) => panic!("closed"),
+                Ok(_) => continue,
+                Err(e) => return e.kind(),
+            }
+        }
+    }
+
     async fn pair() -> (GuardedListener, SocketAddr) {
         let l = TcpListener::bind("127.0.0.1:0").await.unwrap();
         let a = l.local_addr().unwrap();
@@ -280,17 +292,9 @@ mod tests {
             }
             c
         });
-        let (mut stream, _) = axum::serve::Listener::accept(&mut listener).await;
+        let (stream, _) = axum::serve::Listener::accept(&mut listener).await;
         let started = Instant::now();
-        let mut buf = [0u8; 64];
-        let err = loop {
-            match stream.read(&mut buf).await {
-                Ok(0) => panic!("closed"),
-                Ok(_) => continue,
-                Err(e) => break e,
-            }
-        };
-        assert_eq!(err.kind(), io::ErrorKind::TimedOut);
+        assert_eq!(read_until_error(stream).await, io::ErrorKind::TimedOut);
         let waited = started.elapsed();
         assert!(
             waited >= HEADER_READ_TIMEOUT - Duration::from_millis(10)
@@ -313,17 +317,9 @@ mod tests {
             tokio::time::sleep(Duration::from_secs(120)).await;
             c
         });
-        let (mut stream, _) = axum::serve::Listener::accept(&mut listener).await;
+        let (stream, _) = axum::serve::Listener::accept(&mut listener).await;
         let started = Instant::now();
-        let mut buf = [0u8; 64];
-        let err = loop {
-            match stream.read(&mut buf).await {
-                Ok(0) => panic!("closed"),
-                Ok(_) => continue,
-                Err(e) => break e,
-            }
-        };
-        assert_eq!(err.kind(), io::ErrorKind::TimedOut);
+        assert_eq!(read_until_error(stream).await, io::ErrorKind::TimedOut);
         // 30 s to the second write, then the idle timeout.
         let waited = started.elapsed();
         assert!(

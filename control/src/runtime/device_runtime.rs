@@ -574,19 +574,19 @@ impl<H: Hardware> DeviceRuntime<H> {
                 state => Err(CommandError::WrongState { state }),
             },
             Command::Estop => {
-                // Drives off right now, before the next tick; the tick keeps them off.
-                self.out = ActuatorCommand::DISABLED;
-                self.hardware.write(now_s, &self.out);
-                self.writes_sent += 1;
-                if self.state != DeviceState::Estop {
-                    self.go_limp();
-                    self.set_state(DeviceState::Estop, events);
-                    events(Event::Safety {
-                        kind: SafetyKind::Estop,
-                        detail: "emergency stop: drives disabled",
-                        measured: None,
-                    });
-                    self.end_exercise(ExerciseOutcome::Aborted, events);
+                if self.state == DeviceState::Estop {
+                    // Latched already; the drives off once more all the same.
+                    self.out = ActuatorCommand::DISABLED;
+                    self.hardware.write(now_s, &self.out);
+                    self.writes_sent += 1;
+                } else {
+                    self.drives_off_now(
+                        now_s,
+                        DeviceState::Estop,
+                        SafetyKind::Estop,
+                        "emergency stop: drives disabled",
+                        events,
+                    );
                 }
                 Ok(())
             }
@@ -606,17 +606,13 @@ impl<H: Hardware> DeviceRuntime<H> {
                 if self.protective.is_none() && !self.lowering {
                     return Err(self.no_protective_stop());
                 }
-                self.go_limp();
-                // Drives off now, as for the E-STOP: the brakes take the limb.
-                self.hardware.write(now_s, &self.out);
-                self.writes_sent += 1;
-                self.set_state(DeviceState::Fault, events);
-                events(Event::Safety {
-                    kind: SafetyKind::ProtectiveStop,
-                    detail: "released by the therapist: drives off, the brakes hold the arm; reset when safe",
-                    measured: None,
-                });
-                self.end_exercise(ExerciseOutcome::Aborted, events);
+                self.drives_off_now(
+                    now_s,
+                    DeviceState::Fault,
+                    SafetyKind::ProtectiveStop,
+                    "released by the therapist: drives off, the brakes hold the arm; reset when safe",
+                    events,
+                );
                 Ok(())
             }
             Command::HostFault { kind, detail } => {
@@ -656,6 +652,28 @@ impl<H: Hardware> DeviceRuntime<H> {
             &mut weight,
         );
         weight
+    }
+
+    /// Category 0 on a command (E-STOP, release): drives off right now, before the next tick
+    /// (which keeps them off), latched in `state`, the exercise aborted.
+    fn drives_off_now(
+        &mut self,
+        now_s: f64,
+        state: DeviceState,
+        kind: SafetyKind,
+        detail: &'static str,
+        events: &mut dyn FnMut(Event),
+    ) {
+        self.go_limp();
+        self.hardware.write(now_s, &self.out);
+        self.writes_sent += 1;
+        self.set_state(state, events);
+        events(Event::Safety {
+            kind,
+            detail,
+            measured: None,
+        });
+        self.end_exercise(ExerciseOutcome::Aborted, events);
     }
 
     /// Why a command for a protective stop does not apply now.
