@@ -549,3 +549,54 @@ async fn the_catalogue_narrows_joint_exercises_to_a_patients_prescription() {
     .await;
     assert_eq!(problem_fields(&v), ["patient_id"]);
 }
+
+#[tokio::test]
+async fn a_prescription_narrowed_during_an_exercise_holds_it_at_once_and_a_wider_one_does_not() {
+    let app = spawn_app().await;
+    let therapist = app.therapist().await;
+    let (session, device) = therapist.new_session().await;
+    let patient_id = therapist.session(&session).await["patient_id"]
+        .as_str()
+        .unwrap()
+        .to_owned();
+    // 1.0 .. 1.6 rad of elbow flexion, for a while.
+    let r = therapist
+        .start_exercise(&session, &elbow(1.3, 0.3, 20))
+        .await;
+    assert_eq!(r.status(), StatusCode::CREATED);
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    // Wider than the movement: nothing changes.
+    let wide =
+        json!({"prescription": {"elbow_flexion_extension": {"min_rad": 0.5, "max_rad": 2.0}}});
+    assert_eq!(
+        patch(&therapist, &patient_id, &wide).await.status(),
+        StatusCode::OK
+    );
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    assert_eq!(therapist.device(&device).await["state"], "running");
+    // Narrower: the running exercise is held.
+    let narrow =
+        json!({"prescription": {"elbow_flexion_extension": {"min_rad": 1.2, "max_rad": 2.0}}});
+    assert_eq!(
+        patch(&therapist, &patient_id, &narrow).await.status(),
+        StatusCode::OK
+    );
+    let t0 = std::time::Instant::now();
+    loop {
+        let d = therapist.device(&device).await;
+        if d["protective_stop"]["kind"] == "position_limit" {
+            assert_eq!(d["state"], "stopping", "{d}");
+            break;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(2), "{d}");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    let events = therapist.session(&session).await["safety_events"].clone();
+    assert!(
+        events.as_array().unwrap().iter().any(|e| e["detail"]
+            .as_str()
+            .unwrap_or("")
+            .contains("prescription was narrowed")),
+        "{events}"
+    );
+}

@@ -105,11 +105,44 @@ pub fn render(data: &ReportData) -> Value {
             }
         }
     }
-    json!({
+    let mut bundle = json!({
         "resourceType": "Bundle",
         "id": fhir_id(&format!("report-{}", p.id)),
         "type": "collection",
         "timestamp": data.generated_at,
         "entry": entries,
-    })
+    });
+    valid_fhir_strings(&mut bundle);
+    bundle
+}
+
+/// FHIR's `string` admits no control characters but tab, CR and LF (R4 §2.24.0.1): a name or
+/// note stored before names were checked must not make the whole export invalid, so every
+/// string of the bundle drops them.
+fn valid_fhir_strings(v: &mut Value) {
+    match v {
+        Value::String(s) => {
+            if s.chars()
+                .any(|c| c.is_control() && !matches!(c, '\t' | '\r' | '\n'))
+            {
+                s.retain(|c| !c.is_control() || matches!(c, '\t' | '\r' | '\n'));
+            }
+        }
+        Value::Array(items) => items.iter_mut().for_each(valid_fhir_strings),
+        Value::Object(m) => m.values_mut().for_each(valid_fhir_strings),
+        _ => {}
+    }
+}
+
+#[cfg(test)]
+mod string_tests {
+    use super::*;
+
+    #[test]
+    fn control_characters_leave_every_string_of_the_bundle() {
+        let mut v = json!({"name": [{"text": "Ada\u{0000}\u{0007} Love\nlace\t"}], "n": 3});
+        valid_fhir_strings(&mut v);
+        assert_eq!(v["name"][0]["text"], "Ada Love\nlace\t");
+        assert_eq!(v["n"], 3);
+    }
 }

@@ -51,11 +51,13 @@ pub enum HubMessage {
 }
 
 /// The exercise now on a device: which session and row its samples belong to.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct CurrentExercise {
     pub session_id: String,
     pub exercise_id: String,
     pub token: u64,
+    /// Its validated plan (checked again when the patient's prescription changes).
+    pub plan: ExercisePlan,
     /// The login that started it ([`crate::auth::CurrentUser::login`]): only its heartbeats
     /// feed the exercise's deadman.
     pub owner: String,

@@ -127,6 +127,7 @@ async fn start(
             session_id: session_id.clone(),
             exercise_id: String::new(),
             token,
+            plan,
             owner: user.login.clone(),
         });
     }

@@ -2,6 +2,8 @@ use axum::extract::{Path, State};
 use axum::http::StatusCode;
 use axum::routing::get;
 use axum::{Json, Router};
+use exoarm_control::exercise::check_prescription;
+use exoarm_control::runtime::{Command, SafetyKind};
 
 use crate::auth::CurrentUser;
 use crate::db::{
@@ -66,7 +68,33 @@ async fn update(
         .await?
         .ok_or_else(|| ApiError::not_found("patient", &id))?;
     tracing::info!(patient = %id, by = %user.id, "patient updated");
+    stop_exercises_outside(&state, &row).await?;
     Ok(Json(row))
+}
+
+/// A prescription changed during an exercise applies at once: a running exercise of the
+/// patient that now leaves the prescribed range ends in a protective stop (held, with an
+/// event the operator sees).
+async fn stop_exercises_outside(state: &AppState, patient: &PatientRow) -> ApiResult<()> {
+    let limits = patient.prescription_limits()?;
+    for device in state.devices.all() {
+        let Some(current) = device.current.lock().unwrap().clone() else {
+            continue;
+        };
+        let Some(session) = db::sessions::by_id(&state.pool, &current.session_id).await? else {
+            continue;
+        };
+        if session.patient_id == patient.id
+            && check_prescription(&current.plan, limits.prescription()).is_err()
+        {
+            tracing::warn!(device = %device.id, patient = %patient.id, "prescription narrowed during an exercise: stopping it");
+            device.fire(Command::HostFault {
+                kind: SafetyKind::PositionLimit,
+                detail: "the patient's prescription was narrowed during the exercise and its movement now leaves the prescribed range; the arm is held",
+            });
+        }
+    }
+    Ok(())
 }
 
 /// `GET /patients/{id}/sessions`: the patient's sessions, newest first, with exercise counts,
