@@ -121,13 +121,7 @@ pub fn render(data: &ReportData) -> Value {
 /// string of the bundle drops them.
 fn valid_fhir_strings(v: &mut Value) {
     match v {
-        Value::String(s) => {
-            if s.chars()
-                .any(|c| c.is_control() && !matches!(c, '\t' | '\r' | '\n'))
-            {
-                s.retain(|c| !c.is_control() || matches!(c, '\t' | '\r' | '\n'));
-            }
-        }
+        Value::String(s) => s.retain(|c| !c.is_control() || matches!(c, '\t' | '\r' | '\n')),
         Value::Array(items) => items.iter_mut().for_each(valid_fhir_strings),
         Value::Object(m) => m.values_mut().for_each(valid_fhir_strings),
         _ => {}
