@@ -86,6 +86,7 @@ impl Application {
             shutdown: shutdown_rx,
             characterization: Arc::default(),
             login_throttle: Arc::default(),
+            refusal_audit: Arc::default(),
             hashing: crate::pool::BoundedPool::passwords(),
             simulations: crate::pool::BoundedPool::simulations(),
             allowed_origins: Arc::new(crate::origin::AllowedOrigins(

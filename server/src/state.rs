@@ -21,6 +21,8 @@ pub struct AppState {
     pub characterization: Arc<ReportCache>,
     /// Failed-login counters per account and client address.
     pub login_throttle: Arc<LoginThrottle>,
+    /// How many anonymous refusals each client address may still add to the audit log.
+    pub refusal_audit: Arc<crate::audit::RefusalAuditLimit>,
     /// The bounded pool that checks passwords.
     pub hashing: crate::pool::BoundedPool,
     /// The bounded, low-priority pool that runs headless simulations.

@@ -449,6 +449,17 @@ async fn long_paths_are_refused_before_the_audit_log_and_its_rows_stay_small() {
     let (n, longest) = rows(&app).await;
     assert_eq!(n, before.0 + 1);
     assert!(longest <= 260, "{longest} characters");
+    // A scripted anonymous client adds at most its budget of refusals a minute.
+    for _ in 0..100 {
+        assert_eq!(anonymous.get("/api/v1/patients").await.status(), 401);
+    }
+    let (after, _) = rows(&app).await;
+    let limit = i64::from(exoarm_server::audit::MAX_ANONYMOUS_REFUSALS_PER_MINUTE);
+    assert_eq!(after, n + limit - 1, "rows added by 100 refusals");
+    // Another address has a budget of its own.
+    let other = app.anonymous_from("127.0.0.5".parse().unwrap());
+    assert_eq!(other.get("/api/v1/patients").await.status(), 401);
+    assert_eq!(rows(&app).await.0, after + 1);
 }
 
 #[tokio::test]
