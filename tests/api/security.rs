@@ -516,6 +516,29 @@ async fn five_thousand_slow_connections_do_not_keep_the_operator_from_the_estop(
 }
 
 #[tokio::test]
+async fn usernames_differing_only_in_case_are_one_account() {
+    let app = spawn_app().await;
+    let admin = app.logged_in(Role::Admin).await;
+    let new_user =
+        |name: &str| json!({"username": name, "role": "therapist", "password": PASSWORD});
+    let r = admin.post("/api/v1/users", &new_user("Lena.L")).await;
+    assert_eq!(
+        r.status(),
+        StatusCode::CREATED,
+        "{}",
+        r.text().await.unwrap()
+    );
+    for twin in ["lena.l", "LENA.L"] {
+        let r = admin.post("/api/v1/users", &new_user(twin)).await;
+        assert_eq!(r.status(), StatusCode::CONFLICT, "{twin}");
+    }
+    let mut c = app.anonymous();
+    let r = c.login("LENA.l", PASSWORD).await;
+    assert_eq!(r.status(), StatusCode::OK);
+    assert_eq!(body(r).await["user"]["username"], "Lena.L");
+}
+
+#[tokio::test]
 async fn one_address_failing_on_many_accounts_is_throttled() {
     let app = spawn_app().await;
     app.create_user("lena.l", Role::Therapist).await;

@@ -41,17 +41,25 @@ pub async fn create(
 ) -> Result<UserRow, CreateUserError> {
     let hash = password::hash(password).map_err(CreateUserError::Other)?;
     let id = new_id("usr");
+    // Usernames are ASCII (`Username::parse`) and compare case-insensitively: `Lena` and
+    // `lena` are one account. The check and the insert are one statement.
     let result = sqlx::query(
-        "INSERT INTO users (id, username, role, password_hash, created_at) VALUES (?, ?, ?, ?, ?)",
+        "INSERT INTO users (id, username, role, password_hash, created_at) \
+         SELECT ?, ?, ?, ?, ? WHERE NOT EXISTS \
+         (SELECT 1 FROM users WHERE username = ? COLLATE NOCASE)",
     )
     .bind(id.clone())
     .bind(username.as_str().to_owned())
     .bind(role.as_str())
     .bind(hash.clone())
     .bind(time_fmt::now_rfc3339())
+    .bind(username.as_str().to_owned())
     .execute(pool)
     .await;
     match result {
+        Ok(done) if done.rows_affected() == 0 => {
+            Err(CreateUserError::Exists(username.as_str().to_owned()))
+        }
         Ok(_) => Ok(UserRow {
             id,
             username: username.as_str().to_owned(),
@@ -66,11 +74,14 @@ pub async fn create(
     }
 }
 
+/// The user called `username`, case-insensitively (an exact match first, for a database that
+/// holds two names differing only in case from before they were one).
 pub async fn by_username(pool: &SqlitePool, username: &str) -> sqlx::Result<Option<UserRow>> {
     sqlx::query_as(
-        "SELECT id, username, role, password_hash, disabled FROM users WHERE username = ?",
+        "SELECT id, username, role, password_hash, disabled FROM users \
+         WHERE username = ?1 COLLATE NOCASE ORDER BY username = ?1 DESC LIMIT 1",
     )
-    .bind(username.to_owned())
+    .bind(username.trim().to_owned())
     .fetch_optional(pool)
     .await
 }
