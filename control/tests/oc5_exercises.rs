@@ -39,7 +39,13 @@ fn lerp((lo, hi): (f64, f64), u: f64) -> f64 {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+    // A fixed seed: the same 64 draws every run (how many of them the planner accepts must not
+    // depend on chance); the property itself holds for any.
+    #![proptest_config(ProptestConfig {
+        cases: 64,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(14),
+        ..ProptestConfig::default()
+    })]
 
     #[test]
     fn no_accepted_exercise_ends_in_a_limit_stop_on_a_healthy_patient(

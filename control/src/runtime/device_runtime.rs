@@ -1447,13 +1447,7 @@ impl<H: Hardware> DeviceRuntime<H> {
             let spec = ex.plan.control();
             force_feedback_gain = spec.force_feedback_gain;
             if spec.gravity_compensation > 0.0 {
-                let mut weight = [0.0; MAX_DOFS];
-                arm_weight_force(
-                    self.description.model,
-                    &self.nominal_arm,
-                    &self.position,
-                    &mut weight,
-                );
+                let weight = self.arm_weight();
                 // Joint torques only: on AssistOn-Arm the springs carry the arm's weight on
                 // the GH translations.
                 for &i in ex.plan.primary_dofs() {
