@@ -23,6 +23,50 @@ pub struct Settings {
     pub allowed_origins: Vec<crate::origin::Origin>,
     /// Real-time scheduling of the loop threads (off by default).
     pub realtime: crate::realtime::RealtimeSettings,
+    /// HTTPS or plain HTTP ([`TlsMode::for_bind`]).
+    pub tls: TlsMode,
+    /// Mark the session cookie `Secure` although this server speaks plain HTTP: behind a
+    /// reverse proxy that terminates TLS (under TLS the cookie is always `Secure`).
+    pub secure_cookies: bool,
+}
+
+/// How the server speaks HTTPS.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum TlsMode {
+    /// Plain HTTP: a loopback bind (one machine, or a reverse proxy in front), the tests.
+    Off,
+    /// The operator's certificate chain and private key (PEM files).
+    Files { cert: PathBuf, key: PathBuf },
+    /// A certificate generated on first start and kept in the database's folder
+    /// (`tls/self-signed.crt`), its fingerprint printed at start.
+    SelfSigned,
+}
+
+impl TlsMode {
+    /// What `serve` does for `bind`: the given certificate if any; otherwise a self-signed one
+    /// on any address other than loopback (a session cookie must never cross a network in
+    /// clear), unless `plain_http` says a TLS-terminating proxy is in front.
+    pub fn for_bind(
+        bind: SocketAddr,
+        cert: Option<PathBuf>,
+        key: Option<PathBuf>,
+        plain_http: bool,
+    ) -> Result<Self, String> {
+        match (cert, key) {
+            (Some(_), Some(_)) if plain_http => {
+                Err("--plain-http and --tls-cert/--tls-key exclude each other".into())
+            }
+            (Some(cert), Some(key)) => Ok(Self::Files { cert, key }),
+            (Some(_), None) => Err("--tls-cert needs --tls-key".into()),
+            (None, Some(_)) => Err("--tls-key needs --tls-cert".into()),
+            (None, None) if plain_http || bind.ip().is_loopback() => Ok(Self::Off),
+            (None, None) => Ok(Self::SelfSigned),
+        }
+    }
+
+    pub fn is_on(&self) -> bool {
+        !matches!(self, Self::Off)
+    }
 }
 
 impl Settings {
@@ -166,6 +210,37 @@ impl FromStr for SimDevicesSpec {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn tls_is_on_off_loopback_unless_a_proxy_is_said_to_be_in_front() {
+        let loopback: SocketAddr = "127.0.0.1:8080".parse().unwrap();
+        let any: SocketAddr = "0.0.0.0:8443".parse().unwrap();
+        let lan: SocketAddr = "[fd00::5]:8443".parse().unwrap();
+        assert_eq!(
+            TlsMode::for_bind(loopback, None, None, false),
+            Ok(TlsMode::Off)
+        );
+        assert_eq!(
+            TlsMode::for_bind(any, None, None, false),
+            Ok(TlsMode::SelfSigned)
+        );
+        assert_eq!(
+            TlsMode::for_bind(lan, None, None, false),
+            Ok(TlsMode::SelfSigned)
+        );
+        assert_eq!(TlsMode::for_bind(any, None, None, true), Ok(TlsMode::Off));
+        let (c, k) = (PathBuf::from("c.pem"), PathBuf::from("k.pem"));
+        assert_eq!(
+            TlsMode::for_bind(loopback, Some(c.clone()), Some(k.clone()), false),
+            Ok(TlsMode::Files {
+                cert: c.clone(),
+                key: k.clone()
+            })
+        );
+        assert!(TlsMode::for_bind(any, Some(c.clone()), None, false).is_err());
+        assert!(TlsMode::for_bind(any, None, Some(k.clone()), false).is_err());
+        assert!(TlsMode::for_bind(any, Some(c), Some(k), true).is_err());
+    }
 
     #[test]
     fn parses_the_contract_spec() {

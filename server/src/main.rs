@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use clap::{Args, Parser, Subcommand};
-use exoarm_server::configuration::{Settings, SimDevicesSpec, SimPatient};
+use exoarm_server::configuration::{Settings, SimDevicesSpec, SimPatient, TlsMode};
 use exoarm_server::domain::{Password, Role, Username};
 use exoarm_server::{Application, db};
 
@@ -147,6 +147,21 @@ struct ServeArgs {
     /// Pin device loop n to core n mod cores.
     #[arg(long)]
     pin_cores: bool,
+    /// Serve HTTPS with this PEM certificate chain (leaf first); needs `--tls-key`. Without
+    /// it, a bind address other than loopback gets a self-signed certificate generated once
+    /// and kept beside the database (its fingerprint is printed at start).
+    #[arg(long, env = "EXOARM_TLS_CERT", value_name = "PEM")]
+    tls_cert: Option<PathBuf>,
+    /// The certificate's private key (PEM: PKCS#8, PKCS#1 or SEC1).
+    #[arg(long, env = "EXOARM_TLS_KEY", value_name = "PEM")]
+    tls_key: Option<PathBuf>,
+    /// Plain HTTP on a non-loopback address: only behind a reverse proxy that terminates
+    /// TLS on a network you trust (see the README); add `--secure-cookies`.
+    #[arg(long, env = "EXOARM_PLAIN_HTTP")]
+    plain_http: bool,
+    /// Mark the session cookie `Secure` under plain HTTP (behind an HTTPS reverse proxy).
+    #[arg(long, env = "EXOARM_SECURE_COOKIES")]
+    secure_cookies: bool,
 }
 
 #[derive(Debug, Subcommand)]
@@ -192,21 +207,28 @@ fn init_tracing() {
         .init();
 }
 
-async fn shutdown_signal() {
-    let ctrl_c = async {
-        let _ = tokio::signal::ctrl_c().await;
-    };
+/// Completes on Ctrl-C or SIGTERM. The handlers are installed when this is called, not when
+/// the future is first polled: a SIGTERM right after "listening on" is a graceful shutdown,
+/// not the default action (death without bringing the devices to rest).
+fn shutdown_signal() -> impl std::future::Future<Output = ()> {
     #[cfg(unix)]
-    let term = async {
-        if let Ok(mut s) = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-        {
-            s.recv().await;
-        }
-    };
-    #[cfg(not(unix))]
-    let term = std::future::pending::<()>();
-    tokio::select! { _ = ctrl_c => {}, _ = term => {} }
-    tracing::info!("shutting down: bringing devices to rest");
+    let term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).ok();
+    let ctrl_c = tokio::signal::ctrl_c();
+    async move {
+        #[cfg(unix)]
+        let term = async {
+            match term {
+                Some(mut s) => {
+                    s.recv().await;
+                }
+                None => std::future::pending::<()>().await,
+            }
+        };
+        #[cfg(not(unix))]
+        let term = std::future::pending::<()>();
+        tokio::select! { _ = ctrl_c => {}, _ = term => {} }
+        tracing::info!("shutting down: bringing devices to rest");
+    }
 }
 
 async fn serve(args: ServeArgs) -> anyhow::Result<()> {
@@ -220,14 +242,43 @@ async fn serve(args: ServeArgs) -> anyhow::Result<()> {
             fifo_priority: args.rt_priority.and_then(std::num::NonZeroU8::new),
             pin_cores: args.pin_cores,
         },
+        tls: TlsMode::for_bind(args.bind, args.tls_cert, args.tls_key, args.plain_http)
+            .map_err(anyhow::Error::msg)?,
+        secure_cookies: args.secure_cookies,
     };
+    if settings.tls == TlsMode::Off && !settings.bind.ip().is_loopback() {
+        tracing::warn!(
+            bind = %settings.bind,
+            "plain HTTP on a network address: run it only behind a reverse proxy that \
+             terminates TLS"
+        );
+    }
     let app = Application::build(settings).await?;
+    let stop = shutdown_signal();
     if let Some(password) = app.admin_password() {
         println!("created user `admin` with password: {password}");
         println!("(shown once; change it after your first login)");
     }
-    println!("listening on http://{}", app.local_addr());
-    app.run_until_stopped(shutdown_signal()).await
+    if let Some(certificate) = app.certificate() {
+        use exoarm_server::net::certificate::CertificateSource;
+        match &certificate.source {
+            CertificateSource::Files { cert } => {
+                println!("TLS certificate: {}", cert.display());
+            }
+            CertificateSource::SelfSigned { cert, created } => println!(
+                "TLS: {} self-signed certificate {} (browsers will ask to trust it once; \
+                 compare the fingerprint)",
+                if *created { "generated a" } else { "the" },
+                cert.display()
+            ),
+        }
+        println!(
+            "TLS certificate SHA-256 fingerprint: {}",
+            certificate.fingerprint_sha256()
+        );
+    }
+    println!("listening on {}://{}", app.scheme(), app.local_addr());
+    app.run_until_stopped(stop).await
 }
 
 async fn add_user(database: PathBuf, username: String, role: String) -> anyhow::Result<()> {

@@ -13,9 +13,11 @@ use tokio::net::TcpListener;
 use tokio::sync::watch;
 use tokio::task::JoinHandle;
 
-use crate::configuration::Settings;
+use crate::configuration::{Settings, TlsMode};
 use crate::db;
 use crate::domain::{Password, Role, Username};
+use crate::net::certificate::{self, ServerCertificate};
+use crate::net::{GuardedListener, tls::TlsListener};
 use crate::realtime::{DeviceHandle, Devices, SpawnOptions};
 use crate::routes;
 use crate::state::AppState;
@@ -24,6 +26,8 @@ use crate::telemetry::recorder::Recorder;
 /// A built, bound, not yet serving application. Tests bind port 0 and read [`Application::port`].
 pub struct Application {
     listener: TcpListener,
+    /// The certificate served under TLS; `None` for plain HTTP.
+    certificate: Option<ServerCertificate>,
     state: AppState,
     writer: JoinHandle<()>,
     shutdown_tx: watch::Sender<bool>,
@@ -54,6 +58,12 @@ impl Application {
         }
         let admin_password = bootstrap_admin(&pool).await?;
 
+        let database_dir = settings
+            .database_path
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .unwrap_or(std::path::Path::new("."))
+            .to_owned();
         let (recorder, writer) = Recorder::spawn(pool.clone());
         let mut devices = Vec::new();
         let patient = settings.sim_patient.params();
@@ -92,19 +102,23 @@ impl Application {
             allowed_origins: Arc::new(crate::origin::AllowedOrigins(
                 settings.allowed_origins.clone(),
             )),
-            database_dir: Some(Arc::from(
-                settings
-                    .database_path
-                    .parent()
-                    .filter(|d| !d.as_os_str().is_empty())
-                    .unwrap_or(std::path::Path::new(".")),
-            )),
+            database_dir: Some(Arc::from(database_dir.as_path())),
+            secure_cookies: settings.secure_cookies || settings.tls.is_on(),
+        };
+        let certificate = match &settings.tls {
+            TlsMode::Off => None,
+            TlsMode::Files { cert, key } => Some(ServerCertificate::load(cert, key)?),
+            TlsMode::SelfSigned => Some(ServerCertificate::self_signed(
+                &database_dir.join(certificate::SELF_SIGNED_DIR),
+                &certificate::self_signed_names(settings.bind.ip()),
+            )?),
         };
         let listener = TcpListener::bind(settings.bind)
             .await
             .with_context(|| format!("binding {}", settings.bind))?;
         Ok(Self {
             listener,
+            certificate,
             state,
             writer,
             shutdown_tx,
@@ -120,6 +134,20 @@ impl Application {
 
     pub fn port(&self) -> u16 {
         self.local_addr().port()
+    }
+
+    /// `https` under TLS, else `http`.
+    pub fn scheme(&self) -> &'static str {
+        if self.certificate.is_some() {
+            "https"
+        } else {
+            "http"
+        }
+    }
+
+    /// The certificate served under TLS (its source and fingerprint).
+    pub fn certificate(&self) -> Option<&ServerCertificate> {
+        self.certificate.as_ref()
     }
 
     /// The bootstrap admin's password, when this start created the account.
@@ -139,6 +167,7 @@ impl Application {
     ) -> anyhow::Result<()> {
         let Self {
             listener,
+            certificate,
             state,
             writer,
             shutdown_tx,
@@ -149,16 +178,15 @@ impl Application {
             signal.await;
             let _ = shutdown_tx.send(true);
         };
-        // Connection caps and header/idle deadlines (`net.rs`); `tap_io` is what lets axum
-        // hand the client's address to the handlers through a listener of our own.
-        use axum::serve::ListenerExt;
-        axum::serve(
-            crate::net::GuardedListener::new(listener).tap_io(|_| {}),
-            router.into_make_service_with_connect_info::<SocketAddr>(),
-        )
-        .with_graceful_shutdown(shutdown)
-        .await
-        .context("serving HTTP")?;
+        // Connection caps and header/idle deadlines (`net/`), under TLS or not.
+        let guarded = GuardedListener::new(listener);
+        match certificate {
+            Some(certificate) => {
+                let tls = TlsListener::new(guarded, certificate.server_config()?);
+                serve_on(tls, router, shutdown).await?;
+            }
+            None => serve_on(guarded, router, shutdown).await?,
+        }
 
         let devices = state.devices.clone();
         tokio::task::spawn_blocking(move || devices.shutdown()).await?;
@@ -174,6 +202,28 @@ impl Application {
         pool.close().await;
         Ok(())
     }
+}
+
+/// Serves `router` on `listener` until `shutdown` completes.
+async fn serve_on<L>(
+    listener: L,
+    router: axum::Router,
+    shutdown: impl Future<Output = ()> + Send + 'static,
+) -> anyhow::Result<()>
+where
+    L: axum::serve::Listener<Addr = SocketAddr>,
+    L::Io: Unpin,
+{
+    // `tap_io` is what lets axum hand the client's address to the handlers through a
+    // listener of our own.
+    use axum::serve::ListenerExt;
+    axum::serve(
+        listener.tap_io(|_| {}),
+        router.into_make_service_with_connect_info::<SocketAddr>(),
+    )
+    .with_graceful_shutdown(shutdown)
+    .await
+    .context("serving HTTP")
 }
 
 /// On a database with no users, creates `admin` with a random password and returns it.

@@ -31,4 +31,6 @@ pub struct AppState {
     pub allowed_origins: Arc<AllowedOrigins>,
     /// The folder of the database file (its free space is shown on `/health`).
     pub database_dir: Option<Arc<std::path::Path>>,
+    /// The session cookie carries `Secure` (under TLS, or behind an HTTPS proxy).
+    pub secure_cookies: bool,
 }

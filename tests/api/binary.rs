@@ -80,12 +80,20 @@ pub struct Server {
     pub base: String,
     /// When the process was spawned.
     pub started: Instant,
+    /// What it printed on standard output before listening.
+    pub printed: Vec<String>,
 }
 
 impl Server {
     /// `exoarm serve` on `database` (port 0, one AssistOn-Arm), its log appended to `log`;
     /// returns once it listens.
     pub async fn start(database: &Path, log: &Path) -> anyhow::Result<Self> {
+        Self::start_with(database, log, &["--bind", "127.0.0.1:0"]).await
+    }
+
+    /// As [`Self::start`], with `args` (which must include `--bind`) instead of the loopback
+    /// bind.
+    pub async fn start_with(database: &Path, log: &Path, args: &[&str]) -> anyhow::Result<Self> {
         let started = Instant::now();
         let log = std::fs::OpenOptions::new()
             .create(true)
@@ -93,11 +101,13 @@ impl Server {
             .open(log)?;
         let mut child = tokio::process::Command::new(exoarm())
             .arg("serve")
-            .args(["--bind", "127.0.0.1:0", "--sim-devices", "assiston_arm=1"])
+            .args(args)
+            .args(["--sim-devices", "assiston_arm=1"])
             .arg("--database")
             .arg(database)
             .env("RUST_LOG", "warn")
             .env_remove("EXOARM_DATABASE")
+            .env_remove("EXOARM_BIND")
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(log)
@@ -105,11 +115,13 @@ impl Server {
             .spawn()
             .context("spawning exoarm serve")?;
         let mut lines = BufReader::new(child.stdout.take().expect("piped stdout")).lines();
+        let mut printed = Vec::new();
         let address = tokio::time::timeout(Duration::from_secs(30), async {
             while let Some(line) = lines.next_line().await? {
                 if let Some(address) = line.strip_prefix("listening on ") {
                     return Ok(address.to_owned());
                 }
+                printed.push(line);
             }
             bail!("exoarm serve exited before listening")
         })
@@ -121,6 +133,7 @@ impl Server {
             child,
             base: address,
             started,
+            printed,
         })
     }
 

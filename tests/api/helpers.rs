@@ -2,6 +2,7 @@
 
 use std::time::Duration;
 
+use exoarm_server::configuration::TlsMode;
 use exoarm_server::domain::{Password, Role, Username};
 use exoarm_server::{Application, Settings, SimDevicesSpec, SimPatient, db};
 use reqwest::StatusCode;
@@ -20,6 +21,10 @@ pub struct TestApp {
     /// The server's devices, in process (fault injection, loop statistics).
     pub devices: std::sync::Arc<exoarm_server::realtime::Devices>,
     dir: TempDir,
+    /// Under TLS: the server's self-signed certificate (PEM), which this app's clients trust.
+    pub certificate_pem: Option<Vec<u8>>,
+    /// Under TLS: its SHA-256 fingerprint, as `serve` prints it.
+    pub certificate_fingerprint: Option<String>,
     /// Turns true once the simulated patients' arms have settled ([`wait_until_settled`]).
     settled: watch::Receiver<bool>,
     shutdown: Option<oneshot::Sender<()>>,
@@ -42,10 +47,17 @@ pub async fn spawn_app() -> TestApp {
 
 pub async fn spawn_app_with(devices: &str) -> TestApp {
     let dir = tempfile::tempdir().expect("a temporary folder");
-    start(dir, devices).await
+    start(dir, devices, TlsMode::Off).await
 }
 
-async fn start(dir: TempDir, devices: &str) -> TestApp {
+/// The server over HTTPS with a self-signed certificate generated in its folder (what
+/// `serve` does on a network address); the app's clients trust that certificate.
+pub async fn spawn_app_tls() -> TestApp {
+    let dir = tempfile::tempdir().expect("a temporary folder");
+    start(dir, "assiston_arm=1", TlsMode::SelfSigned).await
+}
+
+async fn start(dir: TempDir, devices: &str, tls: TlsMode) -> TestApp {
     let db_path = dir.path().join("exoarm.db");
     let settings = Settings {
         bind: "127.0.0.1:0".parse().unwrap(),
@@ -54,6 +66,8 @@ async fn start(dir: TempDir, devices: &str) -> TestApp {
         sim_patient: SimPatient::default(),
         allowed_origins: Vec::new(),
         realtime: Default::default(),
+        tls: tls.clone(),
+        secure_cookies: false,
     };
     let app = Application::build(settings)
         .await
@@ -66,6 +80,11 @@ async fn start(dir: TempDir, devices: &str) -> TestApp {
         let _ = settled_tx.send(true);
     });
     let port = app.port();
+    let scheme = app.scheme();
+    let certificate_fingerprint = app.certificate().map(|c| c.fingerprint_sha256());
+    let certificate_pem = tls.is_on().then(|| {
+        std::fs::read(dir.path().join("tls/self-signed.crt")).expect("the generated certificate")
+    });
     let admin_password = app.admin_password().map(str::to_owned);
     let pool = app.state().pool.clone();
     let (tx, rx) = oneshot::channel::<()>();
@@ -73,12 +92,14 @@ async fn start(dir: TempDir, devices: &str) -> TestApp {
         let _ = rx.await;
     }));
     TestApp {
-        address: format!("http://127.0.0.1:{port}"),
+        address: format!("{scheme}://127.0.0.1:{port}"),
         port,
         pool,
         admin_password,
         devices: hosted,
         dir,
+        certificate_pem,
+        certificate_fingerprint,
         settled,
         shutdown: Some(tx),
         server: Some(server),
@@ -148,7 +169,10 @@ impl TestApp {
     pub async fn restart(mut self) -> TestApp {
         self.stop().await;
         let dir = std::mem::replace(&mut self.dir, tempfile::tempdir().unwrap());
-        start(dir, "assiston_arm=1,overconstrained_5dof=1").await
+        match self.certificate_pem {
+            Some(_) => start(dir, "assiston_arm=1", TlsMode::SelfSigned).await,
+            None => start(dir, "assiston_arm=1,overconstrained_5dof=1", TlsMode::Off).await,
+        }
     }
 
     pub async fn stop(&mut self) {
@@ -179,11 +203,14 @@ impl TestApp {
     /// An anonymous client whose connections come from `address` (any of 127.0.0.0/8 on
     /// Linux): another machine, as far as the server's per-address rules can tell.
     pub fn anonymous_from(&self, address: std::net::IpAddr) -> Client {
+        let mut builder = reqwest::Client::builder().local_address(address);
+        if let Some(pem) = &self.certificate_pem {
+            builder = builder
+                .use_rustls_tls()
+                .add_root_certificate(reqwest::Certificate::from_pem(pem).unwrap());
+        }
         Client {
-            http: reqwest::Client::builder()
-                .local_address(address)
-                .build()
-                .unwrap(),
+            http: builder.build().unwrap(),
             base: self.address.clone(),
             cookie: None,
             settled: Some(self.settled.clone()),

@@ -23,3 +23,4 @@ mod security;
 mod simulations;
 mod storage;
 mod telemetry;
+mod tls;

@@ -40,15 +40,21 @@ pub fn token_from_headers(headers: &HeaderMap) -> Option<String> {
         .filter(|v| v.len() == 64 && v.bytes().all(|b| b.is_ascii_hexdigit()))
 }
 
-pub fn set_cookie(token: &str) -> String {
+/// The session cookie; `secure` adds `Secure` (served over HTTPS: the browser then never
+/// sends it in clear).
+pub fn set_cookie(token: &str, secure: bool) -> String {
     format!(
-        "{COOKIE_NAME}={token}; Path=/; HttpOnly; SameSite=Strict; Max-Age={}",
-        ABSOLUTE_LIFETIME.whole_seconds()
+        "{COOKIE_NAME}={token}; Path=/; HttpOnly; SameSite=Strict; Max-Age={}{}",
+        ABSOLUTE_LIFETIME.whole_seconds(),
+        if secure { "; Secure" } else { "" }
     )
 }
 
-pub fn clear_cookie() -> String {
-    format!("{COOKIE_NAME}=; Path=/; HttpOnly; SameSite=Strict; Max-Age=0")
+pub fn clear_cookie(secure: bool) -> String {
+    format!(
+        "{COOKIE_NAME}=; Path=/; HttpOnly; SameSite=Strict; Max-Age=0{}",
+        if secure { "; Secure" } else { "" }
+    )
 }
 
 /// Creates a session for `user_id`; returns the cookie token.
@@ -152,6 +158,9 @@ mod tests {
         assert_eq!(t.len(), 64);
         assert_ne!(token_hash(&t), t);
         assert_eq!(token_hash(&t).len(), 64);
-        assert!(set_cookie(&t).contains("HttpOnly; SameSite=Strict"));
+        assert!(set_cookie(&t, false).contains("HttpOnly; SameSite=Strict"));
+        assert!(!set_cookie(&t, false).contains("Secure"));
+        assert!(set_cookie(&t, true).ends_with("; Secure"));
+        assert!(clear_cookie(true).ends_with("Max-Age=0; Secure"));
     }
 }

@@ -231,6 +231,8 @@ impl BenchServer {
             sim_patient: SimPatient::default(),
             allowed_origins: Vec::new(),
             realtime: options.realtime,
+            tls: crate::configuration::TlsMode::Off,
+            secure_cookies: false,
         };
         let runtime = tokio::runtime::Builder::new_multi_thread()
             .worker_threads(super::measure::cores())

@@ -100,7 +100,10 @@ async fn login(
     let body =
         json!({"user": {"id": user.id, "username": user.username, "role": user.role().as_str()}});
     Ok((
-        [(header::SET_COOKIE, session::set_cookie(&token))],
+        [(
+            header::SET_COOKIE,
+            session::set_cookie(&token, state.secure_cookies),
+        )],
         Json(body),
     )
         .into_response())
@@ -134,7 +137,10 @@ async fn logout(
     }
     Ok((
         StatusCode::NO_CONTENT,
-        [(header::SET_COOKIE, session::clear_cookie())],
+        [(
+            header::SET_COOKIE,
+            session::clear_cookie(state.secure_cookies),
+        )],
     )
         .into_response())
 }

@@ -3,7 +3,11 @@
 //! is closed as soon as it is accepted), a deadline for a connection's first request head
 //! (slowloris: one header line every few seconds never completes a request) and an idle
 //! timeout on every connection (the telemetry WebSocket pings its clients, so a live socket
-//! is never idle).
+//! is never idle). Under TLS ([`tls::TlsListener`]) the same caps and deadlines apply, the
+//! handshake counting against the first request's deadline.
+
+pub mod certificate;
+pub mod tls;
 
 use std::collections::HashMap;
 use std::future::Future;
@@ -84,21 +88,30 @@ impl GuardedListener {
     }
 }
 
-impl axum::serve::Listener for GuardedListener {
-    type Io = GuardedStream;
-    type Addr = SocketAddr;
-
-    async fn accept(&mut self) -> (Self::Io, Self::Addr) {
+impl GuardedListener {
+    /// The next connection within the caps, with its place under them.
+    async fn accept_admitted(&mut self) -> (TcpStream, Slot, SocketAddr) {
         loop {
             let (stream, address) = axum::serve::Listener::accept(&mut self.inner).await;
             match self.admit(address.ip()) {
-                Some(slot) => return (GuardedStream::new(stream, slot), address),
+                Some(slot) => return (stream, slot, address),
                 None => {
                     self.note_refusal(address.ip());
                     drop(stream);
                 }
             }
         }
+    }
+}
+
+impl axum::serve::Listener for GuardedListener {
+    type Io = GuardedStream<TcpStream>;
+    type Addr = SocketAddr;
+
+    async fn accept(&mut self) -> (Self::Io, Self::Addr) {
+        let (stream, slot, address) = self.accept_admitted().await;
+        let deadline = Instant::now() + HEADER_READ_TIMEOUT;
+        (GuardedStream::new(stream, slot, deadline), address)
     }
 
     fn local_addr(&self) -> io::Result<Self::Addr> {
@@ -108,7 +121,7 @@ impl axum::serve::Listener for GuardedListener {
 
 /// A connection's place under the caps, given back when the connection ends.
 #[derive(Debug)]
-struct Slot {
+pub struct Slot {
     counts: Arc<Mutex<Counts>>,
     address: IpAddr,
 }
@@ -126,11 +139,11 @@ impl Drop for Slot {
     }
 }
 
-/// An admitted connection: reads fail with `TimedOut` past the first request's deadline or
-/// after [`IDLE_TIMEOUT`] without a byte.
+/// An admitted connection (plain TCP, or TLS over it): reads fail with `TimedOut` past the
+/// first request's deadline or after [`IDLE_TIMEOUT`] without a byte.
 #[derive(Debug)]
-pub struct GuardedStream {
-    inner: TcpStream,
+pub struct GuardedStream<S> {
+    inner: S,
     _slot: Slot,
     /// The first request head is complete (`\r\n\r\n` seen).
     head_seen: bool,
@@ -140,9 +153,9 @@ pub struct GuardedStream {
     timer: Pin<Box<Sleep>>,
 }
 
-impl GuardedStream {
-    fn new(inner: TcpStream, slot: Slot) -> Self {
-        let head_deadline = Instant::now() + HEADER_READ_TIMEOUT;
+impl<S> GuardedStream<S> {
+    /// `head_deadline`: when the first request head must be complete (from accept).
+    fn new(inner: S, slot: Slot, head_deadline: Instant) -> Self {
         Self {
             inner,
             _slot: slot,
@@ -183,7 +196,7 @@ impl GuardedStream {
     }
 }
 
-impl AsyncRead for GuardedStream {
+impl<S: AsyncRead + Unpin> AsyncRead for GuardedStream<S> {
     fn poll_read(
         mut self: Pin<&mut Self>,
         cx: &mut Context<'_>,
@@ -214,7 +227,7 @@ impl AsyncRead for GuardedStream {
     }
 }
 
-impl AsyncWrite for GuardedStream {
+impl<S: AsyncWrite + Unpin> AsyncWrite for GuardedStream<S> {
     fn poll_write(
         mut self: Pin<&mut Self>,
         cx: &mut Context<'_>,
@@ -250,7 +263,7 @@ mod tests {
     use tokio::io::{AsyncReadExt, AsyncWriteExt};
 
     /// Reads until the stream fails; its error's kind.
-    async fn read_until_error(mut stream: GuardedStream) -> io::ErrorKind {
+    async fn read_until_error(mut stream: GuardedStream<TcpStream>) -> io::ErrorKind {
         let mut buf = [0u8; 64];
         loop {
             match stream.read(&mut buf).await {
