@@ -74,6 +74,8 @@ pub fn classify(method: &Method, path: &str, status: StatusCode) -> Option<&'sta
     let action = match segments.as_slice() {
         ["users", ..] => "user.admin",
         ["audit", ..] => "audit.read",
+        ["settings", ..] if get => "settings.read",
+        ["settings", ..] => "settings.admin",
         ["devices", _, "estop" | "reset"] if post => "device.command",
         ["sessions"] if post => "device.command",
         ["sessions", _, "close"] if post => "device.command",

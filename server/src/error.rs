@@ -66,6 +66,9 @@ pub enum ApiError {
     /// 409
     #[error("{0}")]
     Conflict(String),
+    /// 410: the resource existed and was removed (telemetry under the retention policy).
+    #[error("{0}")]
+    Gone(String),
     /// 422 with per-field errors.
     #[error("{} field(s) are invalid", .0.len())]
     Validation(Vec<FieldProblem>),
@@ -139,6 +142,7 @@ impl ApiError {
             Self::Forbidden { .. } | Self::CrossOrigin(_) => StatusCode::FORBIDDEN,
             Self::NotFound { .. } => StatusCode::NOT_FOUND,
             Self::Conflict(_) => StatusCode::CONFLICT,
+            Self::Gone(_) => StatusCode::GONE,
             Self::Validation(_) | Self::Unprocessable(_) => StatusCode::UNPROCESSABLE_ENTITY,
             Self::TooManyRequests { .. } => StatusCode::TOO_MANY_REQUESTS,
             Self::UriTooLong(_) => StatusCode::URI_TOO_LONG,
@@ -159,6 +163,7 @@ impl ApiError {
             Self::CrossOrigin(_) => "cross-origin",
             Self::NotFound { .. } => "not-found",
             Self::Conflict(_) => "conflict",
+            Self::Gone(_) => "gone",
             Self::Validation(_) => "validation",
             Self::Unprocessable(_) => "unprocessable",
             Self::TooManyRequests { .. } => "too-many-requests",

@@ -25,6 +25,7 @@ pub mod origin;
 pub mod patient_report;
 pub mod pool;
 pub mod realtime;
+pub mod retention;
 pub mod routes;
 pub mod startup;
 pub mod state;

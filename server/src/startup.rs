@@ -174,6 +174,10 @@ impl Application {
             ..
         } = self;
         let router = routes::router(state.clone());
+        let pruner = tokio::spawn(crate::retention::run(
+            state.pool.clone(),
+            state.shutdown.clone(),
+        ));
         let shutdown = async move {
             signal.await;
             let _ = shutdown_tx.send(true);
@@ -190,6 +194,7 @@ impl Application {
 
         let devices = state.devices.clone();
         tokio::task::spawn_blocking(move || devices.shutdown()).await?;
+        let _ = pruner.await;
         let pool = state.pool.clone();
         drop(state);
         // The writer ends once every pump (and with it every sender) has finished.

@@ -101,6 +101,9 @@ const TABLE: &[(&str, &str, Access, bool)] = {
         ("PATCH", "/users/{id}", Admin, true),
         ("POST", "/users/{id}/password", Admin, true),
         ("GET", "/audit", Admin, true),
+        ("GET", "/settings/retention", Admin, true),
+        ("PATCH", "/settings/retention", Admin, true),
+        ("POST", "/settings/retention/apply", Admin, true),
     ]
 };
 

@@ -19,6 +19,7 @@ mod patient_edit;
 mod patients;
 mod persistence;
 mod reports;
+mod retention;
 mod security;
 mod simulations;
 mod storage;

@@ -5,6 +5,7 @@
 pub mod audit;
 pub mod auth_sessions;
 pub mod patients;
+pub mod retention;
 pub mod safety_events;
 pub mod sessions;
 pub mod simulations;

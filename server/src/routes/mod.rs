@@ -14,6 +14,7 @@ pub mod openapi;
 mod patients;
 pub mod reports;
 mod sessions;
+mod settings;
 mod simulations;
 mod telemetry;
 mod users;
@@ -58,6 +59,7 @@ pub fn router(state: AppState) -> Router {
         .merge(simulations::router())
         .merge(characterization::router())
         .merge(users::router())
+        .merge(settings::router())
         .merge(openapi::router())
         .layer(axum::middleware::from_fn_with_state(
             state.clone(),

@@ -567,6 +567,21 @@ fn admin_paths() -> Vec<(&'static str, Value)> {
             with_params(json!({"post": password}), &["id"]),
         ),
         ("/audit", json!({"get": audit})),
+        (
+            "/settings/retention",
+            json!({"get": op(
+                "The retention policy: days the audit log keeps authenticated users' entries (default 2190) and anonymous ones (default 90), days full-rate telemetry is kept after its exercise ends (null: for ever, the default; exercises, metrics and safety events are never removed), days headless simulations are kept (default 90). Applied at start and hourly. Admins only.",
+                None, 200, r("RetentionPolicy"), &admin_errors),
+            "patch": op(
+                "Change any subset of the retention policy (audit_days 365-36500, anonymous_audit_days 1-audit_days, telemetry_days null or 30-36500, simulation_days 1-36500); 422 names each bad field and changes nothing. Admins only.",
+                Some(r("RetentionPatch")), 200, r("RetentionPolicy"), &[400, 401, 403, 415, 422])}),
+        ),
+        (
+            "/settings/retention/apply",
+            json!({"post": op(
+                "Apply the retention policy now; what it removed. Admins only.",
+                None, 200, r("RetentionApplied"), &admin_errors)}),
+        ),
     ]
 }
 
@@ -574,7 +589,31 @@ fn admin_schemas() -> Vec<(&'static str, Value)> {
     let s = json!({"type": "string"});
     let ns = json!({"type": ["string", "null"]});
     let role = json!({"enum": ["therapist", "clinician", "admin"]});
+    let days = |min: u32| json!({"type": "integer", "minimum": min, "maximum": 36500});
+    let count = json!({"type": "integer", "minimum": 0});
     vec![
+        (
+            "RetentionPolicy",
+            json!({"type": "object", "required": ["audit_days", "anonymous_audit_days", "telemetry_days", "simulation_days"],
+            "properties": {"audit_days": days(365), "anonymous_audit_days": days(1),
+            "telemetry_days": {"type": ["integer", "null"], "minimum": 30, "maximum": 36500},
+            "simulation_days": days(1)}}),
+        ),
+        (
+            "RetentionPatch",
+            json!({"type": "object", "additionalProperties": false,
+            "properties": {"audit_days": days(365), "anonymous_audit_days": days(1),
+            "telemetry_days": {"type": ["integer", "null"], "minimum": 30, "maximum": 36500},
+            "simulation_days": days(1)}}),
+        ),
+        (
+            "RetentionApplied",
+            json!({"type": "object", "required": ["policy", "removed"], "properties": {
+            "policy": r("RetentionPolicy"),
+            "removed": {"type": "object", "required": ["audit_entries", "anonymous_audit_entries", "exercises_telemetry_removed", "telemetry_chunks", "simulations", "expired_logins"],
+            "properties": {"audit_entries": count, "anonymous_audit_entries": count, "exercises_telemetry_removed": count,
+            "telemetry_chunks": count, "simulations": count, "expired_logins": count}}}}),
+        ),
         (
             "UserAccount",
             json!({"type": "object", "required": ["id", "username", "role", "disabled", "created_at"],
@@ -892,7 +931,8 @@ pub fn document() -> Value {
             "/sessions/{id}/exercises/{eid}/telemetry.csv": with_params(json!({"get": {
                 "summary": "Every recorded control-loop sample of the exercise",
                 "responses": {"200": {"description": "CSV: t_s, ref.<dof>, pos.<dof>, force.<name>, phase, rep", "content": {"text/csv": {"schema": {"type": "string"}}}},
-                               "401": problem_response(reason(401)), "404": problem_response("Unknown session, or no such exercise in it")}}}), &["id", "eid"]),
+                               "401": problem_response(reason(401)), "404": problem_response("Unknown session, or no such exercise in it"),
+                               "410": problem_response("The samples were removed under the retention policy (the exercise and its metrics remain)")}}}), &["id", "eid"]),
             "/simulations": {"post": op("Run an exercise headless against a simulated device, faster than real time (same control code as a session)",
                 Some(simulation_request()),
                 200, json!({"type": "object", "required": ["id", "metrics", "samples", "sim_time_s", "wall_time_s"], "properties": {

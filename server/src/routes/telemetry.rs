@@ -36,6 +36,17 @@ async fn telemetry_csv(
         .ok_or_else(|| ApiError::not_found("exercise", &exercise_id))?;
     let layout: ChannelLayout =
         serde_json::from_str(&exercise.channels).map_err(|e| ApiError::Internal(e.into()))?;
+    if let Some(at) = db::retention::telemetry_pruned_at(&state.pool, &exercise_id).await? {
+        let policy = crate::retention::current(&state.pool).await?;
+        return Err(ApiError::Gone(format!(
+            "this exercise's samples were removed on {} under the retention policy (telemetry \
+             kept {}); its parameters and metrics remain in the session",
+            &at[..10.min(at.len())],
+            policy
+                .telemetry_days
+                .map_or_else(|| "for ever now".to_owned(), |d| format!("{d} days")),
+        )));
+    }
     let chunks = db::telemetry::chunks(&state.pool, &exercise_id).await?;
     let body = csv::render(&layout, chunks.iter().map(|c| c.data.as_slice()))
         .map_err(|e| ApiError::Internal(e.into()))?;

@@ -1,0 +1,130 @@
+//! The retention policy's storage (`settings`) and the deletions it makes: each a bounded
+//! batch in its own short statement, so the telemetry writer never waits long behind it.
+
+use sqlx::SqlitePool;
+
+use crate::time_fmt::now_rfc3339;
+
+/// Rows deleted (or exercises pruned) per statement at most.
+pub const BATCH: i64 = 2000;
+
+const POLICY_KEY: &str = "retention";
+
+/// The stored policy (JSON), if an admin ever set one.
+pub async fn load_policy(pool: &SqlitePool) -> sqlx::Result<Option<String>> {
+    sqlx::query_scalar("SELECT value FROM settings WHERE key = ?")
+        .bind(POLICY_KEY)
+        .fetch_optional(pool)
+        .await
+}
+
+pub async fn store_policy(pool: &SqlitePool, json: &str, user_id: &str) -> sqlx::Result<()> {
+    sqlx::query(
+        "INSERT INTO settings (key, value, updated_at, updated_by) VALUES (?1, ?2, ?3, ?4) \
+         ON CONFLICT (key) DO UPDATE SET value = ?2, updated_at = ?3, updated_by = ?4",
+    )
+    .bind(POLICY_KEY)
+    .bind(json)
+    .bind(now_rfc3339())
+    .bind(user_id)
+    .execute(pool)
+    .await?;
+    Ok(())
+}
+
+/// Deletes up to [`BATCH`] audit entries older than `before` (RFC 3339): all of them, or
+/// only those of no authenticated user (`anonymous_only`).
+pub async fn delete_audit(
+    pool: &SqlitePool,
+    before: &str,
+    anonymous_only: bool,
+) -> sqlx::Result<u64> {
+    let done = sqlx::query(
+        "DELETE FROM audit_log WHERE id IN (SELECT id FROM audit_log \
+         WHERE at < ?1 AND (?2 = 0 OR user_id IS NULL) ORDER BY id LIMIT ?3)",
+    )
+    .bind(before)
+    .bind(anonymous_only)
+    .bind(BATCH)
+    .execute(pool)
+    .await?;
+    Ok(done.rows_affected())
+}
+
+/// Removes the telemetry of up to [`BATCH`] / 10 exercises that ended before `before` and
+/// still have it, marking each as pruned; returns (exercises, chunks).
+pub async fn prune_telemetry(pool: &SqlitePool, before: &str) -> sqlx::Result<(u64, u64)> {
+    let mut tx = pool.begin().await?;
+    let ids: Vec<String> = sqlx::query_scalar(
+        "SELECT id FROM exercises WHERE ended_at IS NOT NULL AND ended_at < ?1 \
+         AND telemetry_pruned_at IS NULL ORDER BY ended_at LIMIT ?2",
+    )
+    .bind(before)
+    .bind(BATCH / 10)
+    .fetch_all(&mut *tx)
+    .await?;
+    let now = now_rfc3339();
+    let mut chunks = 0;
+    for id in &ids {
+        chunks += sqlx::query("DELETE FROM telemetry_chunks WHERE exercise_id = ?")
+            .bind(id)
+            .execute(&mut *tx)
+            .await?
+            .rows_affected();
+        sqlx::query("UPDATE exercises SET telemetry_pruned_at = ? WHERE id = ?")
+            .bind(&now)
+            .bind(id)
+            .execute(&mut *tx)
+            .await?;
+    }
+    tx.commit().await?;
+    Ok((ids.len() as u64, chunks))
+}
+
+/// Deletes up to [`BATCH`] / 10 headless simulations created before `before`, with their
+/// samples.
+pub async fn delete_simulations(pool: &SqlitePool, before: &str) -> sqlx::Result<u64> {
+    let mut tx = pool.begin().await?;
+    let ids: Vec<String> = sqlx::query_scalar(
+        "SELECT id FROM simulations WHERE created_at < ?1 ORDER BY created_at LIMIT ?2",
+    )
+    .bind(before)
+    .bind(BATCH / 10)
+    .fetch_all(&mut *tx)
+    .await?;
+    for id in &ids {
+        sqlx::query("DELETE FROM simulation_chunks WHERE simulation_id = ?")
+            .bind(id)
+            .execute(&mut *tx)
+            .await?;
+        sqlx::query("DELETE FROM simulations WHERE id = ?")
+            .bind(id)
+            .execute(&mut *tx)
+            .await?;
+    }
+    tx.commit().await?;
+    Ok(ids.len() as u64)
+}
+
+/// Deletes login sessions that expired before `now` (they can never be used again).
+pub async fn delete_expired_logins(pool: &SqlitePool, now: &str) -> sqlx::Result<u64> {
+    let done = sqlx::query("DELETE FROM auth_sessions WHERE expires_at < ?")
+        .bind(now)
+        .execute(pool)
+        .await?;
+    Ok(done.rows_affected())
+}
+
+/// When the exercise's telemetry was removed under the policy, if it was.
+pub async fn telemetry_pruned_at(
+    pool: &SqlitePool,
+    exercise_id: &str,
+) -> sqlx::Result<Option<String>> {
+    sqlx::query_scalar::<_, Option<String>>(
+        "SELECT telemetry_pruned_at FROM exercises WHERE id = ?",
+    )
+    .bind(exercise_id)
+    .fetch_optional(pool)
+    .await
+    .map(Option::flatten)
+}

@@ -1,0 +1,286 @@
+//! The retention policy (issue 21): how long the audit log, full-rate telemetry and headless
+//! simulations are kept, an admin setting (`/api/v1/settings/retention`), applied at start
+//! and every hour in bounded batches.
+//!
+//! What is never removed: patients, sessions, exercises with their parameters, metrics and
+//! safety events — the clinical record of what was done and measured. What is removed is
+//! bulk: the 1 kHz samples under an exercise (once its days are up; off by default, since the
+//! samples are what research and a disputed session go back to), audit entries past their
+//! days, scratch simulations, expired logins.
+
+use std::time::Duration;
+
+use serde::{Deserialize, Serialize};
+use serde_json::{Map, Value};
+use sqlx::SqlitePool;
+use time::OffsetDateTime;
+
+use crate::db;
+use crate::json::Fields;
+use crate::time_fmt::format_rfc3339;
+
+/// How often the policy is applied while the server runs.
+pub const PRUNE_INTERVAL: Duration = Duration::from_secs(3600);
+/// A pause between batches, so a large first prune does not hold the database for long.
+const BATCH_PAUSE: Duration = Duration::from_millis(20);
+
+/// How long each kind of record is kept, in days.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RetentionPolicy {
+    /// Audit entries of authenticated users: 6 years by default (HIPAA's six years for
+    /// security records, 45 CFR 164.316(b)(2); EU member states ask for similar or longer).
+    pub audit_days: u32,
+    /// Audit entries of no authenticated user (failed logins, anonymous refusals): what a
+    /// scripted client can add at will, so kept shorter; at most `audit_days`.
+    pub anonymous_audit_days: u32,
+    /// Full-rate telemetry of exercises that ended this long ago; `None`: kept for ever.
+    pub telemetry_days: Option<u32>,
+    /// Headless simulations (their request, metrics and samples).
+    pub simulation_days: u32,
+}
+
+impl Default for RetentionPolicy {
+    fn default() -> Self {
+        Self {
+            audit_days: 6 * 365,
+            anonymous_audit_days: 90,
+            telemetry_days: None,
+            simulation_days: 90,
+        }
+    }
+}
+
+/// The longest any period may be (100 years).
+const MAX_DAYS: u32 = 36_500;
+/// Authenticated audit entries are kept at least a year: less would defeat the audit.
+const MIN_AUDIT_DAYS: u32 = 365;
+/// Telemetry is kept at least 30 days: a session is reviewed within weeks.
+const MIN_TELEMETRY_DAYS: u32 = 30;
+
+impl RetentionPolicy {
+    /// The policy with `patch` applied (any subset of the fields; `telemetry_days: null`
+    /// keeps telemetry for ever); 422 naming each bad field.
+    pub fn patched(self, patch: &Map<String, Value>) -> Result<Self, crate::error::ApiError> {
+        let mut f = Fields::new(patch);
+        for key in patch.keys() {
+            if !matches!(
+                key.as_str(),
+                "audit_days" | "anonymous_audit_days" | "telemetry_days" | "simulation_days"
+            ) {
+                f.problem(key, "is not a retention setting");
+            }
+        }
+        let mut next = self;
+        let days = |f: &mut Fields<'_>, key: &str, min: u32| -> Option<u32> {
+            let x = f.optional_f64(key)?;
+            if x.fract() != 0.0 || x < f64::from(min) || x > f64::from(MAX_DAYS) {
+                f.problem(
+                    key,
+                    format!("must be a whole number of days from {min} to {MAX_DAYS}"),
+                );
+                return None;
+            }
+            Some(x as u32)
+        };
+        if let Some(d) = days(&mut f, "audit_days", MIN_AUDIT_DAYS) {
+            next.audit_days = d;
+        }
+        if let Some(d) = days(&mut f, "anonymous_audit_days", 1) {
+            next.anonymous_audit_days = d;
+        }
+        if let Some(d) = days(&mut f, "simulation_days", 1) {
+            next.simulation_days = d;
+        }
+        match patch.get("telemetry_days") {
+            Some(Value::Null) => next.telemetry_days = None,
+            Some(_) => {
+                if let Some(d) = days(&mut f, "telemetry_days", MIN_TELEMETRY_DAYS) {
+                    next.telemetry_days = Some(d);
+                }
+            }
+            None => {}
+        }
+        if next.anonymous_audit_days > next.audit_days {
+            f.problem(
+                "anonymous_audit_days",
+                format!("must not exceed audit_days ({} days)", next.audit_days),
+            );
+        }
+        f.finish(Some(next))
+    }
+}
+
+/// The policy in force: the stored one, or the default.
+pub async fn current(pool: &SqlitePool) -> sqlx::Result<RetentionPolicy> {
+    Ok(db::retention::load_policy(pool)
+        .await?
+        .and_then(|json| serde_json::from_str(&json).ok())
+        .unwrap_or_default())
+}
+
+pub async fn store(pool: &SqlitePool, policy: &RetentionPolicy, user_id: &str) -> sqlx::Result<()> {
+    let json = serde_json::to_string(policy).unwrap_or_default();
+    db::retention::store_policy(pool, &json, user_id).await
+}
+
+/// What one application of the policy removed.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct Pruned {
+    pub audit_entries: u64,
+    pub anonymous_audit_entries: u64,
+    pub exercises_telemetry_removed: u64,
+    pub telemetry_chunks: u64,
+    pub simulations: u64,
+    pub expired_logins: u64,
+}
+
+impl Pruned {
+    pub fn is_empty(&self) -> bool {
+        *self == Self::default()
+    }
+}
+
+fn days_before(now: OffsetDateTime, days: u32) -> String {
+    format_rfc3339(now - time::Duration::days(i64::from(days)))
+}
+
+/// Applies `policy` as of `now`, batch by batch until nothing is left to remove.
+pub async fn apply(
+    pool: &SqlitePool,
+    policy: &RetentionPolicy,
+    now: OffsetDateTime,
+) -> sqlx::Result<Pruned> {
+    let mut out = Pruned::default();
+    let audit_before = days_before(now, policy.audit_days);
+    let anonymous_before = days_before(now, policy.anonymous_audit_days);
+    loop {
+        let n = db::retention::delete_audit(pool, &audit_before, false).await?;
+        out.audit_entries += n;
+        if n < db::retention::BATCH as u64 {
+            break;
+        }
+        tokio::time::sleep(BATCH_PAUSE).await;
+    }
+    loop {
+        let n = db::retention::delete_audit(pool, &anonymous_before, true).await?;
+        out.anonymous_audit_entries += n;
+        if n < db::retention::BATCH as u64 {
+            break;
+        }
+        tokio::time::sleep(BATCH_PAUSE).await;
+    }
+    if let Some(days) = policy.telemetry_days {
+        let before = days_before(now, days);
+        loop {
+            let (exercises, chunks) = db::retention::prune_telemetry(pool, &before).await?;
+            out.exercises_telemetry_removed += exercises;
+            out.telemetry_chunks += chunks;
+            if exercises == 0 {
+                break;
+            }
+            tokio::time::sleep(BATCH_PAUSE).await;
+        }
+    }
+    let simulations_before = days_before(now, policy.simulation_days);
+    loop {
+        let n = db::retention::delete_simulations(pool, &simulations_before).await?;
+        out.simulations += n;
+        if n == 0 {
+            break;
+        }
+        tokio::time::sleep(BATCH_PAUSE).await;
+    }
+    out.expired_logins = db::retention::delete_expired_logins(pool, &format_rfc3339(now)).await?;
+    Ok(out)
+}
+
+/// Applies the policy in force now and notes what it removed in the audit log (by no user:
+/// the server itself) and the server log.
+pub async fn apply_current(pool: &SqlitePool) -> sqlx::Result<(RetentionPolicy, Pruned)> {
+    let policy = current(pool).await?;
+    let pruned = apply(pool, &policy, OffsetDateTime::now_utc()).await?;
+    if !pruned.is_empty() {
+        tracing::info!(?pruned, "retention policy applied");
+        let entry = db::audit::NewEntry {
+            action: "retention.applied",
+            method: "-".into(),
+            target: "retention".into(),
+            status: 200,
+            detail: serde_json::to_string(&pruned).ok(),
+            ..Default::default()
+        };
+        db::audit::insert(pool, &entry).await?;
+    }
+    Ok((policy, pruned))
+}
+
+/// Applies the policy at start and every [`PRUNE_INTERVAL`] until `shutdown` turns true.
+pub async fn run(pool: SqlitePool, mut shutdown: tokio::sync::watch::Receiver<bool>) {
+    let mut tick = tokio::time::interval(PRUNE_INTERVAL);
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    loop {
+        tokio::select! {
+            _ = tick.tick() => {
+                if let Err(e) = apply_current(&pool).await {
+                    // A full disk or a busy database: the next hour tries again.
+                    tracing::warn!(error = %e, "applying the retention policy failed");
+                }
+            }
+            _ = shutdown.changed() => return,
+        }
+        if *shutdown.borrow() {
+            return;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    fn patch(v: Value) -> Result<RetentionPolicy, Vec<String>> {
+        let Value::Object(map) = v else { panic!() };
+        RetentionPolicy::default()
+            .patched(&map)
+            .map_err(|e| match e {
+                crate::error::ApiError::Validation(p) => p.into_iter().map(|p| p.field).collect(),
+                other => panic!("{other:?}"),
+            })
+    }
+
+    #[test]
+    fn a_patch_changes_only_what_it_names() {
+        let p = patch(json!({"telemetry_days": 400})).unwrap();
+        assert_eq!(p.telemetry_days, Some(400));
+        assert_eq!(p.audit_days, RetentionPolicy::default().audit_days);
+        let p = patch(json!({"telemetry_days": null, "anonymous_audit_days": 7})).unwrap();
+        assert_eq!((p.telemetry_days, p.anonymous_audit_days), (None, 7));
+        assert_eq!(patch(json!({})).unwrap(), RetentionPolicy::default());
+    }
+
+    #[test]
+    fn bad_periods_are_named_and_change_nothing() {
+        assert_eq!(
+            patch(json!({"audit_days": 30})).unwrap_err(),
+            ["audit_days"]
+        );
+        assert_eq!(
+            patch(json!({"telemetry_days": 2.5})).unwrap_err(),
+            ["telemetry_days"]
+        );
+        assert_eq!(
+            patch(json!({"telemetry_days": 10})).unwrap_err(),
+            ["telemetry_days"]
+        );
+        assert_eq!(
+            patch(json!({"simulation_days": "x"})).unwrap_err(),
+            ["simulation_days"]
+        );
+        assert_eq!(patch(json!({"keep": 1})).unwrap_err(), ["keep"]);
+        assert_eq!(
+            patch(json!({"audit_days": 400, "anonymous_audit_days": 500})).unwrap_err(),
+            ["anonymous_audit_days"]
+        );
+    }
+}
