@@ -27,6 +27,7 @@ pub mod pool;
 pub mod realtime;
 pub mod retention;
 pub mod routes;
+pub mod safety_settings;
 pub mod startup;
 pub mod state;
 pub mod telemetry;

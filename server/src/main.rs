@@ -72,11 +72,12 @@ enum Cmd {
     /// --json). Scenarios: `devices` (N devices at
     /// 1 kHz, WebSocket clients, recording), `fanout` (M WebSocket clients on one device),
     /// `recording` (SQLite telemetry throughput and size), `api` (concurrent REST reads),
-    /// `simulate` (headless speed-up), or `all`. Defaults reproduce BENCHMARKS.md's targets
+    /// `simulate` (headless speed-up), `attacks` (issue 21's red team: slow connections, a
+    /// login flood, a simulation flood, a full disk), or `all`. Defaults reproduce BENCHMARKS.md's targets
     /// (`devices`: 10 minutes); --quick runs each in seconds (the CI smoke test).
     Bench {
         #[arg(value_name = "SCENARIO|all", default_value = "all",
-              value_parser = ["devices", "fanout", "fan-out", "recording", "api", "simulate", "all"])]
+              value_parser = ["devices", "fanout", "fan-out", "recording", "api", "simulate", "attacks", "all"])]
         scenario: String,
         /// Simulated devices (`devices`: 16, `recording`: 16).
         #[arg(long)]

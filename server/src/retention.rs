@@ -110,9 +110,12 @@ impl RetentionPolicy {
     }
 }
 
+/// Its key in `settings`.
+const SETTING_KEY: &str = "retention";
+
 /// The policy in force: the stored one, or the default.
 pub async fn current(pool: &SqlitePool) -> sqlx::Result<RetentionPolicy> {
-    Ok(db::retention::load_policy(pool)
+    Ok(db::settings::load(pool, SETTING_KEY)
         .await?
         .and_then(|json| serde_json::from_str(&json).ok())
         .unwrap_or_default())
@@ -120,7 +123,7 @@ pub async fn current(pool: &SqlitePool) -> sqlx::Result<RetentionPolicy> {
 
 pub async fn store(pool: &SqlitePool, policy: &RetentionPolicy, user_id: &str) -> sqlx::Result<()> {
     let json = serde_json::to_string(policy).unwrap_or_default();
-    db::retention::store_policy(pool, &json, user_id).await
+    db::settings::store(pool, SETTING_KEY, &json, user_id).await
 }
 
 /// What one application of the policy removed.

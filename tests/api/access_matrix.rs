@@ -104,6 +104,8 @@ const TABLE: &[(&str, &str, Access, bool)] = {
         ("GET", "/settings/retention", Admin, true),
         ("PATCH", "/settings/retention", Admin, true),
         ("POST", "/settings/retention/apply", Admin, true),
+        ("GET", "/settings/safety", Admin, true),
+        ("PATCH", "/settings/safety", Admin, true),
     ]
 };
 

@@ -77,6 +77,22 @@ async fn every_bench_scenario_runs_in_seconds_and_reports_plausible_figures() {
         assert!(number(model, "speedup") > 1.0, "{model:#}");
     }
 
+    let attacks = m("attacks");
+    // The E-STOP was answered (a latency, not a failure) under each attack, the login flood
+    // was measured, the full disk stopped the exercise with its reason.
+    assert!(number(attacks, "slow_connections.estop_ms_max") > 0.0);
+    assert!(
+        number(attacks, "login_flood.rss_mb_peak") >= number(attacks, "login_flood.rss_mb_before")
+    );
+    assert!(number(attacks, "full_disk.estop_ms_max") > 0.0);
+    assert_eq!(
+        attacks["full_disk"]["stop_kind"], "recording_failed",
+        "{attacks:#}"
+    );
+    let login = number(attacks, "full_disk.login_status");
+    assert!(login == 200.0 || login == 503.0, "{attacks:#}");
+    assert!(number(attacks, "simulation_flood.loops.ticks") > 0.0);
+
     let table = report.table();
     for name in expected {
         assert!(table.contains(&format!("== {name} ")), "{table}");

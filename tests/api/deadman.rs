@@ -237,3 +237,64 @@ async fn a_client_that_never_beats_is_not_stopped_by_the_deadman() {
     tokio::time::sleep(Duration::from_millis(1500)).await;
     assert_eq!(therapist.device(&device).await["state"], "running");
 }
+
+#[tokio::test]
+async fn a_clinic_that_requires_the_live_connection_starts_no_exercise_without_it() {
+    let app = crate::helpers::spawn_app().await;
+    let admin = app.logged_in(Role::Admin).await;
+    let r = admin
+        .send(
+            reqwest::Method::PATCH,
+            "/api/v1/settings/safety",
+            Some(&json!({"require_live_connection": "yes"})),
+            &[],
+        )
+        .await;
+    let v = crate::helpers::problem(r, reqwest::StatusCode::UNPROCESSABLE_ENTITY).await;
+    assert_eq!(
+        crate::helpers::problem_fields(&v),
+        ["require_live_connection"]
+    );
+    let r = admin
+        .send(
+            reqwest::Method::PATCH,
+            "/api/v1/settings/safety",
+            Some(&json!({"require_live_connection": true})),
+            &[],
+        )
+        .await;
+    assert_eq!(body(r).await["require_live_connection"], true);
+
+    let therapist = app.therapist().await;
+    let (session, device) = therapist.new_session().await;
+    // REST alone: refused, saying what to do.
+    let r = therapist
+        .start_exercise(&session, &circle(0.02, 20.0))
+        .await;
+    let v = crate::helpers::problem(r, reqwest::StatusCode::CONFLICT).await;
+    assert!(v["detail"].as_str().unwrap().contains("live view"), "{v}");
+    assert_eq!(therapist.device(&device).await["state"], "idle");
+    // Another login's beats do not count for this one.
+    let other = app.therapist().await;
+    let mut their_ws = other.telemetry_ws(&device, 50).await;
+    beat_for(&mut their_ws, Duration::from_millis(300)).await;
+    let r = therapist
+        .start_exercise(&session, &circle(0.02, 20.0))
+        .await;
+    assert_eq!(r.status(), 409);
+
+    // With the dashboard connected and beating: started, and the deadman armed from the
+    // first tick — silence stops it.
+    let mut ws = therapist.telemetry_ws(&device, 50).await;
+    beat_for(&mut ws, Duration::from_millis(300)).await;
+    let r = therapist
+        .start_exercise(&session, &circle(0.02, 20.0))
+        .await;
+    assert_eq!(r.status(), 201);
+    let silent_at = Instant::now();
+    let mut seen = Vec::new();
+    while deadman_event(&seen).is_none() && silent_at.elapsed() < Duration::from_secs(3) {
+        seen.extend(ws.drain_for(Duration::from_millis(20)).await);
+    }
+    assert!(deadman_event(&seen).is_some(), "no deadman event: {seen:?}");
+}

@@ -14,27 +14,14 @@ use serde_json::{Value, json};
 
 use crate::helpers::{PASSWORD, TestApp, body, spawn_app};
 
-/// Sets `max_page_count` on every connection of the server's pool (8, `db::connect`).
 async fn set_page_quota(app: &TestApp, pages: i64) {
-    let mut held = Vec::new();
-    for _ in 0..8 {
-        let mut c = app.pool.acquire().await.expect("a connection");
-        // `pages` is an integer this test computed: nothing to inject.
-        let sql = sqlx::AssertSqlSafe(format!("PRAGMA max_page_count = {pages}"));
-        let _: (i64,) = sqlx::query_as(sql)
-            .fetch_one(&mut *c)
-            .await
-            .expect("the pragma");
-        held.push(c);
-    }
+    exoarm_server::db::set_page_quota(&app.pool, pages)
+        .await
+        .expect("the pragma on every connection");
 }
 
 async fn page_count(app: &TestApp) -> i64 {
-    let (n,): (i64,) = sqlx::query_as("PRAGMA page_count")
-        .fetch_one(&app.pool)
-        .await
-        .unwrap();
-    n
+    exoarm_server::db::page_count(&app.pool).await.unwrap()
 }
 
 async fn health(app: &TestApp) -> Value {

@@ -24,7 +24,8 @@ use crate::{Application, db};
 
 /// The bench user's password (the account lives in a throw-away database, or is one more
 /// therapist in `--database`).
-const PASSWORD: &str = "exoarm bench password, not a secret";
+/// The bench user's password.
+pub const PASSWORD: &str = "exoarm bench password, not a secret";
 /// How long a start refused with 409 (the arm not yet at its home pose after boot or after
 /// the previous exercise) is retried.
 const START_RETRY_FOR: Duration = Duration::from_secs(30);
@@ -63,6 +64,8 @@ pub struct Api {
     pub http: reqwest::Client,
     pub base: String,
     pub cookie: String,
+    /// The bench user it is logged in as ([`PASSWORD`]).
+    pub username: String,
 }
 
 impl Api {
@@ -276,6 +279,7 @@ impl BenchServer {
                 http: reqwest::Client::new(),
                 base,
                 cookie: String::new(),
+                username: String::new(),
             },
             pool: ready.pool,
             devices: ready.devices,
@@ -342,6 +346,7 @@ impl BenchServer {
             .context("login: no session cookie")?
             .to_owned();
         self.api.cookie = cookie;
+        self.api.username = username;
         Ok(())
     }
 

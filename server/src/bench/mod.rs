@@ -11,13 +11,15 @@
 //! Scenarios ([`Scenario`]): `devices` (N devices at 1 kHz, WebSocket watchers, everything
 //! recorded), `fanout` (M WebSocket clients on one device), `recording` (live recording of N
 //! devices, then synthetic chunks replayed through the same writer at a higher rate), `api`
-//! (concurrent REST reads), `simulate` (headless simulation speed-up).
+//! (concurrent REST reads), `simulate` (headless simulation speed-up), `attacks` (issue 21's
+//! red-team scenarios: slow connections, a login flood, a simulation flood, a full disk).
 //!
 //! The load generator (HTTP and WebSocket clients) runs in the same process, on the caller's
 //! runtime, and shares the machine's cores with the server: its cost is reported beside the
 //! server's (`cpu`), never hidden in it.
 
 mod api;
+mod attacks;
 mod devices;
 mod fanout;
 mod harness;
@@ -43,15 +45,17 @@ pub enum Scenario {
     Recording,
     Api,
     Simulate,
+    Attacks,
 }
 
 impl Scenario {
-    pub const ALL: [Scenario; 5] = [
+    pub const ALL: [Scenario; 6] = [
         Scenario::Devices,
         Scenario::Fanout,
         Scenario::Recording,
         Scenario::Api,
         Scenario::Simulate,
+        Scenario::Attacks,
     ];
 
     pub fn as_str(self) -> &'static str {
@@ -61,6 +65,7 @@ impl Scenario {
             Scenario::Recording => "recording",
             Scenario::Api => "api",
             Scenario::Simulate => "simulate",
+            Scenario::Attacks => "attacks",
         }
     }
 
@@ -258,6 +263,7 @@ pub async fn run(options: Options) -> anyhow::Result<Report> {
             Scenario::Recording => recording::run(&options).await,
             Scenario::Api => api::run(&options).await,
             Scenario::Simulate => simulate::run(&options).await,
+            Scenario::Attacks => attacks::run(&options).await,
         }
         .map_err(|e| e.context(format!("bench scenario `{}`", scenario.as_str())))?;
         report.wall_s = started.elapsed().as_secs_f64();

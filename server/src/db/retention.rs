@@ -1,4 +1,4 @@
-//! The retention policy's storage (`settings`) and the deletions it makes: each a bounded
+//! The deletions the retention policy makes: each a bounded
 //! batch in its own short statement, so the telemetry writer never waits long behind it.
 
 use sqlx::SqlitePool;
@@ -7,30 +7,6 @@ use crate::time_fmt::now_rfc3339;
 
 /// Rows deleted (or exercises pruned) per statement at most.
 pub const BATCH: i64 = 2000;
-
-const POLICY_KEY: &str = "retention";
-
-/// The stored policy (JSON), if an admin ever set one.
-pub async fn load_policy(pool: &SqlitePool) -> sqlx::Result<Option<String>> {
-    sqlx::query_scalar("SELECT value FROM settings WHERE key = ?")
-        .bind(POLICY_KEY)
-        .fetch_optional(pool)
-        .await
-}
-
-pub async fn store_policy(pool: &SqlitePool, json: &str, user_id: &str) -> sqlx::Result<()> {
-    sqlx::query(
-        "INSERT INTO settings (key, value, updated_at, updated_by) VALUES (?1, ?2, ?3, ?4) \
-         ON CONFLICT (key) DO UPDATE SET value = ?2, updated_at = ?3, updated_by = ?4",
-    )
-    .bind(POLICY_KEY)
-    .bind(json)
-    .bind(now_rfc3339())
-    .bind(user_id)
-    .execute(pool)
-    .await?;
-    Ok(())
-}
 
 /// Deletes up to [`BATCH`] audit entries older than `before` (RFC 3339): all of them, or
 /// only those of no authenticated user (`anonymous_only`).

@@ -276,12 +276,18 @@ impl DeviceHandle {
     /// has the telemetry open), the deadman is armed from the first tick rather than from
     /// its next heartbeat.
     pub fn arm_deadman_for(&self, login: &str) {
-        let beating = self.heartbeats.lock().unwrap().get(login).is_some_and(|t| {
-            t.elapsed().as_secs_f64() < exoarm_control::runtime::DEADMAN_TIMEOUT_S
-        });
-        if beating {
+        if self.is_beating(login) {
             self.fire(Command::Heartbeat);
         }
+    }
+
+    /// Whether `login`'s telemetry WebSocket sent a heartbeat within the deadman's timeout.
+    pub fn is_beating(&self, login: &str) -> bool {
+        self.heartbeats
+            .lock()
+            .unwrap()
+            .get(login)
+            .is_some_and(|t| t.elapsed().as_secs_f64() < exoarm_control::runtime::DEADMAN_TIMEOUT_S)
     }
 
     /// Asks the loop to bring the device to rest and stop; returns once the thread ended.

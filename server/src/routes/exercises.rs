@@ -81,6 +81,17 @@ async fn start(
         )));
     }
     let device = device_of(&state, &session.device_id)?;
+    if crate::safety_settings::current(&state.pool)
+        .await?
+        .require_live_connection
+        && !device.is_beating(&user.login)
+    {
+        return Err(ApiError::Conflict(
+            "this clinic requires the therapist's live connection for every exercise: open the \
+             device's live view on your tablet (it keeps the deadman armed), then start again"
+                .into(),
+        ));
+    }
 
     let empty = Map::new();
     let mut f = Fields::new(&body);

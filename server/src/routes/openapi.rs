@@ -577,6 +577,15 @@ fn admin_paths() -> Vec<(&'static str, Value)> {
                 Some(r("RetentionPatch")), 200, r("RetentionPolicy"), &[400, 401, 403, 415, 422])}),
         ),
         (
+            "/settings/safety",
+            json!({"get": op(
+                "Safety settings: require_live_connection (default false) — when true an exercise starts only for a therapist whose login's telemetry WebSocket sent a heartbeat within the deadman's timeout (else 409), so the deadman is armed from the first tick. Admins only.",
+                None, 200, r("SafetySettings"), &admin_errors),
+            "patch": op(
+                "Change the safety settings; 422 names each bad field and changes nothing. Admins only.",
+                Some(r("SafetySettings")), 200, r("SafetySettings"), &[400, 401, 403, 415, 422])}),
+        ),
+        (
             "/settings/retention/apply",
             json!({"post": op(
                 "Apply the retention policy now; what it removed. Admins only.",
@@ -598,6 +607,11 @@ fn admin_schemas() -> Vec<(&'static str, Value)> {
             "properties": {"audit_days": days(365), "anonymous_audit_days": days(1),
             "telemetry_days": {"type": ["integer", "null"], "minimum": 30, "maximum": 36500},
             "simulation_days": days(1)}}),
+        ),
+        (
+            "SafetySettings",
+            json!({"type": "object", "additionalProperties": false,
+            "properties": {"require_live_connection": {"type": "boolean"}}}),
         ),
         (
             "RetentionPatch",

@@ -1,4 +1,5 @@
-//! Server settings an admin changes at run time: the retention policy (issue 21).
+//! Server settings an admin changes at run time: the retention policy and the safety
+//! settings (issue 21).
 
 use axum::extract::State;
 use axum::routing::{get, post};
@@ -9,12 +10,14 @@ use crate::auth::CurrentUser;
 use crate::error::{ApiError, ApiResult};
 use crate::json::JsonObject;
 use crate::retention::{self, Pruned, RetentionPolicy};
+use crate::safety_settings::{self, SafetySettings};
 use crate::state::AppState;
 
 pub fn router() -> Router<AppState> {
     Router::new()
         .route("/settings/retention", get(show).patch(change))
         .route("/settings/retention/apply", post(apply_now))
+        .route("/settings/safety", get(show_safety).patch(change_safety))
 }
 
 async fn show(
@@ -51,4 +54,25 @@ async fn apply_now(user: CurrentUser, State(state): State<AppState>) -> ApiResul
         .await
         .map_err(ApiError::from)?;
     Ok(Json(Applied { policy, removed }))
+}
+
+async fn show_safety(
+    user: CurrentUser,
+    State(state): State<AppState>,
+) -> ApiResult<Json<SafetySettings>> {
+    user.require_admin("read the safety settings")?;
+    Ok(Json(safety_settings::current(&state.pool).await?))
+}
+
+async fn change_safety(
+    user: CurrentUser,
+    State(state): State<AppState>,
+    JsonObject(patch): JsonObject,
+) -> ApiResult<Json<SafetySettings>> {
+    user.require_admin("change the safety settings")?;
+    let next = safety_settings::current(&state.pool)
+        .await?
+        .patched(&patch)?;
+    safety_settings::store(&state.pool, &next, &user.id).await?;
+    Ok(Json(next))
 }
