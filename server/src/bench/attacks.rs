@@ -188,9 +188,11 @@ async fn measure(
                 disk.health_writable
             ),
         )
+        // A login needs a row of `auth_sessions`: it succeeds while the last free pages hold
+        // one and is refused with 503 after; never a 500.
         .target(
-            "max < 100 ms, login 503",
-            disk.estop_ms.1 < 100.0 && disk.login_status == 503,
+            "max < 100 ms, login 200 or 503",
+            disk.estop_ms.1 < 100.0 && matches!(disk.login_status, 200 | 503),
         ),
     );
     rows.push(
