@@ -666,3 +666,90 @@ async fn assist_as_needed_support_falls_as_the_demo_patient_recovers() {
     let trend = &progress["assistance"]["trends"][0]["trend"];
     assert!(trend["slope_per_week"].as_f64().unwrap() < -0.05, "{trend}");
 }
+
+/// Runs a poppler tool (`pdftotext`, `pdffonts`) on `pdf`; `None` where poppler is not
+/// installed (CI installs it: `.ci/run`).
+fn poppler(tool: &str, args: &[&str], pdf: &[u8]) -> Option<String> {
+    if std::process::Command::new(tool).arg("-v").output().is_err() {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "{tool} (poppler-utils) is required in CI: .ci/run installs it"
+        );
+        eprintln!("{tool} not installed: skipped");
+        return None;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("report.pdf");
+    std::fs::write(&file, pdf).unwrap();
+    let out = std::process::Command::new(tool)
+        .args(args)
+        .arg(&file)
+        .output()
+        .expect("the poppler tool runs");
+    assert!(
+        out.status.success() && out.stderr.is_empty(),
+        "{tool}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    Some(String::from_utf8(out.stdout).expect("UTF-8 output"))
+}
+
+/// Names in any script print (the red-team finding: Cyrillic, Arabic and CJK names came out as
+/// `????`, Ł as L): the PDF embeds subset Unicode fonts, and its text, as `pdftotext` reads it
+/// back through the ToUnicode maps, has each name as it was entered.
+#[tokio::test]
+async fn a_name_in_any_script_comes_back_out_of_the_pdf() {
+    let app = spawn_app_with("assiston_arm=0,overconstrained_5dof=0").await;
+    let therapist = app.therapist().await;
+    for name in [
+        "Łucja Wiśniewska",
+        "Анна Петрова",
+        "Ελένη Παπαδοπούλου",
+        "محمد عبد الله",
+        "שרה לוי",
+        "李小龍",
+        "김민준",
+        "山田 はなこ",
+    ] {
+        let r = therapist
+            .create_patient(&json!({"display_name": name, "affected_side": "left"}))
+            .await;
+        assert_eq!(r.status(), StatusCode::CREATED);
+        let patient = body(r).await["id"].as_str().unwrap().to_owned();
+        let r = therapist.report(&patient, "format=pdf").await;
+        assert_eq!(r.status(), StatusCode::OK);
+        let pdf = r.bytes().await.unwrap();
+
+        let Some(text) = poppler("pdftotext", &["-enc", "UTF-8", "-"], &pdf) else {
+            return;
+        };
+        assert!(!text.contains('?'), "{name}: a ? in {text}");
+        assert!(
+            !text.contains('\u{FFFD}'),
+            "{name}: a replacement in {text}"
+        );
+        // The facts line ("Patient <name>") and the footer have it.
+        let lines: Vec<&str> = text.lines().filter(|l| l.contains(name)).collect();
+        assert!(lines.len() >= 2, "{name} not found twice in:\n{text}");
+
+        let Some(fonts) = poppler("pdffonts", &[], &pdf) else {
+            return;
+        };
+        // name  type  encoding  emb sub uni  object ID: every font embedded, subset, mapped.
+        let rows: Vec<&str> = fonts.lines().skip(2).collect();
+        assert!(!rows.is_empty(), "{fonts}");
+        for row in &rows {
+            let cols: Vec<&str> = row.split_whitespace().collect();
+            assert!(cols.len() >= 8, "{row}");
+            let flags = &cols[cols.len() - 5..cols.len() - 2];
+            assert_eq!(flags, ["yes", "yes", "yes"], "emb sub uni: {row}");
+            assert!(
+                row.contains("CID TrueType") && row.contains("Identity-H"),
+                "{row}"
+            );
+            assert!(cols[0].len() > 7 && cols[0].as_bytes()[6] == b'+', "{row}");
+        }
+        let cjk = name.chars().any(|c| ('\u{3040}'..='\u{D7A3}').contains(&c));
+        assert_eq!(fonts.contains("WenQuanYiMicroHei"), cjk, "{name}: {fonts}");
+    }
+}

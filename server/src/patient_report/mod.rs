@@ -22,7 +22,6 @@ pub mod catalogue;
 pub mod csv;
 pub mod document;
 pub mod fhir;
-mod font_metrics;
 pub mod html;
 pub mod pdf;
 pub mod progress;

@@ -1,13 +1,21 @@
 //! The report as a PDF (A4 portrait), written in-process with `pdf-writer`: the same blocks
 //! as the HTML page, the charts painted from the same laid-out figures as its SVG
-//! (`characterization_report::svg::layout`), text in PDF's built-in Helvetica (nothing
-//! embedded, WinAnsi encoding; characters outside it are transliterated or shown as `?`),
-//! content streams Flate-compressed.
+//! (`characterization_report::svg::layout`), content streams Flate-compressed.
+//!
+//! Text is in embedded Unicode fonts so that every patient name renders, whatever its
+//! script: [`fonts`] (DejaVu Sans, a CJK fallback, the choice per grapheme cluster),
+//! [`shaping`] (bidi reordering and `rustybuzz` shaping, which also gives every width the
+//! layout uses), [`embed`] (subset Type 0 fonts with ToUnicode maps, so the text copies out).
 
-use pdf_writer::{Content, Filter, Finish, Name, Pdf, Rect, Ref, Str, TextStr};
+mod embed;
+mod fonts;
+mod shaping;
 
+use pdf_writer::{Content, Filter, Finish, Pdf, Rect, Ref, TextStr};
+use unicode_segmentation::UnicodeSegmentation;
+
+use self::embed::DocumentFonts;
 use super::document::{Align, Block, CHART_STYLE, Table};
-use super::font_metrics::{HELVETICA, HELVETICA_BOLD};
 use crate::characterization_report::svg::{Anchor, DASH, Figure, Mark, layout};
 
 /// A4 in points.
@@ -25,9 +33,6 @@ const NOTE_SIZE: f32 = 7.5;
 const TABLE_SIZES: [f32; 4] = [7.5, 6.8, 6.2, 5.6];
 const CELL_PAD: f32 = 2.5;
 
-const REGULAR: Name<'static> = Name(b"F1");
-const BOLD: Name<'static> = Name(b"F2");
-
 /// A rendered PDF and its page count.
 #[derive(Debug, Clone)]
 pub struct RenderedPdf {
@@ -35,104 +40,17 @@ pub struct RenderedPdf {
     pub pages: usize,
 }
 
-/// Encodes `s` in WinAnsiEncoding; characters outside it are transliterated where a plain
-/// Latin letter fits, else `?`.
-pub fn winansi(s: &str) -> Vec<u8> {
-    let mut out = Vec::with_capacity(s.len());
-    for c in s.chars() {
-        let code = c as u32;
-        match code {
-            32..=126 | 160..=255 => out.push(code as u8),
-            _ => match c {
-                '€' => out.push(0x80),
-                '‚' => out.push(0x82),
-                '„' => out.push(0x84),
-                '…' => out.push(0x85),
-                '‰' => out.push(0x89),
-                'Š' => out.push(0x8A),
-                'Œ' => out.push(0x8C),
-                'Ž' => out.push(0x8E),
-                '‘' => out.push(0x91),
-                '’' => out.push(0x92),
-                '“' => out.push(0x93),
-                '”' => out.push(0x94),
-                '•' => out.push(0x95),
-                '–' => out.push(0x96),
-                '—' => out.push(0x97),
-                '™' => out.push(0x99),
-                'š' => out.push(0x9A),
-                'œ' => out.push(0x9C),
-                'ž' => out.push(0x9E),
-                'Ÿ' => out.push(0x9F),
-                '−' => out.push(b'-'),
-                '≈' => out.push(b'~'),
-                '≤' => out.extend(b"<="),
-                '≥' => out.extend(b">="),
-                '→' => out.extend(b"->"),
-                '\t' | '\n' | '\r' => out.push(b' '),
-                other => out.push(transliterate(other)),
-            },
-        }
-    }
-    out
+/// Width of `s` shaped in the regular or bold faces at `size_pt`, pt: the width it is drawn
+/// at (`shaping`), so what layout measured is what the page shows.
+fn text_width_pt(s: &str, size_pt: f32, bold: bool) -> f32 {
+    shaping::shape(s, bold).width_em() * size_pt
 }
 
-/// A plain letter for the Latin Extended-A letters WinAnsi lacks (Turkish, Polish, Czech, …).
-fn transliterate(c: char) -> u8 {
-    let pairs: [(&str, u8); 24] = [
-        ("ĀĂĄ", b'A'),
-        ("āăą", b'a'),
-        ("ĆĈĊČ", b'C'),
-        ("ćĉċč", b'c'),
-        ("ĎĐ", b'D'),
-        ("ďđ", b'd'),
-        ("ĒĔĖĘĚ", b'E'),
-        ("ēĕėęě", b'e'),
-        ("ĜĞĠĢ", b'G'),
-        ("ĝğġģ", b'g'),
-        ("ĨĪĬĮİ", b'I'),
-        ("ĩīĭįı", b'i'),
-        ("ĹĻĽĿŁ", b'L'),
-        ("ĺļľŀł", b'l'),
-        ("ŃŅŇ", b'N'),
-        ("ńņň", b'n'),
-        ("ŌŎŐ", b'O'),
-        ("ōŏő", b'o'),
-        ("ŔŖŘ", b'R'),
-        ("ŕŗř", b'r'),
-        ("ŢŤȚ", b'T'),
-        ("ţťț", b't'),
-        ("ŨŪŬŮŰŲ", b'U'),
-        ("ũūŭůűų", b'u'),
-    ];
-    match c {
-        'Ś' | 'Ŝ' | 'Ş' | 'Ș' => return b'S',
-        'ś' | 'ŝ' | 'ş' | 'ș' => return b's',
-        'Ź' | 'Ż' => return b'Z',
-        'ź' | 'ż' => return b'z',
-        _ => {}
-    }
-    pairs
-        .iter()
-        .find(|(set, _)| set.contains(c))
-        .map_or(b'?', |(_, b)| *b)
-}
-
-/// Width of `s` in Helvetica (or Helvetica-Bold) at `size`, pt.
-pub fn text_width(s: &str, size: f32, bold: bool) -> f32 {
-    let table = if bold { &HELVETICA_BOLD } else { &HELVETICA };
-    let units: u32 = winansi(s)
-        .iter()
-        .map(|&b| match b {
-            32..=255 => u32::from(table[usize::from(b) - 32]).max(1),
-            _ => 556,
-        })
-        .sum();
-    units as f32 * size / 1000.0
-}
-
-/// Breaks `s` into lines no wider than `width` (words longer than a line are cut).
-fn wrap(s: &str, size: f32, bold: bool, width: f32) -> Vec<String> {
+/// Breaks `s` into lines no wider than `width_pt` at its spaces; a word wider than a line (a
+/// long name in a script written without spaces, such as Chinese) is cut between grapheme
+/// clusters.
+fn wrap(s: &str, size_pt: f32, bold: bool, width_pt: f32) -> Vec<String> {
+    let fits = |line: &str| text_width_pt(line, size_pt, bold) <= width_pt;
     let mut lines = Vec::new();
     let mut line = String::new();
     for word in s.split_whitespace() {
@@ -141,28 +59,23 @@ fn wrap(s: &str, size: f32, bold: bool, width: f32) -> Vec<String> {
         } else {
             format!("{line} {word}")
         };
-        if text_width(&candidate, size, bold) <= width
-            || line.is_empty() && text_width(word, size, bold) <= width
-        {
+        if fits(&candidate) {
             line = candidate;
             continue;
         }
         if !line.is_empty() {
             lines.push(std::mem::take(&mut line));
         }
-        if text_width(word, size, bold) <= width {
+        if fits(word) {
             line = word.to_owned();
-        } else {
-            // Cut a long word character by character.
-            for c in word.chars() {
-                let mut next = line.clone();
-                next.push(c);
-                if text_width(&next, size, bold) > width && !line.is_empty() {
-                    lines.push(std::mem::take(&mut line));
-                    line.push(c);
-                } else {
-                    line = next;
-                }
+            continue;
+        }
+        for cluster in word.graphemes(true) {
+            let next = format!("{line}{cluster}");
+            if !line.is_empty() && !fits(&next) {
+                lines.push(std::mem::replace(&mut line, cluster.to_owned()));
+            } else {
+                line = next;
             }
         }
     }
@@ -170,6 +83,28 @@ fn wrap(s: &str, size: f32, bold: bool, width: f32) -> Vec<String> {
         lines.push(line);
     }
     lines
+}
+
+/// Draws `s` with its baseline at `baseline` (from the top of the page) and its left end at
+/// `x`, in the grey `grey`.
+#[allow(clippy::too_many_arguments)]
+fn draw_text(
+    content: &mut Content,
+    fonts: &mut DocumentFonts,
+    x: f32,
+    baseline: f32,
+    size_pt: f32,
+    bold: bool,
+    grey: f32,
+    s: &str,
+) {
+    let line = shaping::shape(s, bold);
+    content
+        .set_fill_gray(grey)
+        .begin_text()
+        .next_line(x, PAGE_H - baseline);
+    fonts.show(content, &line, size_pt);
+    content.end_text();
 }
 
 fn rgb(hex: &str) -> (f32, f32, f32) {
@@ -187,6 +122,8 @@ struct Writer {
     page: Content,
     /// Distance of the cursor from the top of the page, pt.
     y: f32,
+    /// The glyphs drawn so far, embedded once every page is written.
+    fonts: DocumentFonts,
 }
 
 impl Writer {
@@ -195,6 +132,7 @@ impl Writer {
             pages: Vec::new(),
             page: Content::new(),
             y: MARGIN_TOP,
+            fonts: DocumentFonts::default(),
         }
     }
 
@@ -213,14 +151,16 @@ impl Writer {
 
     /// Text with its baseline at `baseline` (from the top of the page).
     fn text(&mut self, x: f32, baseline: f32, size: f32, bold: bool, grey: f32, s: &str) {
-        let bytes = winansi(s);
-        self.page
-            .set_fill_gray(grey)
-            .begin_text()
-            .set_font(if bold { BOLD } else { REGULAR }, size)
-            .next_line(x, PAGE_H - baseline)
-            .show(Str(&bytes))
-            .end_text();
+        draw_text(
+            &mut self.page,
+            &mut self.fonts,
+            x,
+            baseline,
+            size,
+            bold,
+            grey,
+            s,
+        );
     }
 
     fn hline(&mut self, x0: f32, x1: f32, at: f32, grey: f32, width: f32) {
@@ -263,7 +203,7 @@ impl Writer {
             Block::Facts(facts) => {
                 let label_w = facts
                     .iter()
-                    .map(|(k, _)| text_width(k, BODY_SIZE, true))
+                    .map(|(k, _)| text_width_pt(k, BODY_SIZE, true))
                     .fold(0.0, f32::max)
                     + 12.0;
                 for (k, v) in facts {
@@ -350,7 +290,7 @@ impl Writer {
                 let baseline = top + CELL_PAD + (i as f32 + 1.0) * leading - 0.3 * size;
                 let tx = match align {
                     Align::Left => x + CELL_PAD,
-                    Align::Right => x + w - CELL_PAD - text_width(line, size, header),
+                    Align::Right => x + w - CELL_PAD - text_width_pt(line, size, header),
                 };
                 self.text(tx, baseline, size, header, 0.05, line);
             }
@@ -380,6 +320,7 @@ impl Writer {
         let px = |x: f64| MARGIN_X + x as f32 * scale;
         let py = |y: f64| PAGE_H - (top + y as f32 * scale);
         let c = &mut self.page;
+        let fonts = &mut self.fonts;
         c.save_state();
         for mark in &figure.marks {
             match mark {
@@ -432,7 +373,8 @@ impl Writer {
                     vertical,
                 } => {
                     let size = *size as f32 * scale;
-                    let w = text_width(text, size, *bold);
+                    let line = shaping::shape(text, *bold);
+                    let w = line.width_em() * size;
                     let shift = match anchor {
                         Anchor::Start => 0.0,
                         Anchor::Middle => 0.5 * w,
@@ -445,13 +387,11 @@ impl Writer {
                         [1.0, 0.0, 0.0, 1.0, x - shift, y]
                     };
                     let (red, green, blue) = rgb(colour);
-                    let bytes = winansi(text);
                     c.set_fill_rgb(red, green, blue)
                         .begin_text()
-                        .set_font(if *bold { BOLD } else { REGULAR }, size)
-                        .set_text_matrix(matrix)
-                        .show(Str(&bytes))
-                        .end_text();
+                        .set_text_matrix(matrix);
+                    fonts.show(c, &line, size);
+                    c.end_text();
                 }
                 Mark::Clip { x, y, w, h } => {
                     c.save_state()
@@ -503,14 +443,14 @@ fn column_widths(t: &Table) -> (f32, Vec<f32>) {
                     .rows
                     .iter()
                     .filter_map(|r| r.get(i))
-                    .map(|c| text_width(c, size, false))
+                    .map(|c| text_width_pt(c, size, false))
                     .fold(0.0, f32::max);
                 // Headers may wrap onto two lines at their widest word.
                 let header = title
                     .split_whitespace()
-                    .map(|w| text_width(w, size, true))
+                    .map(|w| text_width_pt(w, size, true))
                     .fold(0.0, f32::max)
-                    .max(0.55 * text_width(title, size, true));
+                    .max(0.55 * text_width_pt(title, size, true));
                 cells.max(header) + 2.0 * CELL_PAD + 1.0
             })
             .collect()
@@ -566,7 +506,7 @@ fn column_widths(t: &Table) -> (f32, Vec<f32>) {
                 }
                 let words = |s: &str| {
                     s.split_whitespace()
-                        .map(|w| text_width(w, size, false))
+                        .map(|w| text_width_pt(w, size, false))
                         .fold(0.0, f32::max)
                 };
                 t.rows
@@ -620,13 +560,28 @@ pub fn render(blocks: &[Block], title: &str, footer: &str) -> RenderedPdf {
     w.pages.push(last);
     let n = w.pages.len();
 
+    // Footers first: every glyph must be drawn before the fonts are subset.
+    for (i, content) in w.pages.iter_mut().enumerate() {
+        let footer_text = format!("{footer} — page {} of {n}", i + 1);
+        draw_text(
+            content,
+            &mut w.fonts,
+            MARGIN_X,
+            PAGE_H - (MARGIN_BOTTOM - 22.0),
+            NOTE_SIZE,
+            false,
+            0.4,
+            &footer_text,
+        );
+    }
+
     let mut pdf = Pdf::new();
     let catalog = Ref::new(1);
     let tree = Ref::new(2);
-    let regular = Ref::new(3);
-    let bold = Ref::new(4);
-    let info = Ref::new(5);
-    let first_page = 6;
+    let info = Ref::new(3);
+    let first_font = Ref::new(4);
+    let fonts = w.fonts.resources(first_font);
+    let first_page = first_font.get() + embed::OBJECTS_PER_FONT * fonts.len() as i32;
     let page_ids: Vec<Ref> = (0..n)
         .map(|i| Ref::new(first_page + 2 * i as i32))
         .collect();
@@ -634,41 +589,29 @@ pub fn render(blocks: &[Block], title: &str, footer: &str) -> RenderedPdf {
     pdf.pages(tree)
         .kids(page_ids.iter().copied())
         .count(n as i32);
-    pdf.type1_font(regular)
-        .base_font(Name(b"Helvetica"))
-        .encoding_predefined(Name(b"WinAnsiEncoding"));
-    pdf.type1_font(bold)
-        .base_font(Name(b"Helvetica-Bold"))
-        .encoding_predefined(Name(b"WinAnsiEncoding"));
     pdf.document_info(info)
         .title(TextStr(title))
         .producer(TextStr(concat!("exoarm ", env!("CARGO_PKG_VERSION"))));
-    for (i, mut content) in w.pages.into_iter().enumerate() {
-        let footer_text = format!("{footer} — page {} of {n}", i + 1);
-        let bytes = winansi(&footer_text);
-        content
-            .set_fill_gray(0.4)
-            .begin_text()
-            .set_font(REGULAR, NOTE_SIZE)
-            .next_line(MARGIN_X, MARGIN_BOTTOM - 22.0)
-            .show(Str(&bytes))
-            .end_text();
+    for (i, content) in w.pages.into_iter().enumerate() {
         let id = page_ids[i];
         let content_id = Ref::new(id.get() + 1);
         let mut page = pdf.page(id);
         page.parent(tree)
             .media_box(Rect::new(0.0, 0.0, PAGE_W, PAGE_H))
             .contents(content_id);
-        page.resources()
-            .fonts()
-            .pair(REGULAR, regular)
-            .pair(BOLD, bold);
+        let mut resources = page.resources();
+        let mut dict = resources.fonts();
+        for (_, name, font) in &fonts {
+            dict.pair(*name, *font);
+        }
+        dict.finish();
+        resources.finish();
         page.finish();
         let raw = content.finish();
-        let compressed = miniz_oxide::deflate::compress_to_vec_zlib(raw.as_slice(), 6);
-        pdf.stream(content_id, &compressed)
+        pdf.stream(content_id, &embed::deflate(raw.as_slice()))
             .filter(Filter::FlateDecode);
     }
+    w.fonts.write(&mut pdf, first_font);
     RenderedPdf {
         bytes: pdf.finish(),
         pages: n,
@@ -680,20 +623,6 @@ mod tests {
     use super::*;
 
     #[test]
-    fn text_is_winansi_with_transliteration() {
-        assert_eq!(winansi("Ab 3°±"), b"Ab 3\xb0\xb1");
-        assert_eq!(winansi("Ayşe Yılmaz — 5 mm"), b"Ayse Yilmaz \x97 5 mm");
-        assert_eq!(winansi("日"), b"?");
-    }
-
-    #[test]
-    fn widths_follow_the_afm_metrics() {
-        // Helvetica: "Hello World" is 5.167 em at 1 pt (the AFM sum 5167).
-        assert!((text_width("Hello World", 12.0, false) - 62.004).abs() < 1e-3);
-        assert!(text_width("Hello", 10.0, true) > text_width("Hello", 10.0, false));
-    }
-
-    #[test]
     fn wrapping_keeps_lines_within_the_width() {
         let lines = wrap(
             "a fairly long sentence that has to wrap onto several lines of text",
@@ -702,9 +631,88 @@ mod tests {
             100.0,
         );
         assert!(lines.len() > 2);
-        assert!(lines.iter().all(|l| text_width(l, 10.0, false) <= 100.0));
+        assert!(lines.iter().all(|l| text_width_pt(l, 10.0, false) <= 100.0));
         let cut = wrap("Supercalifragilisticexpialidocious", 10.0, false, 40.0);
-        assert!(cut.len() > 1 && cut.iter().all(|l| text_width(l, 10.0, false) <= 40.0));
+        assert!(cut.len() > 1 && cut.iter().all(|l| text_width_pt(l, 10.0, false) <= 40.0));
+    }
+
+    #[test]
+    fn a_cjk_string_without_spaces_wraps_within_the_width() {
+        let name = "李小龍王菲張學友劉德華周杰倫김민준";
+        for bold in [false, true] {
+            let lines = wrap(name, 10.0, bold, 42.0);
+            assert!(lines.len() >= 4, "{lines:?}");
+            for line in &lines {
+                let w = text_width_pt(line, 10.0, bold);
+                assert!(w <= 42.0 && w > 0.0, "{line}: {w} pt");
+            }
+            assert_eq!(lines.concat(), name);
+        }
+        // A full-width ideograph is about an em wide.
+        let w = text_width_pt("李", 10.0, false);
+        assert!((8.0..=11.0).contains(&w), "{w}");
+    }
+
+    #[test]
+    fn widths_come_from_the_shaped_text() {
+        // DejaVu Sans: "Hello World" is 5.69 em wide (its advances; no kerning pair in it).
+        let w = text_width_pt("Hello World", 12.0, false);
+        assert!((w - 68.3).abs() < 1.0, "{w}");
+        assert!(text_width_pt("Hello", 10.0, true) > text_width_pt("Hello", 10.0, false));
+        // Widths scale with the size.
+        assert!(
+            (text_width_pt("Анна", 20.0, false) - 2.0 * text_width_pt("Анна", 10.0, false)).abs()
+                < 1e-3
+        );
+    }
+
+    fn pdf_of(names: &[&str]) -> RenderedPdf {
+        let mut blocks = vec![Block::Title("Therapy progress report".into())];
+        for name in names {
+            blocks.push(Block::Heading((*name).to_owned()));
+            blocks.push(Block::Paragraph(format!("Patient {name}, left side.")));
+        }
+        render(&blocks, "t", "f")
+    }
+
+    fn contains(haystack: &[u8], needle: &[u8]) -> bool {
+        haystack.windows(needle.len()).any(|w| w == needle)
+    }
+
+    #[test]
+    fn only_the_faces_drawn_are_embedded_as_subsets() {
+        let latin = pdf_of(&["Łucja Wiśniewska"]);
+        let bytes = &latin.bytes;
+        for needle in [
+            &b"/Subtype /Type0"[..],
+            b"/Identity-H",
+            b"/CIDFontType2",
+            b"/FontFile2",
+            b"/ToUnicode",
+            b"/W [",
+            b"+DejaVuSans-Bold",
+            b"+DejaVuSans",
+        ] {
+            assert!(
+                contains(bytes, needle),
+                "{}",
+                String::from_utf8_lossy(needle)
+            );
+        }
+        assert!(!contains(bytes, b"WenQuanYi") && !contains(bytes, b"Helvetica"));
+        // Subsets: the regular face alone is 760 kB (330 kB deflated).
+        assert!(bytes.len() < 40_000, "{} bytes", bytes.len());
+
+        let cjk = pdf_of(&["李小龍", "김민준"]);
+        assert!(contains(&cjk.bytes, b"+WenQuanYiMicroHei"));
+        // Two names' glyphs, not the 5 MB collection.
+        assert!(cjk.bytes.len() < 60_000, "{} bytes", cjk.bytes.len());
+    }
+
+    #[test]
+    fn the_same_document_gives_the_same_bytes() {
+        let names = ["Анна Петрова", "محمد عبد الله", "李小龍"];
+        assert_eq!(pdf_of(&names).bytes, pdf_of(&names).bytes);
     }
 
     #[test]
