@@ -667,9 +667,9 @@ async fn assist_as_needed_support_falls_as_the_demo_patient_recovers() {
     assert!(trend["slope_per_week"].as_f64().unwrap() < -0.05, "{trend}");
 }
 
-/// Runs a poppler tool (`pdftotext`, `pdffonts`) on `pdf`; `None` where poppler is not
-/// installed (CI installs it: `.ci/run`).
-fn poppler(tool: &str, args: &[&str], pdf: &[u8]) -> Option<String> {
+/// Runs a poppler tool (`pdftotext`, `pdffonts`) as `tool ARGS FILE AFTER` on `pdf`; `None`
+/// where poppler is not installed (CI installs it: `.ci/run`).
+fn poppler(tool: &str, args: &[&str], pdf: &[u8], after: &[&str]) -> Option<String> {
     if std::process::Command::new(tool).arg("-v").output().is_err() {
         assert!(
             std::env::var_os("CI").is_none(),
@@ -684,6 +684,7 @@ fn poppler(tool: &str, args: &[&str], pdf: &[u8]) -> Option<String> {
     let out = std::process::Command::new(tool)
         .args(args)
         .arg(&file)
+        .args(after)
         .output()
         .expect("the poppler tool runs");
     assert!(
@@ -720,7 +721,7 @@ async fn a_name_in_any_script_comes_back_out_of_the_pdf() {
         assert_eq!(r.status(), StatusCode::OK);
         let pdf = r.bytes().await.unwrap();
 
-        let Some(text) = poppler("pdftotext", &["-enc", "UTF-8", "-"], &pdf) else {
+        let Some(text) = poppler("pdftotext", &["-enc", "UTF-8"], &pdf, &["-"]) else {
             return;
         };
         assert!(!text.contains('?'), "{name}: a ? in {text}");
@@ -732,7 +733,7 @@ async fn a_name_in_any_script_comes_back_out_of_the_pdf() {
         let lines: Vec<&str> = text.lines().filter(|l| l.contains(name)).collect();
         assert!(lines.len() >= 2, "{name} not found twice in:\n{text}");
 
-        let Some(fonts) = poppler("pdffonts", &[], &pdf) else {
+        let Some(fonts) = poppler("pdffonts", &[], &pdf, &[]) else {
             return;
         };
         // name  type  encoding  emb sub uni  object ID: every font embedded, subset, mapped.

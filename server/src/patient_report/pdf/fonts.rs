@@ -25,6 +25,8 @@ pub enum FaceId {
 }
 
 impl FaceId {
+    /// Every face (the tests check each one).
+    #[cfg(test)]
     pub const ALL: [FaceId; 3] = [FaceId::Sans, FaceId::SansBold, FaceId::Cjk];
 
     /// The faces tried in turn for a cluster of text in the regular or the bold weight.
