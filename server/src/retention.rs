@@ -31,7 +31,8 @@ pub struct RetentionPolicy {
     /// security records, 45 CFR 164.316(b)(2); EU member states ask for similar or longer).
     pub audit_days: u32,
     /// Audit entries of no authenticated user (failed logins, anonymous refusals): what a
-    /// scripted client can add at will, so kept shorter; at most `audit_days`.
+    /// scripted client can add at will, so kept shorter: 1 to 365 days (the shortest
+    /// `audit_days`).
     pub anonymous_audit_days: u32,
     /// Full-rate telemetry of exercises that ended this long ago; `None`: kept for ever.
     pub telemetry_days: Option<u32>,
@@ -71,40 +72,38 @@ impl RetentionPolicy {
             }
         }
         let mut next = self;
-        let days = |f: &mut Fields<'_>, key: &str, min: u32| -> Option<u32> {
+        let days = |f: &mut Fields<'_>, key: &str, min: u32, max: u32| -> Option<u32> {
+            let message = format!("must be a whole number of days from {min} to {max}");
+            // Null means "for ever" for telemetry only (handled by the caller).
+            if patch.get(key).is_some_and(Value::is_null) {
+                f.problem(key, message);
+                return None;
+            }
             let x = f.optional_f64(key)?;
-            if x.fract() != 0.0 || x < f64::from(min) || x > f64::from(MAX_DAYS) {
-                f.problem(
-                    key,
-                    format!("must be a whole number of days from {min} to {MAX_DAYS}"),
-                );
+            if x.fract() != 0.0 || x < f64::from(min) || x > f64::from(max) {
+                f.problem(key, message);
                 return None;
             }
             Some(x as u32)
         };
-        if let Some(d) = days(&mut f, "audit_days", MIN_AUDIT_DAYS) {
+        if let Some(d) = days(&mut f, "audit_days", MIN_AUDIT_DAYS, MAX_DAYS) {
             next.audit_days = d;
         }
-        if let Some(d) = days(&mut f, "anonymous_audit_days", 1) {
+        // At most the shortest `audit_days`, so anonymous entries never outlive the others.
+        if let Some(d) = days(&mut f, "anonymous_audit_days", 1, MIN_AUDIT_DAYS) {
             next.anonymous_audit_days = d;
         }
-        if let Some(d) = days(&mut f, "simulation_days", 1) {
+        if let Some(d) = days(&mut f, "simulation_days", 1, MAX_DAYS) {
             next.simulation_days = d;
         }
         match patch.get("telemetry_days") {
             Some(Value::Null) => next.telemetry_days = None,
             Some(_) => {
-                if let Some(d) = days(&mut f, "telemetry_days", MIN_TELEMETRY_DAYS) {
+                if let Some(d) = days(&mut f, "telemetry_days", MIN_TELEMETRY_DAYS, MAX_DAYS) {
                     next.telemetry_days = Some(d);
                 }
             }
             None => {}
-        }
-        if next.anonymous_audit_days > next.audit_days {
-            f.problem(
-                "anonymous_audit_days",
-                format!("must not exceed audit_days ({} days)", next.audit_days),
-            );
         }
         f.finish(Some(next))
     }
@@ -282,8 +281,17 @@ mod tests {
         );
         assert_eq!(patch(json!({"keep": 1})).unwrap_err(), ["keep"]);
         assert_eq!(
-            patch(json!({"audit_days": 400, "anonymous_audit_days": 500})).unwrap_err(),
+            patch(json!({"anonymous_audit_days": 366})).unwrap_err(),
             ["anonymous_audit_days"]
+        );
+        // Null means "for ever" for telemetry only.
+        assert_eq!(
+            patch(json!({"simulation_days": null})).unwrap_err(),
+            ["simulation_days"]
+        );
+        assert_eq!(
+            patch(json!({"audit_days": null})).unwrap_err(),
+            ["audit_days"]
         );
     }
 }

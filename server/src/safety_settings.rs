@@ -30,7 +30,12 @@ impl SafetySettings {
             f.problem(key, "is not a safety setting");
         }
         let mut next = self;
-        if let Some(b) = f.optional_bool("require_live_connection") {
+        if patch
+            .get("require_live_connection")
+            .is_some_and(Value::is_null)
+        {
+            f.problem("require_live_connection", "must be true or false");
+        } else if let Some(b) = f.optional_bool("require_live_connection") {
             next.require_live_connection = b;
         }
         f.finish(Some(next))

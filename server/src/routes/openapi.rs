@@ -573,7 +573,7 @@ fn admin_paths() -> Vec<(&'static str, Value)> {
                 "The retention policy: days the audit log keeps authenticated users' entries (default 2190) and anonymous ones (default 90), days full-rate telemetry is kept after its exercise ends (null: for ever, the default; exercises, metrics and safety events are never removed), days headless simulations are kept (default 90). Applied at start and hourly. Admins only.",
                 None, 200, r("RetentionPolicy"), &admin_errors),
             "patch": op(
-                "Change any subset of the retention policy (audit_days 365-36500, anonymous_audit_days 1-audit_days, telemetry_days null or 30-36500, simulation_days 1-36500); 422 names each bad field and changes nothing. Admins only.",
+                "Change any subset of the retention policy (audit_days 365-36500, anonymous_audit_days 1-365, telemetry_days null or 30-36500, simulation_days 1-36500); 422 names each bad field and changes nothing. Admins only.",
                 Some(r("RetentionPatch")), 200, r("RetentionPolicy"), &[400, 401, 403, 415, 422])}),
         ),
         (
@@ -604,7 +604,7 @@ fn admin_schemas() -> Vec<(&'static str, Value)> {
         (
             "RetentionPolicy",
             json!({"type": "object", "required": ["audit_days", "anonymous_audit_days", "telemetry_days", "simulation_days"],
-            "properties": {"audit_days": days(365), "anonymous_audit_days": days(1),
+            "properties": {"audit_days": days(365), "anonymous_audit_days": {"type": "integer", "minimum": 1, "maximum": 365},
             "telemetry_days": {"type": ["integer", "null"], "minimum": 30, "maximum": 36500},
             "simulation_days": days(1)}}),
         ),
@@ -616,7 +616,7 @@ fn admin_schemas() -> Vec<(&'static str, Value)> {
         (
             "RetentionPatch",
             json!({"type": "object", "additionalProperties": false,
-            "properties": {"audit_days": days(365), "anonymous_audit_days": days(1),
+            "properties": {"audit_days": days(365), "anonymous_audit_days": {"type": "integer", "minimum": 1, "maximum": 365},
             "telemetry_days": {"type": ["integer", "null"], "minimum": 30, "maximum": 36500},
             "simulation_days": days(1)}}),
         ),
