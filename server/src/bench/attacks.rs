@@ -23,9 +23,9 @@ use futures_util::StreamExt;
 use reqwest::StatusCode;
 use serde_json::{Value, json};
 
-use super::devices::loop_rows;
+use super::devices::{cpu_rows, loop_rows};
 use super::harness::{Api, BenchServer, ExerciseKeeper, PASSWORD, circle_exercise};
-use super::measure::{LoopSummary, LoopWindows, fmt_num, round3};
+use super::measure::{CpuSample, CpuUsage, LoopSummary, LoopWindows, fmt_num, round3};
 use super::{Options, Row, ScenarioReport};
 
 /// The sizes of one run.
@@ -166,6 +166,7 @@ async fn measure(
         )
         .target("≤ 2×, 0 stops", ratio <= 2.0 && stops == 0),
     );
+    cpu_rows(&flood.cpu, &mut rows);
     rows.push(Row::new(
         "  simulation answers",
         format!(
@@ -392,6 +393,8 @@ async fn tally(
 
 struct Flood {
     loops: LoopSummary,
+    /// The simulation pool's thread counts as "load generator" (not `exoarm-srv`).
+    cpu: CpuUsage,
     answers: BTreeMap<u16, u64>,
     wall_s: f64,
 }
@@ -406,6 +409,7 @@ async fn simulation_flood(
     let url = server.api.url("/api/v1/simulations");
     let client = reqwest::Client::new();
     let windows = LoopWindows::open(handles).await;
+    let cpu0 = CpuSample::now();
     let began = Instant::now();
     let answers = tally(
         (0..sizes.simulations).map(|_| {
@@ -418,10 +422,12 @@ async fn simulation_flood(
     )
     .await;
     let wall_s = began.elapsed().as_secs_f64();
+    let loops = windows.read();
     Ok(Flood {
-        loops: windows.read(),
+        loops,
         answers,
         wall_s,
+        cpu: CpuUsage::between(&cpu0, &CpuSample::now()),
     })
 }
 

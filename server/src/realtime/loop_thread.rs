@@ -55,7 +55,7 @@ pub struct LoopParts<H: Hardware> {
     pub shutdown: Arc<AtomicBool>,
     /// Fault injection (simulated devices): the host faults (clock, overruns) act here.
     pub faults: Option<Arc<FaultSwitch>>,
-    /// How long before each deadline the sleep stops trusting the OS and spins (yielding),
+    /// How long before each deadline the sleep stops trusting the OS and spins,
     /// ns. Spinning buys precision with CPU: on SCHED_FIFO the OS wakes the thread on time
     /// and a short spin suffices ([`SPIN_FIFO_NS`]); on the normal scheduler
     /// [`SPIN_NORMAL_NS`].
@@ -215,7 +215,12 @@ pub fn run<H: Hardware>(parts: LoopParts<H>) {
     stats
         .rate_hz
         .store((1.0 / PERIOD.as_secs_f64()).round() as u64, Relaxed);
-    let sleeper = spin_sleep::SpinSleeper::new(spin_ns);
+    // Spin on the CPU's pause hint, not `sched_yield` (spin_sleep's default on Unix): a yield
+    // hands the core to any runnable thread — the SCHED_IDLE simulation pool's included —
+    // which then keeps it until the next scheduler tick, 2–4 ms late (`exoarm bench attacks`:
+    // period error p99 2.4 ms under a simulation flood with yielding, BENCHMARKS.md).
+    let sleeper = spin_sleep::SpinSleeper::new(spin_ns)
+        .with_spin_strategy(spin_sleep::SpinStrategy::SpinLoopHint);
     let mut compute_hist = new_histogram();
     let mut period_hist = new_histogram();
     let mut tick_events = TickEvents::new();
