@@ -114,15 +114,11 @@ const SETTING_KEY: &str = "retention";
 
 /// The policy in force: the stored one, or the default.
 pub async fn current(pool: &SqlitePool) -> sqlx::Result<RetentionPolicy> {
-    Ok(db::settings::load(pool, SETTING_KEY)
-        .await?
-        .and_then(|json| serde_json::from_str(&json).ok())
-        .unwrap_or_default())
+    db::settings::load_or_default(pool, SETTING_KEY).await
 }
 
 pub async fn store(pool: &SqlitePool, policy: &RetentionPolicy, user_id: &str) -> sqlx::Result<()> {
-    let json = serde_json::to_string(policy).unwrap_or_default();
-    db::settings::store(pool, SETTING_KEY, &json, user_id).await
+    db::settings::store_value(pool, SETTING_KEY, policy, user_id).await
 }
 
 /// What one application of the policy removed.
@@ -155,21 +151,19 @@ pub async fn apply(
     let mut out = Pruned::default();
     let audit_before = days_before(now, policy.audit_days);
     let anonymous_before = days_before(now, policy.anonymous_audit_days);
-    loop {
-        let n = db::retention::delete_audit(pool, &audit_before, false).await?;
-        out.audit_entries += n;
-        if n < db::retention::BATCH as u64 {
-            break;
+    for (before, anonymous_only) in [(&audit_before, false), (&anonymous_before, true)] {
+        loop {
+            let n = db::retention::delete_audit(pool, before, anonymous_only).await?;
+            if anonymous_only {
+                out.anonymous_audit_entries += n;
+            } else {
+                out.audit_entries += n;
+            }
+            if n < db::retention::BATCH as u64 {
+                break;
+            }
+            tokio::time::sleep(BATCH_PAUSE).await;
         }
-        tokio::time::sleep(BATCH_PAUSE).await;
-    }
-    loop {
-        let n = db::retention::delete_audit(pool, &anonymous_before, true).await?;
-        out.anonymous_audit_entries += n;
-        if n < db::retention::BATCH as u64 {
-            break;
-        }
-        tokio::time::sleep(BATCH_PAUSE).await;
     }
     if let Some(days) = policy.telemetry_days {
         let before = days_before(now, days);

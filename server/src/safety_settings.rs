@@ -44,13 +44,9 @@ impl SafetySettings {
 
 /// The settings in force: the stored ones, or the defaults.
 pub async fn current(pool: &SqlitePool) -> sqlx::Result<SafetySettings> {
-    Ok(db::settings::load(pool, SETTING_KEY)
-        .await?
-        .and_then(|json| serde_json::from_str(&json).ok())
-        .unwrap_or_default())
+    db::settings::load_or_default(pool, SETTING_KEY).await
 }
 
 pub async fn store(pool: &SqlitePool, s: &SafetySettings, user_id: &str) -> sqlx::Result<()> {
-    let json = serde_json::to_string(s).unwrap_or_default();
-    db::settings::store(pool, SETTING_KEY, &json, user_id).await
+    db::settings::store_value(pool, SETTING_KEY, s, user_id).await
 }

@@ -472,15 +472,9 @@ async fn five_thousand_slow_connections_do_not_keep_the_operator_from_the_estop(
     // An attacker's machine (another loopback address) opens 5 000 connections and trickles
     // a header line now and then, never finishing a request.
     let attacker: std::net::IpAddr = "127.0.0.9".parse().unwrap();
-    let mut slow = Vec::new();
-    for _ in 0..5000 {
-        let socket = tokio::net::TcpSocket::new_v4().unwrap();
-        socket.bind((attacker, 0).into()).unwrap();
-        if let Ok(mut c) = socket.connect(server).await {
-            let _ = c.write_all(b"GET /health HTTP/1.1\r\nX-Slow: 1\r\n").await;
-            slow.push(c);
-        }
-    }
+    let mut slow = exoarm_server::bench::open_slow_connections(server, attacker, 5000)
+        .await
+        .unwrap();
     for c in slow.iter_mut().take(300) {
         let _ = c.write_all(b"X-Slower: 1\r\n").await;
     }
@@ -498,15 +492,7 @@ async fn five_thousand_slow_connections_do_not_keep_the_operator_from_the_estop(
     assert_eq!(app.anonymous().get("/health").await.status(), 200);
     // The server closed what is over the attacker's address cap (it reads end of stream).
     tokio::time::sleep(Duration::from_millis(300)).await;
-    let mut buf = [0u8; 16];
-    let closed = slow
-        .iter()
-        .filter(|c| match c.try_read(&mut buf) {
-            Ok(0) => true,
-            Ok(_) => false,
-            Err(e) => e.kind() != std::io::ErrorKind::WouldBlock,
-        })
-        .count();
+    let closed = exoarm_server::bench::closed_by_peer(&slow);
     assert!(
         closed >= slow.len() - exoarm_server::net::MAX_CONNECTIONS_PER_ADDRESS,
         "{closed} of {} closed",

@@ -279,30 +279,47 @@ struct Slow {
 }
 
 async fn slow_connections(server: &BenchServer, device: &str, n: usize) -> anyhow::Result<Slow> {
-    use tokio::io::AsyncWriteExt;
     let address: SocketAddr = server.api.base.trim_start_matches("http://").parse()?;
     let attacker: IpAddr = "127.0.0.9".parse()?;
+    let open = open_slow_connections(address, attacker, n).await?;
+    let estop_ms = estop_latency(&server.api, device, 5).await?;
+    let closed = closed_by_peer(&open);
+    drop(open);
+    Ok(Slow { estop_ms, closed })
+}
+
+/// `n` connections to `server` from `attacker` (a local address), each sending the start of
+/// a request head it never finishes (slowloris); those the server refuses at once are kept
+/// too, to be counted by [`closed_by_peer`].
+pub async fn open_slow_connections(
+    server: SocketAddr,
+    attacker: IpAddr,
+    n: usize,
+) -> std::io::Result<Vec<tokio::net::TcpStream>> {
+    use tokio::io::AsyncWriteExt;
     let mut open = Vec::with_capacity(n);
     for _ in 0..n {
         let socket = tokio::net::TcpSocket::new_v4()?;
         socket.bind((attacker, 0).into())?;
-        if let Ok(mut c) = socket.connect(address).await {
+        if let Ok(mut c) = socket.connect(server).await {
             let _ = c.write_all(b"GET /health HTTP/1.1\r\nX-Slow: 1\r\n").await;
             open.push(c);
         }
     }
-    let estop_ms = estop_latency(&server.api, device, 5).await?;
+    Ok(open)
+}
+
+/// How many of `streams` the server has closed (a read gives end of stream or an error).
+pub fn closed_by_peer(streams: &[tokio::net::TcpStream]) -> usize {
     let mut buf = [0u8; 16];
-    let closed = open
+    streams
         .iter()
         .filter(|c| match c.try_read(&mut buf) {
             Ok(0) => true,
             Ok(_) => false,
             Err(e) => e.kind() != std::io::ErrorKind::WouldBlock,
         })
-        .count();
-    drop(open);
-    Ok(Slow { estop_ms, closed })
+        .count()
 }
 
 fn rss_mb() -> f64 {

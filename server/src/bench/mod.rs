@@ -20,6 +20,7 @@
 
 mod api;
 mod attacks;
+pub use attacks::{closed_by_peer, open_slow_connections};
 mod devices;
 mod fanout;
 mod harness;

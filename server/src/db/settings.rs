@@ -25,3 +25,26 @@ pub async fn store(pool: &SqlitePool, key: &str, json: &str, user_id: &str) -> s
     .await?;
     Ok(())
 }
+
+/// The stored value of `key` as `T`, or `T::default()` if none was stored (or it no longer
+/// parses: a setting of an older shape falls back to the defaults, never to an error).
+pub async fn load_or_default<T: serde::de::DeserializeOwned + Default>(
+    pool: &SqlitePool,
+    key: &str,
+) -> sqlx::Result<T> {
+    Ok(load(pool, key)
+        .await?
+        .and_then(|json| serde_json::from_str(&json).ok())
+        .unwrap_or_default())
+}
+
+/// Stores `value` under `key` as JSON.
+pub async fn store_value<T: serde::Serialize>(
+    pool: &SqlitePool,
+    key: &str,
+    value: &T,
+    user_id: &str,
+) -> sqlx::Result<()> {
+    let json = serde_json::to_string(value).unwrap_or_default();
+    store(pool, key, &json, user_id).await
+}
