@@ -10,6 +10,9 @@
 // The workspace denies unsafe code; the control core forbids it outright (no module may allow it).
 #![forbid(unsafe_code)]
 
+/// The kinematics crate (the bottom layer), under its old path.
+pub use exoarm_kinematics as kinematics;
+
 pub mod characterization;
 pub mod clock;
 pub mod control_law;
@@ -17,7 +20,6 @@ pub mod device;
 pub mod device_kinematics;
 pub mod exercise;
 pub mod hardware;
-pub mod kinematics;
 pub mod metrics;
 pub mod patient;
 pub mod runtime;

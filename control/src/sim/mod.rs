@@ -8,7 +8,8 @@ pub mod drive;
 pub mod faults;
 pub mod gravity;
 pub mod joint_plant;
-pub mod rng;
+/// The deterministic generator the simulator and the kinematics' sampling share.
+pub use exoarm_kinematics::rng;
 pub mod rrp3_plant;
 
 use crate::device::{DeviceDescription, DeviceModel};

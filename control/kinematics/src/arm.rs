@@ -56,7 +56,7 @@ use nalgebra::{Matrix3, Matrix6, SMatrix, Vector3, Vector6};
 use super::KinematicsError;
 use super::rrp3::{self, Rrp3Geometry, Rrp3Joints, TaskPose};
 use super::wrist::{rot_x, rot_y, rot_z, vee};
-use crate::sim::rng::SplitMix64;
+use crate::rng::SplitMix64;
 
 /// Number of Jacobian columns (chain variables other than the two sliders).
 pub const ARM_JOINTS: usize = 11;

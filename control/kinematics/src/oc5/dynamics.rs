@@ -599,8 +599,8 @@ pub fn inverse_dynamics(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::kinematics::oc5::NEUTRAL_MOVEMENTS;
-    use crate::kinematics::oc5::upper::upper_inverse;
+    use crate::oc5::NEUTRAL_MOVEMENTS;
+    use crate::oc5::upper::upper_inverse;
 
     /// `M' q' − ½ ∂(q'^T M q')/∂q` by central differences of the mass matrix (the former
     /// implementation: twelve configurations).

@@ -2,10 +2,21 @@
 //!
 //! AssistOn-Arm: [`rrp3`] (3RRP shoulder, §1), [`schmidt`] (elbow coupling, §2),
 //! [`wrist`] (forearm–wrist module, §3), [`arm`] (the whole chain, §4).
-//! The overconstrained 5-DoF manipulator: [`oc5`] (§5).
+//! The overconstrained 5-DoF manipulator: [`oc5`] (§5). [`rng`]: the deterministic generator
+//! the inverse solver's restarts and workspace sampling use (and the simulator shares).
+//!
+//! The bottom layer of the control core, a crate of its own so that Cargo keeps it there: it
+//! depends on nothing of exoarm, and `exoarm-control` re-exports it as
+//! `exoarm_control::kinematics`.
+
+// Numeric code indexes several fixed-size arrays with one loop variable (arm i of q, s, tips);
+// iterator chains would obscure the equations.
+#![allow(clippy::needless_range_loop)]
+#![forbid(unsafe_code)]
 
 pub mod arm;
 pub mod oc5;
+pub mod rng;
 pub mod rrp3;
 pub mod schmidt;
 pub mod wrist;
