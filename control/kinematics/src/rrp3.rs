@@ -204,17 +204,17 @@ pub fn inverse_reachable(
 /// (kinematics.md §1): prong direction `d = (cos a, sin a)`, normal `n = (sin a, −cos a)`.
 /// Kept so that the simulator's dynamics at the same pose need no trigonometry of their own.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct ArmTerms {
+pub struct ArmTerms {
     /// Prong angle `a_i = theta + phi_i`, rad.
-    pub(crate) a_rad: f64,
+    pub a_rad: f64,
     /// `sin a_i`.
-    pub(crate) sin_a: f64,
+    pub sin_a: f64,
     /// `cos a_i`.
-    pub(crate) cos_a: f64,
+    pub cos_a: f64,
     /// `K_i = S · n_i`, m.
-    pub(crate) k_m: f64,
+    pub k_m: f64,
     /// `S · d_i`, m.
-    pub(crate) sd_m: f64,
+    pub sd_m: f64,
 }
 
 /// [`inverse_reachable`] with each arm's intermediate terms.
@@ -269,7 +269,7 @@ fn solve_arms(
 /// arms' intermediate terms. The outer error is the inverse kinematics'; the inner one the
 /// Jacobian's (a pose can be reachable and singular).
 #[allow(clippy::type_complexity)]
-pub(crate) fn inverse_with_inverse_jacobian(
+pub fn inverse_with_inverse_jacobian(
     geometry: &Rrp3Geometry,
     pose: &TaskPose,
 ) -> Result<
@@ -314,12 +314,12 @@ pub fn forward(
 }
 
 /// `(sin a_i, cos a_i)` of the prong angles `a_i = theta + phi_i` at a solved pose.
-pub(crate) type ProngSinCos = [(f64, f64); 3];
+pub type ProngSinCos = [(f64, f64); 3];
 
 /// [`forward`] with the prong angles' `(sin, cos)` at the returned `theta` — the values
 /// [`jacobian_at`] would compute again from the same angles (see [`jacobian_at_prongs`]):
 /// the runtime runs both every tick at the same pose.
-pub(crate) fn forward_with_prongs(
+pub fn forward_with_prongs(
     geometry: &Rrp3Geometry,
     q_rad: [f64; 3],
 ) -> Result<(TaskPose, [f64; 3], ProngSinCos), KinematicsError> {
@@ -467,7 +467,7 @@ pub fn jacobian_at(
 /// [`jacobian_at`] with the prong angles' `(sin, cos)` at `pose.theta_rad` given, as
 /// [`forward_with_prongs`] returns them (bit-identical to [`jacobian_at`]: the same
 /// `sin_cos` of the same angles, not recomputed).
-pub(crate) fn jacobian_at_prongs(
+pub fn jacobian_at_prongs(
     geometry: &Rrp3Geometry,
     pose: &TaskPose,
     joints: &Rrp3Joints,

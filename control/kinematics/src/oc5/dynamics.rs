@@ -442,21 +442,21 @@ fn velocity_product(
 
 /// The terms of the equations of motion at one state `(q, q')` (module docs).
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct RigidBodyTerms {
+pub struct RigidBodyTerms {
     /// The links' mass matrix `M(q)`.
-    pub(crate) mass: SMatrix<f64, 5, 5>,
+    pub mass: SMatrix<f64, 5, 5>,
     /// `∂V/∂q`, N·m.
-    pub(crate) gravity: SVector<f64, 5>,
+    pub gravity: SVector<f64, 5>,
     /// `J_a = ∂q_act/∂q`.
-    pub(crate) ja: SMatrix<f64, 5, 5>,
+    pub ja: SMatrix<f64, 5, 5>,
     /// `h_v = M' q' − ½ ∂(q'^T M q')/∂q`, N·m (zero when not asked for).
-    pub(crate) velocity_product: SVector<f64, 5>,
+    pub velocity_product: SVector<f64, 5>,
 }
 
 /// What a simulator integrating the equations of motion needs at `(q, q')`, from one
 /// configuration at `q` (plus two for the velocity products, skipped when `moving` is false)
 /// with the geometry prepared once.
-pub(crate) fn rigid_body_terms(
+pub fn rigid_body_terms(
     model: &Oc5Model,
     inertia: &Oc5Inertia,
     q: &[f64; 5],
@@ -481,7 +481,7 @@ pub(crate) fn rigid_body_terms(
 }
 
 /// Mass matrix of the links at `q` (geometry prepared once).
-pub(crate) fn mass_at(
+pub fn mass_at(
     model: &Oc5Model,
     inertia: &Oc5Inertia,
     q: &[f64; 5],
