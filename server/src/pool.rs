@@ -104,6 +104,47 @@ impl BoundedPool {
     }
 }
 
+/// Paces a long computation on a pool thread: after [`IdlePacer::WORK`] of work it sleeps
+/// [`IdlePacer::REST`], so a core is never held busy for long even by a `SCHED_IDLE`
+/// thread. Why: on the 2-vCPU VM a saturated vCPU still delayed the device loops' wake-ups
+/// by milliseconds (`exoarm bench attacks`), scheduling class notwithstanding; a few idle
+/// gaps cost the simulation a sixth of its speed.
+#[derive(Debug)]
+pub struct IdlePacer {
+    slice_start: std::time::Instant,
+    steps: u32,
+}
+
+impl Default for IdlePacer {
+    fn default() -> Self {
+        Self {
+            slice_start: std::time::Instant::now(),
+            steps: 0,
+        }
+    }
+}
+
+impl IdlePacer {
+    /// Work between rests.
+    pub const WORK: std::time::Duration = std::time::Duration::from_millis(5);
+    /// Each rest.
+    pub const REST: std::time::Duration = std::time::Duration::from_millis(1);
+    /// Steps between looks at the clock (a simulated tick takes a few µs).
+    const CHECK_EVERY: u32 = 128;
+
+    /// One step of the computation (e.g. a simulated tick).
+    pub fn step(&mut self) {
+        self.steps += 1;
+        if !self.steps.is_multiple_of(Self::CHECK_EVERY) {
+            return;
+        }
+        if self.slice_start.elapsed() >= Self::WORK {
+            std::thread::sleep(Self::REST);
+            self.slice_start = std::time::Instant::now();
+        }
+    }
+}
+
 /// `SCHED_IDLE` for the calling thread (lowering needs no privilege; a failure is logged).
 fn lower_this_thread() {
     use thread_priority::unix::{

@@ -212,8 +212,10 @@ async fn create(
         .simulations
         .run(move || {
             let mut chunks: Vec<(i64, Vec<u8>)> = Vec::new();
+            let mut pacer = crate::pool::IdlePacer::default();
             let hardware = simulated_patient_hardware(&description, patient, seed as u64);
             let result = run_exercise(description, hardware, plan, &mut |s| {
+                pacer.step();
                 if let Some(c) = chunker.push(s) {
                     chunks.push((c.n_samples, c.data));
                 }
