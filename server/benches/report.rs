@@ -26,7 +26,10 @@ fn bench(c: &mut Criterion) {
             &pool,
             &Username::parse("bench").unwrap(),
             Role::Therapist,
-            &Password::parse("a long enough bench password").unwrap(),
+            &exoarm_server::auth::password::hash(
+                &Password::parse("a long enough bench password").unwrap(),
+            )
+            .unwrap(),
         )
         .await
         .unwrap();

@@ -573,7 +573,7 @@ pub async fn seed(pool: &SqlitePool, plan: &DemoPlan) -> anyhow::Result<DemoSeed
             pool,
             &Username::parse(name).map_err(anyhow::Error::msg)?,
             role,
-            &Password::parse(&password).map_err(anyhow::Error::msg)?,
+            &crate::auth::password::hash(&Password::parse(&password).map_err(anyhow::Error::msg)?)?,
         )
         .await?;
         users.push(DemoUser {

@@ -292,7 +292,8 @@ async fn add_user(database: PathBuf, username: String, role: String) -> anyhow::
     let line = input.lines().next().unwrap_or("");
     let password = Password::parse(line).map_err(|e| anyhow::anyhow!("password: {e}"))?;
     let pool = db::connect(&database).await?;
-    let user = db::users::create(&pool, &username, role, &password).await?;
+    let hash = exoarm_server::auth::password::hash(&password)?;
+    let user = db::users::create(&pool, &username, role, &hash).await?;
     println!(
         "created user `{}` ({}) with id {}",
         user.username, user.role, user.id

@@ -239,6 +239,7 @@ async fn bootstrap_admin(pool: &sqlx::SqlitePool) -> anyhow::Result<Option<Strin
     let password = crate::auth::password::generate();
     let username = Username::parse("admin").map_err(anyhow::Error::msg)?;
     let parsed = Password::parse(&password).map_err(anyhow::Error::msg)?;
-    db::users::create(pool, &username, Role::Admin, &parsed).await?;
+    let hash = crate::auth::password::hash_off_runtime(parsed).await?;
+    db::users::create(pool, &username, Role::Admin, &hash).await?;
     Ok(Some(password))
 }

@@ -223,7 +223,7 @@ impl TestApp {
             &self.pool,
             &Username::parse(username).unwrap(),
             role,
-            &Password::parse(PASSWORD).unwrap(),
+            &exoarm_server::auth::password::hash(&Password::parse(PASSWORD).unwrap()).unwrap(),
         )
         .await
         .expect("user created");

@@ -5,15 +5,23 @@ use argon2::password_hash::{PasswordHash, PasswordHasher, SaltString};
 
 use crate::domain::Password;
 
-pub fn hash(password: &Password) -> anyhow::Result<String> {
+/// The argon2id hash of `password` to store (tens of milliseconds of CPU: in a request, use
+/// [`hash_off_runtime`]).
+pub fn hash(password: &Password) -> anyhow::Result<crate::domain::PasswordHash> {
     let mut salt_bytes = [0u8; 16];
     rand::RngCore::fill_bytes(&mut rand::rng(), &mut salt_bytes);
     let salt = SaltString::encode_b64(&salt_bytes)
         .map_err(|e| anyhow::anyhow!("encoding a password salt: {e}"))?;
     Argon2::default()
         .hash_password(password.expose().as_bytes(), &salt)
-        .map(|h| h.to_string())
+        .map(|h| crate::domain::PasswordHash::from_phc(h.to_string()))
         .map_err(|e| anyhow::anyhow!("hashing a password: {e}"))
+}
+
+/// [`hash`] on a blocking thread, off the async workers (an admin creating a user or setting
+/// a password; logins check on the bounded password pool instead).
+pub async fn hash_off_runtime(password: Password) -> anyhow::Result<crate::domain::PasswordHash> {
+    tokio::task::spawn_blocking(move || hash(&password)).await?
 }
 
 /// Whether `candidate` is the password of `stored_hash` (a PHC string; argon2 only).
@@ -73,7 +81,7 @@ pub fn dummy_hash() -> &'static str {
     static DUMMY: std::sync::OnceLock<String> = std::sync::OnceLock::new();
     DUMMY.get_or_init(|| {
         let p = Password::parse(&super::session::random_token()).expect("a token is long enough");
-        hash(&p).unwrap_or_default()
+        hash(&p).map(|h| h.as_str().to_owned()).unwrap_or_default()
     })
 }
 
@@ -95,9 +103,9 @@ mod tests {
     fn a_hash_verifies_only_its_password() {
         let p = Password::parse("a long enough secret").unwrap();
         let h = hash(&p).unwrap();
-        assert!(h.starts_with("$argon2id$"));
-        assert!(verify("a long enough secret", &h));
-        assert!(!verify("a long enough secreT", &h));
+        assert!(h.as_str().starts_with("$argon2id$"));
+        assert!(verify("a long enough secret", h.as_str()));
+        assert!(!verify("a long enough secreT", h.as_str()));
         assert!(!verify("anything", "not a hash"));
     }
 

@@ -321,7 +321,9 @@ impl BenchServer {
                 &pool,
                 &Username::parse(&name).map_err(anyhow::Error::msg)?,
                 Role::Therapist,
-                &Password::parse(PASSWORD).map_err(anyhow::Error::msg)?,
+                &crate::auth::password::hash(
+                    &Password::parse(PASSWORD).map_err(anyhow::Error::msg)?,
+                )?,
             )
             .await
             .context("creating the bench user")

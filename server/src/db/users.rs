@@ -1,7 +1,7 @@
 use sqlx::SqlitePool;
 
-use crate::domain::{Password, Role, Username, new_id};
-use crate::{auth::password, time_fmt};
+use crate::domain::{PasswordHash, Role, Username, new_id};
+use crate::time_fmt;
 
 #[derive(Debug, Clone, sqlx::FromRow)]
 pub struct UserRow {
@@ -37,9 +37,8 @@ pub async fn create(
     pool: &SqlitePool,
     username: &Username,
     role: Role,
-    password: &Password,
+    hash: &PasswordHash,
 ) -> Result<UserRow, CreateUserError> {
-    let hash = password::hash(password).map_err(CreateUserError::Other)?;
     let id = new_id("usr");
     // Usernames are ASCII (`Username::parse`) and compare case-insensitively: `Lena` and
     // `lena` are one account. The check and the insert are one statement.
@@ -51,7 +50,7 @@ pub async fn create(
     .bind(id.clone())
     .bind(username.as_str().to_owned())
     .bind(role.as_str())
-    .bind(hash.clone())
+    .bind(hash.as_str().to_owned())
     .bind(time_fmt::now_rfc3339())
     .bind(username.as_str().to_owned())
     .execute(pool)
@@ -64,7 +63,7 @@ pub async fn create(
             id,
             username: username.as_str().to_owned(),
             role: role.as_str().to_owned(),
-            password_hash: hash,
+            password_hash: hash.as_str().to_owned(),
             disabled: false,
         }),
         Err(sqlx::Error::Database(e)) if e.is_unique_violation() => {
@@ -172,12 +171,11 @@ pub async fn update(
 pub async fn reset_password(
     pool: &SqlitePool,
     id: &str,
-    password: &Password,
+    hash: &PasswordHash,
 ) -> anyhow::Result<bool> {
-    let hash = password::hash(password)?;
     let mut tx = pool.begin().await?;
     let found = sqlx::query("UPDATE users SET password_hash = ? WHERE id = ?")
-        .bind(hash)
+        .bind(hash.as_str().to_owned())
         .bind(id.to_owned())
         .execute(&mut *tx)
         .await?

@@ -6,4 +6,4 @@ mod user;
 
 pub use ids::new_id;
 pub use patient::{AffectedSide, DisplayName, NewPatient, PatientPatch, PrescriptionLimits};
-pub use user::{Password, Role, Username};
+pub use user::{Password, PasswordHash, Role, Username};

@@ -61,15 +61,8 @@ async fn create(
         .required_str("password")
         .and_then(|s| parse_password(&mut f, s));
     let (username, (role, password)) = f.finish(username.zip(role.zip(password)))?;
-    // argon2 takes tens of milliseconds of CPU: off the async workers.
-    let pool = state.pool.clone();
-    let created = tokio::task::spawn_blocking(move || {
-        tokio::runtime::Handle::current()
-            .block_on(db::users::create(&pool, &username, role, &password))
-    })
-    .await
-    .map_err(|e| ApiError::Internal(e.into()))?;
-    let row = match created {
+    let hash = crate::auth::password::hash_off_runtime(password).await?;
+    let row = match db::users::create(&state.pool, &username, role, &hash).await {
         Ok(row) => row,
         Err(CreateUserError::Exists(name)) => {
             return Err(ApiError::Conflict(format!(
@@ -135,14 +128,8 @@ async fn reset_password(
         .required_str("password")
         .and_then(|s| parse_password(&mut f, s));
     let password = f.finish(password)?;
-    let pool = state.pool.clone();
-    let target = id.clone();
-    let found = tokio::task::spawn_blocking(move || {
-        tokio::runtime::Handle::current()
-            .block_on(db::users::reset_password(&pool, &target, &password))
-    })
-    .await
-    .map_err(|e| ApiError::Internal(e.into()))??;
+    let hash = crate::auth::password::hash_off_runtime(password).await?;
+    let found = db::users::reset_password(&state.pool, &id, &hash).await?;
     if found {
         // A new password from an admin ends the account's lock-outs everywhere.
         if let Some(u) = db::users::summary(&state.pool, &id).await? {
