@@ -3,7 +3,7 @@
 //! the time, the method and path, the status and the client address.
 //!
 //! How the user reaches the log: [`record`] (a middleware on the API router) puts an empty
-//! [`AuditSlot`] into the request; the [`crate::auth::CurrentUser`] extractor fills it when it
+//! [`AuditSlot`] into the request; the login extractor (`auth::CurrentUser`) fills it when it
 //! authenticates; after the handler answers, the middleware reads the slot and writes the row.
 //! Logins and logouts are written by their handlers, which know the account name.
 //!
@@ -18,20 +18,28 @@ use axum::http::{Method, StatusCode};
 use axum::middleware::Next;
 use axum::response::Response;
 
-use crate::auth::CurrentUser;
 use crate::db::{self, audit::NewEntry};
 use crate::state::AppState;
 
+/// Who made a request, as the audit log records it. Plain data, so that the audit names no
+/// type of `auth` (which fills the slot): the two modules do not import each other.
+#[derive(Debug, Clone)]
+pub struct Actor {
+    pub user_id: String,
+    pub username: String,
+    pub role: &'static str,
+}
+
 /// Where the request's authenticated user is left for the audit middleware.
 #[derive(Debug, Clone, Default)]
-pub struct AuditSlot(Arc<Mutex<Option<CurrentUser>>>);
+pub struct AuditSlot(Arc<Mutex<Option<Actor>>>);
 
 impl AuditSlot {
-    pub fn fill(&self, user: &CurrentUser) {
-        *self.0.lock().unwrap_or_else(|p| p.into_inner()) = Some(user.clone());
+    pub fn fill(&self, actor: Actor) {
+        *self.0.lock().unwrap_or_else(|p| p.into_inner()) = Some(actor);
     }
 
-    fn take(&self) -> Option<CurrentUser> {
+    fn take(&self) -> Option<Actor> {
         self.0.lock().unwrap_or_else(|p| p.into_inner()).take()
     }
 }
@@ -181,9 +189,9 @@ pub async fn record(State(state): State<AppState>, mut request: Request, next: N
         write(
             &state,
             NewEntry {
-                user_id: user.as_ref().map(|u| u.id.clone()),
+                user_id: user.as_ref().map(|u| u.user_id.clone()),
                 username: user.as_ref().map(|u| u.username.clone()),
-                role: user.as_ref().map(|u| u.role.as_str()),
+                role: user.as_ref().map(|u| u.role),
                 action,
                 method: method.to_string(),
                 target,

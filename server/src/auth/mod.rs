@@ -69,7 +69,11 @@ impl FromRequestParts<AppState> for CurrentUser {
             .await?
             .ok_or(ApiError::Unauthenticated)?;
         if let Some(slot) = parts.extensions.get::<crate::audit::AuditSlot>() {
-            slot.fill(&user);
+            slot.fill(crate::audit::Actor {
+                user_id: user.id.clone(),
+                username: user.username.clone(),
+                role: user.role.as_str(),
+            });
         }
         Ok(user)
     }
