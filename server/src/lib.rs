@@ -23,6 +23,7 @@ pub mod json;
 pub mod net;
 pub mod origin;
 pub mod patient_report;
+pub mod plot;
 pub mod pool;
 pub mod realtime;
 pub mod retention;

@@ -7,8 +7,7 @@
 //! the report. The control results are deterministic, so the server computes the report once
 //! ([`ReportCache`]).
 
-pub mod svg;
-
+use crate::plot::format_number;
 use std::fmt::Write;
 use std::sync::Arc;
 use std::time::Instant;
@@ -122,22 +121,6 @@ impl ReportCache {
             .await
             .cloned()
     }
-}
-
-/// A figure with about four significant digits (no exponent for everyday magnitudes).
-pub fn format_number(v: f64) -> String {
-    if !v.is_finite() {
-        return "—".to_owned();
-    }
-    if v == 0.0 {
-        return "0".to_owned();
-    }
-    let a = v.abs();
-    if !(1e-3..1e6).contains(&a) {
-        return format!("{v:.3e}");
-    }
-    let decimals = (3 - a.log10().floor() as i32).clamp(0, 6) as usize;
-    format!("{v:.decimals$}")
 }
 
 fn opt(v: Option<f64>) -> String {
@@ -277,7 +260,7 @@ svg.plot { max-width: 100%; height: auto; }
 
 /// The printable HTML page: a summary, then per experiment its table and its plots.
 pub fn render_html(report: &Report) -> String {
-    use svg::escape;
+    use crate::plot::escape;
     let mut h = String::new();
     h.push_str("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">");
     h.push_str("<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">");
@@ -379,7 +362,7 @@ pub fn render_html(report: &Report) -> String {
                 }
                 h.push_str("</tbody></table>");
                 for plot in &r.data.plots {
-                    let _ = write!(h, "<figure>{}</figure>", svg::render(plot));
+                    let _ = write!(h, "<figure>{}</figure>", crate::plot::render(plot));
                 }
             }
         }

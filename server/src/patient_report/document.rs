@@ -20,8 +20,7 @@ use super::catalogue::{
 };
 use super::progress::{Progress, Series, Trend};
 use super::{PrescribedLimit, ReportData, date};
-use crate::characterization_report::format_number;
-use crate::characterization_report::svg::Style;
+use crate::plot::{Style, format_number};
 
 /// Alignment of a table column.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

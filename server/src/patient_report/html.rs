@@ -1,10 +1,10 @@
 //! The report as a printable HTML page (A4, print CSS), charts as inline SVG from the shared
-//! plotter (`characterization_report::svg`). No script, no external resource.
+//! plotter (`crate::plot`). No script, no external resource.
 
 use std::fmt::Write;
 
 use super::document::{Align, Block, CHART_STYLE, Table};
-use crate::characterization_report::svg::{escape, render_with};
+use crate::plot::{escape, render_with};
 
 const STYLE: &str = "
 @page { size: A4; margin: 14mm 12mm; }

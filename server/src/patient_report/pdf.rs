@@ -1,6 +1,6 @@
 //! The report as a PDF (A4 portrait), written in-process with `pdf-writer`: the same blocks
 //! as the HTML page, the charts painted from the same laid-out figures as its SVG
-//! (`characterization_report::svg::layout`), content streams Flate-compressed.
+//! (`crate::plot::layout`), content streams Flate-compressed.
 //!
 //! Text is in embedded Unicode fonts so that every patient name renders, whatever its
 //! script: [`fonts`] (DejaVu Sans, a CJK fallback, the choice per grapheme cluster),
@@ -16,7 +16,7 @@ use unicode_segmentation::UnicodeSegmentation;
 
 use self::embed::DocumentFonts;
 use super::document::{Align, Block, CHART_STYLE, Table};
-use crate::characterization_report::svg::{Anchor, DASH, Figure, Mark, layout};
+use crate::plot::{Anchor, DASH, Figure, Mark, layout};
 
 /// A4 in points.
 const PAGE_W: f32 = 595.28;

@@ -645,6 +645,22 @@ fn fingerprint(plot: &Plot) -> u64 {
     h.finish()
 }
 
+/// A figure with about four significant digits (no exponent for everyday magnitudes).
+pub fn format_number(v: f64) -> String {
+    if !v.is_finite() {
+        return "—".to_owned();
+    }
+    if v == 0.0 {
+        return "0".to_owned();
+    }
+    let a = v.abs();
+    if !(1e-3..1e6).contains(&a) {
+        return format!("{v:.3e}");
+    }
+    let decimals = (3 - a.log10().floor() as i32).clamp(0, 6) as usize;
+    format!("{v:.decimals$}")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
