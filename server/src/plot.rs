@@ -665,6 +665,16 @@ pub fn format_number(v: f64) -> String {
 mod tests {
     use super::*;
 
+    #[test]
+    fn numbers_have_about_four_significant_digits() {
+        assert_eq!(format_number(72.4097), "72.41");
+        assert_eq!(format_number(0.01543), "0.01543");
+        assert_eq!(format_number(452.389), "452.4");
+        assert_eq!(format_number(1234567.0), "1.235e6");
+        assert_eq!(format_number(0.0), "0");
+        assert_eq!(format_number(f64::NAN), "—");
+    }
+
     const AREA_HEIGHT: f64 = 340.0;
 
     fn series(name: &str, x: Vec<f64>, y: Vec<f64>) -> Series {

@@ -171,7 +171,7 @@ pub async fn apply(
             let (exercises, chunks) = db::retention::prune_telemetry(pool, &before).await?;
             out.exercises_telemetry_removed += exercises;
             out.telemetry_chunks += chunks;
-            if exercises == 0 {
+            if exercises == 0 && chunks == 0 {
                 break;
             }
             tokio::time::sleep(BATCH_PAUSE).await;
@@ -243,6 +243,53 @@ mod tests {
                 crate::error::ApiError::Validation(p) => p.into_iter().map(|p| p.field).collect(),
                 other => panic!("{other:?}"),
             })
+    }
+
+    /// An exercise with more chunks than one batch deletes: all of them go, batch by batch,
+    /// and the exercise is marked once, its row kept.
+    #[tokio::test]
+    async fn a_long_exercise_is_pruned_batch_by_batch() {
+        let dir = tempfile::tempdir().unwrap();
+        let pool = db::connect(&dir.path().join("t.db")).await.unwrap();
+        let old = "2020-01-01T00:00:00.000Z";
+        for sql in [
+            "INSERT INTO users (id, username, role, password_hash, created_at) VALUES ('u', 'u', 'admin', 'x', '2020-01-01T00:00:00.000Z')",
+            "INSERT INTO patients (id, display_name, affected_side, created_at, created_by) VALUES ('p', 'P', 'left', '2020-01-01T00:00:00.000Z', 'u')",
+            "INSERT INTO sessions (id, patient_id, device_id, device_model, state, created_by, started_at, ended_at) VALUES ('s', 'p', 'd', 'assiston_arm', 'closed', 'u', '2020-01-01T00:00:00.000Z', '2020-01-01T00:00:00.000Z')",
+            "INSERT INTO exercises (id, session_id, seq, type, mode, params, state, channels, started_at, ended_at) VALUES ('e', 's', 1, 'elbow_flexion_extension', 'passive', '{}', 'completed', '{}', '2020-01-01T00:00:00.000Z', '2020-01-01T00:00:00.000Z')",
+        ] {
+            sqlx::query(sqlx::AssertSqlSafe(sql))
+                .execute(&pool)
+                .await
+                .unwrap();
+        }
+        let chunks = 2 * db::retention::BATCH + 7;
+        for seq in 0..chunks {
+            sqlx::query("INSERT INTO telemetry_chunks (exercise_id, chunk_seq, t0_s, n_samples, data) VALUES ('e', ?, 0, 1, x'00')")
+                .bind(seq)
+                .execute(&pool)
+                .await
+                .unwrap();
+        }
+        let policy = RetentionPolicy {
+            telemetry_days: Some(MIN_TELEMETRY_DAYS),
+            ..RetentionPolicy::default()
+        };
+        let now = crate::time_fmt::parse_rfc3339(old).unwrap() + time::Duration::days(400);
+        let pruned = apply(&pool, &policy, now).await.unwrap();
+        assert_eq!(pruned.telemetry_chunks, chunks as u64);
+        assert_eq!(pruned.exercises_telemetry_removed, 1);
+        let left: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM telemetry_chunks")
+            .fetch_one(&pool)
+            .await
+            .unwrap();
+        assert_eq!(left, 0);
+        assert!(
+            db::retention::telemetry_pruned_at(&pool, "e")
+                .await
+                .unwrap()
+                .is_some()
+        );
     }
 
     #[test]

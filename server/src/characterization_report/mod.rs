@@ -449,14 +449,4 @@ mod tests {
         assert!(text.contains("72.00"));
         assert!(text.contains("task_circle: FAILED: unknown experiment"));
     }
-
-    #[test]
-    fn numbers_have_about_four_significant_digits() {
-        assert_eq!(format_number(72.4097), "72.41");
-        assert_eq!(format_number(0.01543), "0.01543");
-        assert_eq!(format_number(452.389), "452.4");
-        assert_eq!(format_number(1234567.0), "1.235e6");
-        assert_eq!(format_number(0.0), "0");
-        assert_eq!(format_number(f64::NAN), "—");
-    }
 }

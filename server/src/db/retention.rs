@@ -5,8 +5,10 @@ use sqlx::SqlitePool;
 
 use crate::time_fmt::now_rfc3339;
 
-/// Rows deleted (or exercises pruned) per statement at most.
+/// Rows deleted per statement at most.
 pub const BATCH: i64 = 2000;
+/// Simulations deleted per transaction at most.
+const SIMULATIONS_PER_BATCH: i64 = 10;
 
 /// Deletes up to [`BATCH`] audit entries older than `before` (RFC 3339): all of them, or
 /// only those of no authenticated user (`anonymous_only`).
@@ -27,45 +29,52 @@ pub async fn delete_audit(
     Ok(done.rows_affected())
 }
 
-/// Removes the telemetry of up to [`BATCH`] / 10 exercises that ended before `before` and
-/// still have it, marking each as pruned; returns (exercises, chunks).
+/// Removes up to [`BATCH`] telemetry chunks of the oldest exercise that ended before `before`
+/// and still has samples, in one short statement (a long exercise has thousands of chunks:
+/// deleting them in one transaction would hold the write lock past the telemetry writer's
+/// busy timeout, and a running exercise would stop on "recording failed"). Marks the exercise
+/// pruned once its last chunk is gone. Returns (exercises marked, chunks deleted); (0, 0) when
+/// nothing is left to prune.
 pub async fn prune_telemetry(pool: &SqlitePool, before: &str) -> sqlx::Result<(u64, u64)> {
-    let mut tx = pool.begin().await?;
-    let ids: Vec<String> = sqlx::query_scalar(
+    let Some(id): Option<String> = sqlx::query_scalar(
         "SELECT id FROM exercises WHERE ended_at IS NOT NULL AND ended_at < ?1 \
-         AND telemetry_pruned_at IS NULL ORDER BY ended_at LIMIT ?2",
+         AND telemetry_pruned_at IS NULL ORDER BY ended_at LIMIT 1",
     )
     .bind(before)
-    .bind(BATCH / 10)
-    .fetch_all(&mut *tx)
-    .await?;
-    let now = now_rfc3339();
-    let mut chunks = 0;
-    for id in &ids {
-        chunks += sqlx::query("DELETE FROM telemetry_chunks WHERE exercise_id = ?")
-            .bind(id)
-            .execute(&mut *tx)
-            .await?
-            .rows_affected();
-        sqlx::query("UPDATE exercises SET telemetry_pruned_at = ? WHERE id = ?")
-            .bind(&now)
-            .bind(id)
-            .execute(&mut *tx)
-            .await?;
+    .fetch_optional(pool)
+    .await?
+    else {
+        return Ok((0, 0));
+    };
+    let chunks = sqlx::query(
+        "DELETE FROM telemetry_chunks WHERE exercise_id = ?1 AND chunk_seq IN \
+         (SELECT chunk_seq FROM telemetry_chunks WHERE exercise_id = ?1 ORDER BY chunk_seq LIMIT ?2)",
+    )
+    .bind(&id)
+    .bind(BATCH)
+    .execute(pool)
+    .await?
+    .rows_affected();
+    if chunks == BATCH as u64 {
+        return Ok((0, chunks));
     }
-    tx.commit().await?;
-    Ok((ids.len() as u64, chunks))
+    sqlx::query("UPDATE exercises SET telemetry_pruned_at = ? WHERE id = ?")
+        .bind(now_rfc3339())
+        .bind(&id)
+        .execute(pool)
+        .await?;
+    Ok((1, chunks))
 }
 
-/// Deletes up to [`BATCH`] / 10 headless simulations created before `before`, with their
-/// samples.
+/// Deletes up to [`SIMULATIONS_PER_BATCH`] headless simulations created before `before`,
+/// with their samples (at most 300 chunks each: a few thousand rows per transaction).
 pub async fn delete_simulations(pool: &SqlitePool, before: &str) -> sqlx::Result<u64> {
     let mut tx = pool.begin().await?;
     let ids: Vec<String> = sqlx::query_scalar(
         "SELECT id FROM simulations WHERE created_at < ?1 ORDER BY created_at LIMIT ?2",
     )
     .bind(before)
-    .bind(BATCH / 10)
+    .bind(SIMULATIONS_PER_BATCH)
     .fetch_all(&mut *tx)
     .await?;
     for id in &ids {
