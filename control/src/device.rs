@@ -335,10 +335,44 @@ pub mod assiston {
     pub const HANDLE_PRONATION: usize = 6;
 }
 
+/// Nominal figures the simulator and the controllers share: the simulator's default
+/// parameters read them from here, the controllers' gain design and gravity feed-forward use
+/// them, so the two cannot drift apart.
+pub mod nominal {
+    /// Rotor inertia of every motor, kg·m² (200 W brushed DC: 1.4e-5).
+    pub const ROTOR_INERTIA_KGM2: f64 = 1.4e-5;
+
+    /// Reduction of each 3RRP arm (000 Table 4.6: two-level capstan 1:27.5).
+    pub const RRP3_GEAR_RATIO: f64 = 27.5;
+    /// Joint-side inertia of one 3RRP arm with its capstan ring, kg·m² (assumed 0.019).
+    pub const RRP3_LINK_INERTIA_KGM2: f64 = 0.019;
+    /// Task-space inertia of the 3RRP alone at home, `(x kg, z kg, theta kg·m²)` (000 Table 4.7).
+    pub const RRP3_TASK_INERTIA: [f64; 3] = [2.0, 1.8, 0.1];
+    /// Task-space inertia of the assembled AssistOn-Arm (with the internal/external rotation,
+    /// elbow and wrist modules), `(x kg, z kg, theta kg·m²)`: 000 §4.3, "maximum task space
+    /// inertia ... reach 6.5 kg (vertical), 4.8 kg (horizontal) and 1.3 kg·m² (rotation)".
+    pub const ASSEMBLED_TASK_INERTIA: [f64; 3] = [4.8, 6.5, 1.3];
+    /// Mass of the 3RRP's moving end effector whose weight the gravity feed-forward cancels
+    /// along +z, kg (the simulator's gravity load).
+    pub const RRP3_GRAVITY_MASS_KG: f64 = 0.7;
+
+    /// Reduction of each 5-DoF drive (assumed 1:50: 001 prints no actuator data).
+    pub const OC5_GEAR_RATIO: f64 = 50.0;
+    /// Joint-side link inertia of each 5-DoF joint, kg·m² (assumed).
+    pub const OC5_LINK_INERTIA_KGM2: f64 = 0.015;
+    /// Joint-side inertia used by the controllers' gain design for each 5-DoF DoF, kg·m²
+    /// (= 0.05: reflected rotor 0.035 + link 0.015).
+    pub const OC5_JOINT_INERTIA_KGM2: f64 =
+        OC5_GEAR_RATIO * OC5_GEAR_RATIO * ROTOR_INERTIA_KGM2 + OC5_LINK_INERTIA_KGM2;
+
+    /// Gravity acceleration, m/s².
+    pub const G_M_PER_S2: f64 = 9.81;
+}
+
 /// 3RRP actuator (000 Table 4.6, 2nd prototype): 3 × 200 W DC, two-level capstan 1:27.5;
 /// 36.4 N·m continuous / 638 N·m peak for the rotation, which at home is the sum of the three
 /// joint torques (theta row of J is (1/3,1/3,1/3) ⇒ tau_theta = sum tau_i), so per joint 1/3.
-const RRP_GEAR: f64 = 27.5;
+const RRP_GEAR: f64 = nominal::RRP3_GEAR_RATIO;
 /// 2000 counts/rev after quadrature decoding on the motor shaft, as the brief states (4 × 2000
 /// edges per motor rev), times the reduction.
 const RRP_COUNTS: f64 = 4.0 * 2000.0 * RRP_GEAR;
@@ -737,7 +771,7 @@ static OC5_FORCES: [ForceChannelSpec; 5] = [
 
 /// Stand-in drive of the 5-DoF device: 001 prints no actuator data, so every joint is assumed
 /// to be a 200 W DC motor with a 1:50 reduction, 20 N·m continuous / 60 N·m peak joint-side.
-const OC5_GEAR: f64 = 50.0;
+const OC5_GEAR: f64 = nominal::OC5_GEAR_RATIO;
 const OC5_COUNTS: f64 = 4.0 * 2000.0 * OC5_GEAR;
 /// Every 5-DoF motor: shorted windings and a spring-applied brake of 2 N·m on the shaft
 /// (assumed; 100 N·m joint side). Sized for the mechanism, not the arm: near home the
@@ -836,8 +870,10 @@ impl DeviceDescription {
                         rest_speed_rad_per_s: 0.05,
                     },
                     dynamics: NominalDynamics {
-                        rrp3_task_inertia: Some([4.8, 6.5, 1.3]),
-                        rrp3_gravity_load_n: Some(0.7 * 9.81),
+                        rrp3_task_inertia: Some(nominal::ASSEMBLED_TASK_INERTIA),
+                        rrp3_gravity_load_n: Some(
+                            nominal::RRP3_GRAVITY_MASS_KG * nominal::G_M_PER_S2,
+                        ),
                         joint_inertia_kgm2,
                     },
                     home: &ASSISTON_HOME,
@@ -846,7 +882,7 @@ impl DeviceDescription {
             DeviceModel::Overconstrained5Dof => {
                 let mut joint_inertia_kgm2 = [0.0; 16];
                 for j in joint_inertia_kgm2.iter_mut().take(oc5::DOF_COUNT) {
-                    *j = crate::sim::joint_plant::OC5_JOINT_INERTIA_KGM2;
+                    *j = nominal::OC5_JOINT_INERTIA_KGM2;
                 }
                 Self {
                     model,

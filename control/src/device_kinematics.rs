@@ -115,7 +115,7 @@ impl DeviceDescription {
         &self,
         actuators: &[f64],
         seed: &[f64],
-    ) -> Result<[f64; crate::MAX_DOFS], KinematicsError> {
+    ) -> Result<[f64; crate::sample::MAX_DOFS], KinematicsError> {
         check_finite(actuators)?;
         check_finite(seed)?;
         let n = self.actuator_names().len();
@@ -124,7 +124,7 @@ impl DeviceDescription {
                 field: "actuators (length)",
             });
         }
-        let mut out = [f64::NAN; crate::MAX_DOFS];
+        let mut out = [f64::NAN; crate::sample::MAX_DOFS];
         out[..seed.len()].copy_from_slice(seed);
         match (self.geometry.rrp3, self.geometry.oc5) {
             (Some(g), _) => {

@@ -7,7 +7,7 @@
 //! the joint-side torques of the actuated joint-level DoFs (`Limits::actuators`); the others are
 //! ignored by the backend. Force channels follow `DeviceDescription::force_channels`.
 
-use crate::runtime::MAX_FORCES;
+use crate::sample::MAX_FORCES;
 
 /// Number of hardware position / torque channels.
 pub const MAX_CHANNELS: usize = 16;
@@ -74,7 +74,7 @@ pub trait Hardware {
     fn write(&mut self, now_s: f64, command: &ActuatorCommand);
     /// The reference of this tick (index = DoF, NaN where none). Simulation hook: a simulated
     /// patient's voluntary effort follows the exercise's visual target. Real hardware ignores it.
-    fn observe_reference(&mut self, _now_s: f64, _reference: &[f64; crate::MAX_DOFS]) {}
+    fn observe_reference(&mut self, _now_s: f64, _reference: &[f64; crate::sample::MAX_DOFS]) {}
 }
 
 impl<H: Hardware + ?Sized> Hardware for Box<H> {
@@ -86,7 +86,7 @@ impl<H: Hardware + ?Sized> Hardware for Box<H> {
         (**self).write(now_s, command);
     }
 
-    fn observe_reference(&mut self, now_s: f64, reference: &[f64; crate::MAX_DOFS]) {
+    fn observe_reference(&mut self, now_s: f64, reference: &[f64; crate::sample::MAX_DOFS]) {
         (**self).observe_reference(now_s, reference);
     }
 }

@@ -13,6 +13,7 @@
 /// The kinematics crate (the bottom layer), under its old path.
 pub use exoarm_kinematics as kinematics;
 
+pub mod body;
 pub mod characterization;
 pub mod clock;
 pub mod control_law;
@@ -23,10 +24,11 @@ pub mod hardware;
 pub mod metrics;
 pub mod patient;
 pub mod runtime;
+pub mod safety;
+pub mod sample;
 pub mod sim;
 pub mod simulation;
 
-pub use runtime::{
-    Command, CommandError, DeviceRuntime, DeviceState, Event, ExerciseOutcome, MAX_DOFS,
-    MAX_FORCES, Phase, SafetyKind, Sample,
-};
+pub use runtime::{Command, CommandError, DeviceRuntime, Event};
+pub use safety::SafetyKind;
+pub use sample::{DeviceState, ExerciseOutcome, MAX_DOFS, MAX_FORCES, Phase, Sample};

@@ -9,6 +9,7 @@
 //! checked too.
 
 use std::str::FromStr;
+use std::sync::Arc;
 
 use axum::extract::{Request, State};
 use axum::http::{HeaderMap, Method, header};
@@ -16,7 +17,6 @@ use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 
 use crate::error::ApiError;
-use crate::state::AppState;
 
 /// An origin as browsers send it: `scheme://host[:port]`, lower-case, no path.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -85,13 +85,17 @@ fn is_websocket_handshake(headers: &HeaderMap) -> bool {
 }
 
 /// Middleware on the whole router.
-pub async fn same_origin(State(state): State<AppState>, request: Request, next: Next) -> Response {
+pub async fn same_origin(
+    State(allowed): State<Arc<AllowedOrigins>>,
+    request: Request,
+    next: Next,
+) -> Response {
     let changes_state = !matches!(
         *request.method(),
         Method::GET | Method::HEAD | Method::OPTIONS
     );
     if (changes_state || is_websocket_handshake(request.headers()))
-        && let Err(reason) = state.allowed_origins.check(request.headers())
+        && let Err(reason) = allowed.check(request.headers())
     {
         tracing::warn!(path = %request.uri().path(), %reason, "cross-origin request refused");
         return ApiError::CrossOrigin(reason).into_response();

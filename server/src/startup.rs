@@ -84,8 +84,13 @@ impl Application {
                 realtime: settings.realtime,
                 index: seed as usize - 1,
             };
-            let handle = DeviceHandle::spawn(id, description, hardware, recorder.clone(), options)
+            let (handle, output) = DeviceHandle::spawn(id, description, hardware, options)
                 .context("starting a device loop")?;
+            tokio::spawn(crate::telemetry::pump::run(
+                handle.clone(),
+                output,
+                recorder.clone(),
+            ));
             devices.push(handle);
         }
         let (shutdown_tx, shutdown_rx) = watch::channel(false);

@@ -3,6 +3,7 @@ use std::sync::Arc;
 use sqlx::SqlitePool;
 use tokio::sync::watch;
 
+use crate::audit::RefusalAuditLimit;
 use crate::auth::throttle::LoginThrottle;
 use crate::characterization_report::ReportCache;
 use crate::origin::AllowedOrigins;
@@ -22,7 +23,7 @@ pub struct AppState {
     /// Failed-login counters per account and client address.
     pub login_throttle: Arc<LoginThrottle>,
     /// How many anonymous refusals each client address may still add to the audit log.
-    pub refusal_audit: Arc<crate::audit::RefusalAuditLimit>,
+    pub refusal_audit: Arc<RefusalAuditLimit>,
     /// The bounded pool that checks passwords.
     pub hashing: crate::pool::BoundedPool,
     /// The bounded, low-priority pool that runs headless simulations.
@@ -33,4 +34,12 @@ pub struct AppState {
     pub database_dir: Option<Arc<std::path::Path>>,
     /// The session cookie carries `Secure` (under TLS, or behind an HTTPS proxy).
     pub secure_cookies: bool,
+}
+
+/// The origin check's middleware reads only the allowed origins (so `origin` needs no
+/// `AppState`).
+impl axum::extract::FromRef<AppState> for Arc<AllowedOrigins> {
+    fn from_ref(state: &AppState) -> Self {
+        state.allowed_origins.clone()
+    }
 }

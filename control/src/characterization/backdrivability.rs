@@ -20,8 +20,8 @@
 
 use super::rig::{self, ForceBody, Rig, RigCommand};
 use super::{ExperimentData, ExperimentError, ExperimentParams, ExperimentResult, Row, number};
-use crate::MAX_DOFS;
 use crate::device::assiston;
+use crate::sample::MAX_DOFS;
 use crate::sim::AssistOnArmSim;
 use crate::sim::assiston_plant::AssistOnArmParams;
 

@@ -29,9 +29,9 @@
 
 use super::rig::{self, Rig, RigCommand, Sine};
 use super::{ExperimentData, ExperimentError, ExperimentParams, ExperimentResult, Row, number};
-use crate::MAX_DOFS;
 use crate::control_law;
 use crate::device::{DeviceDescription, DeviceModel, assiston};
+use crate::sample::MAX_DOFS;
 use crate::sim::AssistOnArmSim;
 use crate::sim::assiston_plant::AssistOnArmParams;
 use nalgebra::Vector3;

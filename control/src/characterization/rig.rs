@@ -28,8 +28,8 @@ use crate::device::{DeviceDescription, DeviceModel, assiston};
 use crate::hardware::{ActuatorCommand, Hardware, MAX_CHANNELS, SensorFrame};
 use crate::kinematics::rrp3::{self, Rrp3Geometry, Rrp3Joints, TaskPose};
 use crate::runtime::estimator::VelocityEstimator;
+use crate::sample::{MAX_DOFS, MAX_FORCES};
 use crate::sim::{AssistOnArmSim, Body, BodyState};
-use crate::{MAX_DOFS, MAX_FORCES};
 
 /// Control period of the rig, s (1 kHz, the runtime's rate).
 pub const DT_S: f64 = 1e-3;

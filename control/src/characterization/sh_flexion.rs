@@ -50,10 +50,10 @@ use nalgebra::Vector3;
 
 use super::rig::{self, Rig, RigCommand};
 use super::{ExperimentData, ExperimentError, ExperimentParams, ExperimentResult, Row, number};
-use crate::MAX_DOFS;
 use crate::control_law;
 use crate::device::{DeviceDescription, DeviceModel, assiston};
 use crate::patient::{self, Patient, PatientParams};
+use crate::sample::MAX_DOFS;
 use crate::sim::AssistOnArmSim;
 use crate::sim::assiston_plant::AssistOnArmParams;
 

@@ -24,8 +24,8 @@ use super::rig::{self, Axis, ForceBody, Rig, RigCommand};
 use super::{
     ExperimentData, ExperimentError, ExperimentParams, ExperimentResult, Row, number, numbers,
 };
-use crate::MAX_DOFS;
 use crate::device::assiston;
+use crate::sample::MAX_DOFS;
 use crate::sim::AssistOnArmSim;
 use crate::sim::assiston_plant::AssistOnArmParams;
 use crate::sim::rrp3_plant::GRAVITY_M_PER_S2;

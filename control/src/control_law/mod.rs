@@ -8,11 +8,12 @@
 //!
 //! All functions are allocation-free and work on fixed-size values.
 
+pub mod mode_law;
 pub mod presets;
 
 use nalgebra::{Matrix3, Vector3};
 
-use crate::runtime::MAX_DOFS;
+use crate::sample::MAX_DOFS;
 
 /// Gains of the 3RRP task-space impedance.
 #[derive(Debug, Clone, Copy, PartialEq)]

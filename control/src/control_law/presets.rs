@@ -1,9 +1,9 @@
 //! Gain presets per device and situation. Damping is set from a damping ratio and the nominal
 //! inertia (`DeviceDescription::dynamics`), so only stiffnesses are chosen here.
 
+use super::mode_law::ModeLaw;
 use super::{ImpedanceGains, TaskImpedanceGains};
 use crate::device::{DeviceDescription, DofKind, assiston};
-use crate::exercise::ModeLaw;
 
 /// Damping ratio of every preset (dimensionless). 0.8: well damped without sluggish tracking,
 /// and robust to the phase lag of the velocity filter.

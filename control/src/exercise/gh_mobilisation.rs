@@ -14,7 +14,7 @@ use super::schema::{ParamSpec, Values, length_specs};
 use super::timing::{Timing, parse_length};
 use super::{FieldError, ParamSource, field};
 use crate::device::{DeviceDescription, assiston};
-use crate::runtime::Phase;
+use crate::sample::Phase;
 
 /// Lowest accepted frequency, Hz (one cycle per 20 s).
 pub const MIN_FREQUENCY_HZ: f64 = 0.05;

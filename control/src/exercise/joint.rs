@@ -30,8 +30,8 @@ use super::modes::{self, ControlSpec, PrimaryUnit};
 use super::schema::{ParamSpec, Values, length_specs};
 use super::timing::{Progress, Timing, parse_length};
 use super::{ExerciseType, FieldError, Mode, ParamSource, field};
-use crate::MAX_DOFS;
 use crate::device::{DeviceDescription, DeviceModel, assiston, oc5};
+use crate::sample::MAX_DOFS;
 
 /// Cap on the steady peak reference speed `A 2π f`, rad/s: half the supervisor's 3 rad/s
 /// limit, leaving room for tracking overshoot.

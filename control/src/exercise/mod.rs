@@ -14,9 +14,9 @@ pub mod schema;
 pub mod sh_rhythm;
 pub mod timing;
 
-use crate::MAX_DOFS;
 use crate::control_law::{self, ImpedanceGains, presets};
 use crate::device::{DeviceDescription, DeviceModel, assiston};
+use crate::sample::MAX_DOFS;
 
 pub use gh_mobilisation::{GhMobilisationPlan, GhPattern, GhReference};
 pub use joint::JointPlan;

@@ -606,8 +606,8 @@ mod tests {
         assert!(check_prescription(&gh, &p).is_ok());
     }
 
-    fn home_array(home: &[f64]) -> [f64; crate::MAX_DOFS] {
-        let mut a = [0.0; crate::MAX_DOFS];
+    fn home_array(home: &[f64]) -> [f64; crate::sample::MAX_DOFS] {
+        let mut a = [0.0; crate::sample::MAX_DOFS];
         a[..home.len()].copy_from_slice(home);
         a
     }
@@ -726,9 +726,9 @@ mod tests {
                 prop_assert!((lo - (j.center_rad - j.amplitude_rad + off)).abs() < EPS);
                 prop_assert!((hi - (j.center_rad + j.amplitude_rad + off)).abs() < EPS);
                 let home = desc(plan.model()).home;
-                let mut position = [0.0; crate::MAX_DOFS];
+                let mut position = [0.0; crate::sample::MAX_DOFS];
                 position[..home.len()].copy_from_slice(home);
-                let mut velocity = [0.0; crate::MAX_DOFS];
+                let mut velocity = [0.0; crate::sample::MAX_DOFS];
                 let ramp = j.timing.ramp_duration_s();
                 let total = j.timing.total_duration_s();
                 for k in 0..=20 {

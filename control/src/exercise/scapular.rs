@@ -14,8 +14,8 @@ use super::modes::{self, ControlSpec, PrimaryUnit};
 use super::schema::{ParamSpec, Values, length_specs};
 use super::timing::{Progress, Timing, parse_length};
 use super::{FieldError, Mode, ParamSource, field};
-use crate::MAX_DOFS;
 use crate::device::{DeviceDescription, assiston};
+use crate::sample::MAX_DOFS;
 
 /// Largest static displacement the perturbation may cause against the hold, `P / k`, m.
 pub const MAX_PERTURBATION_DISPLACEMENT_M: f64 = 0.01;

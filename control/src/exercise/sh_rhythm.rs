@@ -19,9 +19,9 @@ use super::modes::{self, ControlSpec, PrimaryUnit};
 use super::schema::{ParamSpec, Values, length_specs};
 use super::timing::{Progress, Timing, parse_length};
 use super::{FieldError, Mode, ParamSource, field};
-use crate::MAX_DOFS;
 use crate::device::{DeviceDescription, assiston};
 use crate::patient::GirdleParams;
+use crate::sample::MAX_DOFS;
 
 /// Plane of the elevation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -1,7 +1,7 @@
 use super::ParamValue::{Number as N, Text as T};
 use super::*;
 use crate::device::{DeviceDescription, DeviceModel};
-use crate::runtime::Phase;
+use crate::sample::Phase;
 use approx::assert_abs_diff_eq;
 use proptest::prelude::*;
 
@@ -426,17 +426,17 @@ mod joint_and_girdle_types {
     fn a_valid_elbow_exercise_starts_and_ends_at_home() {
         let plan = elbow(&[("repetitions", N(4.0))]).unwrap();
         let d = arm();
-        let mut home = [f64::NAN; crate::MAX_DOFS];
+        let mut home = [f64::NAN; crate::sample::MAX_DOFS];
         home[..d.home.len()].copy_from_slice(d.home);
         for tau in [0.0, plan.expected_duration_s()] {
-            let (mut p, mut v) = (home, [0.0; crate::MAX_DOFS]);
+            let (mut p, mut v) = (home, [0.0; crate::sample::MAX_DOFS]);
             plan.target(tau, &home, &mut p, &mut v);
             assert_abs_diff_eq!(p[assiston::ELBOW], home[assiston::ELBOW], epsilon = 1e-12);
             assert_abs_diff_eq!(v[assiston::ELBOW], 0.0, epsilon = 1e-12);
         }
         // Mid-exercise (after the one-cycle ramp) the sine runs about the centre with the
         // prescribed amplitude: at 5 s, 2π·0.25·5 = 2.5π, sin = 1.
-        let (mut p, mut v) = (home, [0.0; crate::MAX_DOFS]);
+        let (mut p, mut v) = (home, [0.0; crate::sample::MAX_DOFS]);
         plan.target(5.0, &home, &mut p, &mut v);
         assert_abs_diff_eq!(p[assiston::ELBOW], 1.3 + 0.3, epsilon = 1e-9);
         assert_eq!(plan.primary_dofs(), [assiston::ELBOW]);

@@ -6,7 +6,7 @@
 
 use super::envelope::{quintic, quintic_derivative};
 use super::{FieldError, ParamSource, field};
-use crate::runtime::Phase;
+use crate::sample::Phase;
 
 /// Most repetitions in one exercise.
 pub const MAX_REPETITIONS: u32 = 200;

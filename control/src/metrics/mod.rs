@@ -17,7 +17,8 @@ use std::collections::BTreeMap;
 
 use crate::device::DeviceDescription;
 use crate::exercise::{ExercisePlan, ExerciseType};
-use crate::runtime::{MAX_DOFS, SafetyKind, Sample};
+use crate::safety::SafetyKind;
+use crate::sample::{MAX_DOFS, Sample};
 
 use power::{ForceSource, WorkAccumulator};
 use sh_rhythm::ShRhythmEstimator;

@@ -27,7 +27,7 @@
 //! scores above 0 (headless runs, passive mode: 0.04 for a healthy GH circle, about 0.45 for a
 //! severely hemiparetic arm in a 115° SH-rhythm elevation).
 
-use crate::runtime::{MAX_DOFS, MAX_FORCES, Sample};
+use crate::sample::{MAX_DOFS, MAX_FORCES, Sample};
 
 /// Below this much total work, J, no share is reported (nothing moved).
 pub const MIN_WORK_J: f64 = 1e-3;

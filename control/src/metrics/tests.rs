@@ -3,7 +3,7 @@ use crate::device::{DeviceModel, assiston, oc5};
 use crate::exercise::ParamValue::{Number as N, Text as T};
 use crate::exercise::{ExerciseType, Mode, ParamList, plan_exercise};
 use crate::patient::{Patient, PatientParams};
-use crate::runtime::{DeviceState, MAX_FORCES, Phase};
+use crate::sample::{DeviceState, MAX_FORCES, Phase};
 use approx::assert_abs_diff_eq;
 
 const DT_S: f64 = 1e-3;

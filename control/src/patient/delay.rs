@@ -1,7 +1,7 @@
 //! Fixed-size ring buffer of observed targets for the reaction delay (allocated once at
 //! construction; pushing and looking up never allocate).
 
-use crate::MAX_DOFS;
+use crate::sample::MAX_DOFS;
 
 /// Entries kept.
 pub(crate) const CAPACITY: usize = 1024;

@@ -59,10 +59,10 @@ pub use params::{
 
 use core::cell::Cell;
 
-use crate::MAX_DOFS;
+use crate::body::{Body, BodyState};
 use crate::device::{DeviceDescription, DeviceModel, assiston, oc5};
-use crate::sim::body::{Body, BodyState};
-use crate::sim::rng::SplitMix64;
+use crate::kinematics::rng::SplitMix64;
+use crate::sample::MAX_DOFS;
 use delay::TargetBuffer;
 use pose::Pose;
 

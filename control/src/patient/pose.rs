@@ -13,8 +13,8 @@
 use nalgebra::{Matrix3, Vector3};
 
 use super::params::SegmentParams;
-use crate::MAX_DOFS;
 use crate::device::{DeviceModel, assiston, oc5};
+use crate::sample::MAX_DOFS;
 
 type V3 = Vector3<f64>;
 

@@ -60,7 +60,7 @@ mod tests {
     #[test]
     fn every_channel_at_its_own_resolution() {
         let channels = crate::device::DeviceModel::AssistOnArm.force_channels();
-        let mut force = [0.123_456; crate::runtime::MAX_FORCES];
+        let mut force = [0.123_456; crate::sample::MAX_FORCES];
         quantise_forces(&mut force, channels);
         for (f, spec) in force.iter().zip(channels) {
             let k = f / spec.resolution;

@@ -40,17 +40,19 @@
 
 use nalgebra::Vector3;
 
-use super::body::{Body, BodyState, NoBody};
 use super::drive::{EndStop, FrictionParams, dead_band, friction_step, saturate};
 use super::gravity::GravityParams;
 use super::rng::SplitMix64;
 use super::rrp3_plant::{Rrp3Plant, Rrp3PlantParams};
 use super::substeps;
-use crate::MAX_DOFS;
-use crate::device::{DeviceDescription, DeviceModel, PowerOffBraking, assiston, power_off_braking};
+use crate::body::{Body, BodyState, NoBody};
+use crate::device::{
+    DeviceDescription, DeviceModel, PowerOffBraking, assiston, nominal, power_off_braking,
+};
 use crate::hardware::{ActuatorCommand, Hardware, SensorFrame};
 use crate::kinematics::KinematicsError;
 use crate::kinematics::rrp3::TaskPose;
+use crate::sample::MAX_DOFS;
 
 const TWO_PI: f64 = 2.0 * core::f64::consts::PI;
 
@@ -183,7 +185,11 @@ pub struct AssistOnArmParams {
 /// theta kg·m²)`: fitted to 000 §4.3 (with Table 4.7), "with the addition of internal/external
 /// rotation, elbow and wrist modules, maximum task space inertia ... reach 6.5 kg (vertical),
 /// 4.8 kg (horizontal) and 1.3 kg·m² (rotation)", less the 2 / 1.8 / 0.1 of the 3RRP alone.
-pub const ASSEMBLED_DISTAL_TASK_INERTIA: [f64; 3] = [4.8 - 2.0, 6.5 - 1.8, 1.3 - 0.1];
+pub const ASSEMBLED_DISTAL_TASK_INERTIA: [f64; 3] = [
+    nominal::ASSEMBLED_TASK_INERTIA[0] - nominal::RRP3_TASK_INERTIA[0],
+    nominal::ASSEMBLED_TASK_INERTIA[1] - nominal::RRP3_TASK_INERTIA[1],
+    nominal::ASSEMBLED_TASK_INERTIA[2] - nominal::RRP3_TASK_INERTIA[2],
+];
 
 /// DoF indices of the measured-only DoFs, the order of [`AssistOnArmParams::measured`].
 pub const MEASURED: [usize; 6] = [
@@ -930,7 +936,7 @@ impl Hardware for AssistOnArmSim {
                 frame.valid = false;
             }
         }
-        frame.force = [0.0; crate::runtime::MAX_FORCES];
+        frame.force = [0.0; crate::sample::MAX_FORCES];
         frame.force[assiston::EE_FX] =
             self.body_force[assiston::GH_X] + p.rrp3.force_noise_n * self.rng.normal();
         frame.force[assiston::EE_FZ] =

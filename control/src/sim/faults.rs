@@ -13,7 +13,7 @@ use std::sync::Arc;
 
 use crate::device::DeviceDescription;
 use crate::hardware::{ActuatorCommand, Hardware, SensorFrame};
-use crate::runtime::MAX_DOFS;
+use crate::sample::MAX_DOFS;
 
 /// One injectable fault.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

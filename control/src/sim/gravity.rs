@@ -34,7 +34,7 @@
 //! arm's share on flexion and its weight upward on `gh_z`, so device + body see
 //! `(1 − share) × gravity` of device + arm.
 //!
-//! [`Body`]: super::body::Body
+//! [`Body`]: crate::body::Body
 
 use super::rrp3_plant::GRAVITY_M_PER_S2;
 

@@ -34,27 +34,24 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use super::body::{Body, BodyState, NoBody};
 use super::drive::saturate;
 use super::rng::SplitMix64;
 use super::{DriveState, friction, quantize_angle, substeps};
-use crate::MAX_DOFS;
+use crate::body::{Body, BodyState, NoBody};
 use crate::device::{DeviceDescription, DeviceModel, PowerOffBraking, oc5, power_off_braking};
 use crate::hardware::{ActuatorCommand, Hardware, SensorFrame};
 use crate::kinematics::KinematicsError;
 use crate::kinematics::oc5::dynamics::{mass_at, rigid_body_terms};
 use crate::kinematics::oc5::{Oc5Geometry, Oc5Inertia, Oc5Model, actuated_rate_jacobian, energy};
+use crate::sample::MAX_DOFS;
 
 type M5 = SMatrix<f64, 5, 5>;
 type V5 = SVector<f64, 5>;
 
-/// Rotor inertia of each motor, kg·m² (assumed 200 W brushed DC: 1.4e-5).
-const ROTOR_INERTIA_KGM2: f64 = 1.4e-5;
-/// Reduction of each drive (assumed 1:50, as the device description).
-const GEAR_RATIO: f64 = 50.0;
-/// Joint-side inertia used by the controllers' gain design for each DoF, kg·m² (= 0.05:
-/// reflected rotor 0.035 + 0.015 of link; the same figure as the former stand-in).
-pub const OC5_JOINT_INERTIA_KGM2: f64 = GEAR_RATIO * GEAR_RATIO * ROTOR_INERTIA_KGM2 + 0.015;
+/// Joint-side inertia used by the controllers' gain design for each DoF, kg·m² (the device
+/// description's nominal figure, under its old path).
+pub use crate::device::nominal::OC5_JOINT_INERTIA_KGM2;
+use crate::device::nominal::{OC5_GEAR_RATIO as GEAR_RATIO, ROTOR_INERTIA_KGM2};
 
 /// Physical parameters of the simulated 5-DoF device.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -411,7 +408,7 @@ impl Hardware for Oc5Sim {
             }
         }
         frame.position = [0.0; crate::hardware::MAX_CHANNELS];
-        frame.force = [0.0; crate::runtime::MAX_FORCES];
+        frame.force = [0.0; crate::sample::MAX_FORCES];
         for j in 0..oc5::DOF_COUNT {
             frame.position[j] = if self.broken {
                 f64::NAN

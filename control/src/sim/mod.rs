@@ -3,7 +3,8 @@
 
 pub mod adc;
 pub mod assiston_plant;
-pub mod body;
+/// The device–limb boundary, under its old path.
+pub use crate::body;
 pub mod drive;
 pub mod faults;
 pub mod gravity;

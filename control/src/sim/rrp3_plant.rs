@@ -20,10 +20,11 @@
 //!   inertia conserves energy; symplectic (semi-implicit) Euler at ≤ 1 ms substeps;
 //! * `q = IK(X)`, quantised to the motor encoders (2000 counts/rev, quadrature, × 27.5);
 //!   the F/T sensor reads what the body applies on `(x, z, theta)` plus Gaussian noise;
-//! * a body ([`super::body::Body`]) adds its generalized forces on `(gh_x, gh_z, flexion)` and
+//! * a body ([`crate::body::Body`]) adds its generalized forces on `(gh_x, gh_z, flexion)` and
 //!   its (diagonal) inertia to `M(X)`; its inertia's configuration dependence is not
 //!   differentiated (patients' added inertia varies slowly).
 
+use crate::device::nominal;
 use nalgebra::{Matrix3, Vector3};
 
 use super::drive::saturate;
@@ -95,9 +96,9 @@ pub struct Rrp3PlantParams {
 impl Default for Rrp3PlantParams {
     fn default() -> Self {
         let geometry = Rrp3Geometry::default();
-        let rotor_inertia_kgm2 = 1.4e-5;
-        let gear_ratio = 27.5;
-        let link_inertia_kgm2 = 0.019;
+        let rotor_inertia_kgm2 = nominal::ROTOR_INERTIA_KGM2;
+        let gear_ratio = nominal::RRP3_GEAR_RATIO;
+        let link_inertia_kgm2 = nominal::RRP3_LINK_INERTIA_KGM2;
         let joint = gear_ratio * gear_ratio * rotor_inertia_kgm2 + link_inertia_kgm2;
         let l = geometry.arm_lengths_m[0];
         // At home J⁻¹ has rows (−n_i/l, 1) with sum n_i n_iᵀ = 1.5 I, so the arms contribute
@@ -108,9 +109,9 @@ impl Default for Rrp3PlantParams {
         Self {
             geometry,
             platform_inertia: [
-                2.0 - arms_translation,
-                1.8 - arms_translation,
-                0.1 - arms_rotation,
+                nominal::RRP3_TASK_INERTIA[0] - arms_translation,
+                nominal::RRP3_TASK_INERTIA[1] - arms_translation,
+                nominal::RRP3_TASK_INERTIA[2] - arms_rotation,
             ],
             rotor_inertia_kgm2,
             gear_ratio,
@@ -120,7 +121,7 @@ impl Default for Rrp3PlantParams {
             coulomb_nm: 2.56 / 3.0,
             // Fitted to 000 Table 4.8: horizontal 10.67 N = (√3/l) c + 2 f.
             slider_coulomb_n: 1.64,
-            gravity_mass_kg: 0.7,
+            gravity_mass_kg: nominal::RRP3_GRAVITY_MASS_KG,
             peak_torque_nm: 638.0 / 3.0,
             counts_per_rev: 4.0 * 2000.0 * gear_ratio,
             force_noise_n: 0.1,

@@ -209,8 +209,7 @@ impl std::fmt::Debug for BenchServer {
     }
 }
 
-/// Thread-name prefix of the server's runtime (`/proc/self/task/*/comm`).
-pub const SERVER_THREAD_NAME: &str = "exoarm-srv";
+pub use super::measure::SERVER_THREAD_NAME;
 
 impl BenchServer {
     /// Builds and serves an application hosting `sim_devices` (`assiston_arm=N`) with the

@@ -12,6 +12,9 @@ use crate::realtime::DeviceHandle;
 use crate::realtime::stats::{PercentilesUs, WindowReport};
 use crate::telemetry::recorder::RecorderSnapshot;
 
+/// Thread-name prefix of the server's runtime (`/proc/self/task/*/comm`).
+pub const SERVER_THREAD_NAME: &str = "exoarm-srv";
+
 pub fn cores() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
 }
@@ -396,7 +399,7 @@ impl CpuUsage {
             if name.starts_with("loop-") {
                 loops.0 += 1;
                 loops.1 += d;
-            } else if name.starts_with(super::harness::SERVER_THREAD_NAME) {
+            } else if name.starts_with(SERVER_THREAD_NAME) {
                 server += d;
             } else {
                 other += d;

@@ -16,8 +16,6 @@ use tokio::sync::{broadcast, oneshot, watch};
 
 use super::loop_thread::{self, LoopMessage, LoopParts};
 use super::stats::LoopStats;
-use crate::telemetry::pump;
-use crate::telemetry::recorder::Recorder;
 
 /// Capacity of the ring from the loop to the async side: 4 s of samples at 1 kHz.
 const OUT_RING_CAPACITY: usize = 4096;
@@ -112,8 +110,8 @@ pub struct DeviceHandle {
     pub exercise_control: tokio::sync::Mutex<()>,
     /// When each login last sent a heartbeat over this device's telemetry WebSocket.
     heartbeats: Mutex<HashMap<String, std::time::Instant>>,
-    pub(crate) recordings: Mutex<HashMap<u64, RecordingSpec>>,
-    pub(crate) pending: Mutex<HashMap<u64, oneshot::Sender<Result<(), CommandError>>>>,
+    recordings: Mutex<HashMap<u64, RecordingSpec>>,
+    pending: Mutex<HashMap<u64, oneshot::Sender<Result<(), CommandError>>>>,
     commands: Mutex<rtrb::Producer<(u64, Command)>>,
     state: watch::Receiver<DeviceState>,
     next_request_id: AtomicU64,
@@ -130,15 +128,22 @@ impl std::fmt::Debug for DeviceHandle {
     }
 }
 
+/// What the loop thread produces, for the telemetry pump (`telemetry::pump::run`, started
+/// by `startup`): its ring of samples and events, and the device state to publish.
+#[derive(Debug)]
+pub struct LoopOutput {
+    pub ring: rtrb::Consumer<LoopMessage>,
+    pub state: watch::Sender<DeviceState>,
+}
+
 impl DeviceHandle {
-    /// Starts the loop thread and the telemetry pump of one device.
+    /// Starts the loop thread of one device; its output is for the pump.
     pub fn spawn<H: Hardware + Send + 'static>(
         id: String,
         description: DeviceDescription,
         hardware: H,
-        recorder: Recorder,
         options: SpawnOptions,
-    ) -> anyhow::Result<Arc<Self>> {
+    ) -> anyhow::Result<(Arc<Self>, LoopOutput)> {
         let SpawnOptions {
             faults,
             realtime,
@@ -192,8 +197,54 @@ impl DeviceHandle {
                 loop_thread::run(parts)
             })?;
         *handle.thread.lock().unwrap() = Some(thread);
-        tokio::spawn(pump::run(handle.clone(), out_rx, state_tx, recorder));
-        Ok(handle)
+        Ok((
+            handle,
+            LoopOutput {
+                ring: out_rx,
+                state: state_tx,
+            },
+        ))
+    }
+
+    /// Publishes `message` to the device's WebSocket subscribers (none listening is fine).
+    pub fn publish(&self, message: HubMessage) {
+        let _ = self.hub.send(message);
+    }
+
+    /// The recording registered for the exercise `token`, handed over once.
+    pub fn take_recording(&self, token: u64) -> Option<RecordingSpec> {
+        self.recordings.lock().unwrap().remove(&token)
+    }
+
+    /// The loop answered the command `request_id`: wakes the request waiting for it.
+    pub fn resolve_command(&self, request_id: u64, result: Result<(), CommandError>) {
+        if let Some(tx) = self.pending.lock().unwrap().remove(&request_id) {
+            let _ = tx.send(result);
+        }
+    }
+
+    /// The exercise `token` ended: it is no longer the device's current exercise.
+    pub fn exercise_ended(&self, token: u64) {
+        let mut current = self.current.lock().unwrap();
+        if current.as_ref().is_some_and(|c| c.token == token) {
+            *current = None;
+        }
+    }
+
+    /// The session and exercise a safety event now belongs to (the exercise's session, or
+    /// the session open on the device).
+    pub fn event_context(&self) -> (Option<String>, Option<String>) {
+        let current = self.current.lock().unwrap().clone();
+        let session = self.session.lock().unwrap().clone();
+        match current {
+            Some(c) => (Some(c.session_id), Some(c.exercise_id)),
+            None => (session, None),
+        }
+    }
+
+    /// The loop reported the protective stop in progress.
+    pub fn set_protective_stop(&self, stop: Option<ProtectiveStopStatus>) {
+        *self.protective_stop.lock().unwrap() = stop;
     }
 
     pub fn state(&self) -> DeviceState {

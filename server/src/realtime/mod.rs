@@ -9,6 +9,8 @@ pub mod loop_thread;
 pub mod scheduling;
 pub mod stats;
 
-pub use device::{CurrentExercise, DeviceHandle, Devices, HubMessage, RecordingSpec, SpawnOptions};
+pub use device::{
+    CurrentExercise, DeviceHandle, Devices, HubMessage, LoopOutput, RecordingSpec, SpawnOptions,
+};
 pub use loop_thread::LoopMessage;
 pub use scheduling::RealtimeSettings;

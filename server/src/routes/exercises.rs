@@ -191,7 +191,7 @@ async fn start(
     );
     if let Err(e) = device.send(Command::Start { token, plan }).await {
         release(&device);
-        device.recordings.lock().unwrap().remove(&token);
+        device.take_recording(token);
         db::sessions::set_exercise_state(&state.pool, &row.id, "aborted").await?;
         return Err(command_error(e));
     }

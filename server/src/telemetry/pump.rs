@@ -13,7 +13,7 @@ use tokio::sync::watch;
 
 use super::codec;
 use super::recorder::{Recorder, WriteJob};
-use crate::realtime::{DeviceHandle, HubMessage, LoopMessage, RecordingSpec};
+use crate::realtime::{DeviceHandle, HubMessage, LoopMessage, LoopOutput, RecordingSpec};
 use crate::time_fmt::now_rfc3339;
 
 /// How often the ring is drained: the longest a sample waits before WebSocket clients see
@@ -117,12 +117,7 @@ impl Pump {
             return;
         }
         if self.active.as_ref().map(|a| a.token) != Some(sample.exercise_token) {
-            let spec = self
-                .device
-                .recordings
-                .lock()
-                .unwrap()
-                .remove(&sample.exercise_token);
+            let spec = self.device.take_recording(sample.exercise_token);
             let Some(spec) = spec else { return };
             let metrics = MetricsAccumulator::new(&self.device.description, &spec.plan);
             if let Some(mut previous) = self.active.take() {
@@ -175,18 +170,13 @@ impl Pump {
             other => {
                 self.active = other;
                 // Ended before its first sample reached us (e.g. refused at once).
-                match self.device.recordings.lock().unwrap().remove(&token) {
+                match self.device.take_recording(token) {
                     Some(spec) => (spec.exercise_id, serde_json::json!({})),
                     None => return,
                 }
             }
         };
-        {
-            let mut current = self.device.current.lock().unwrap();
-            if current.as_ref().is_some_and(|c| c.token == token) {
-                *current = None;
-            }
-        }
+        self.device.exercise_ended(token);
         self.recorder.send(WriteJob::ExerciseEnded {
             exercise_id: exercise_id.clone(),
             state,
@@ -203,7 +193,7 @@ impl Pump {
         match event {
             Event::StateChanged { state } => {
                 self.state_tx.send_replace(state);
-                let _ = self.device.hub.send(HubMessage::State(state));
+                self.device.publish(HubMessage::State(state));
             }
             Event::Safety {
                 kind,
@@ -227,7 +217,7 @@ impl Pump {
                     measured.map(|m| m.quantity),
                     std::time::Instant::now(),
                 );
-                let _ = self.device.hub.send(HubMessage::Safety {
+                self.device.publish(HubMessage::Safety {
                     kind,
                     detail: text.clone(),
                     count,
@@ -241,13 +231,12 @@ impl Pump {
                     });
                     return;
                 }
-                let current = self.device.current.lock().unwrap().clone();
-                let session = self.device.session.lock().unwrap().clone();
+                let (session_id, exercise_id) = self.device.event_context();
                 tracing::warn!(device = %self.device.id, kind = kind.as_str(), detail = %text, "safety event");
                 self.recorder.send(WriteJob::SafetyEvent {
                     device_id: self.device.id.clone(),
-                    session_id: current.as_ref().map(|c| c.session_id.clone()).or(session),
-                    exercise_id: current.map(|c| c.exercise_id),
+                    session_id,
+                    exercise_id,
                     kind: kind.as_str().to_owned(),
                     detail: text,
                     at: now_rfc3339(),
@@ -255,24 +244,23 @@ impl Pump {
             }
             Event::ExerciseEnded { token, outcome } => self.exercise_ended(token, outcome),
             Event::ProtectiveStopChanged { stop } => {
-                *self.device.protective_stop.lock().unwrap() = stop;
-                let _ = self.device.hub.send(HubMessage::ProtectiveStop(stop));
+                self.device.set_protective_stop(stop);
+                self.device.publish(HubMessage::ProtectiveStop(stop));
             }
             Event::CommandDone { request_id, result } => {
-                if let Some(tx) = self.device.pending.lock().unwrap().remove(&request_id) {
-                    let _ = tx.send(result);
-                }
+                self.device.resolve_command(request_id, result);
             }
         }
     }
 }
 
-pub async fn run(
-    device: Arc<DeviceHandle>,
-    mut ring: rtrb::Consumer<LoopMessage>,
-    state_tx: watch::Sender<DeviceState>,
-    recorder: Recorder,
-) {
+/// Drains `output` of `device`'s loop until the loop ends. Reads nothing of the handle's
+/// internals: it publishes, hands over recordings and answers commands through its methods.
+pub async fn run(device: Arc<DeviceHandle>, output: LoopOutput, recorder: Recorder) {
+    let LoopOutput {
+        mut ring,
+        state: state_tx,
+    } = output;
     let mut pump = Pump {
         device,
         state_tx,
@@ -296,14 +284,14 @@ pub async fn run(
                     // Keep WebSocket order: samples before the event that followed them.
                     if !batch.is_empty() {
                         let samples = Arc::new(std::mem::take(&mut batch));
-                        let _ = pump.device.hub.send(HubMessage::Samples(samples));
+                        pump.device.publish(HubMessage::Samples(samples));
                     }
                     pump.event(event);
                 }
             }
         }
         if !batch.is_empty() {
-            let _ = pump.device.hub.send(HubMessage::Samples(Arc::new(batch)));
+            pump.device.publish(HubMessage::Samples(Arc::new(batch)));
         }
         pump.stop_if_not_recording();
         if ring.is_abandoned() && ring.is_empty() {

@@ -6,9 +6,10 @@
 //! it applies on each DoF and the inertia it adds to it. The simulator integrates device and
 //! limb together; its force/torque sensors read what the limb applies through the cuffs.
 //!
-//! API boundary: `sim::*` plants call a [`Body`]; `crate::patient` implements it.
+//! API boundary: `sim::*` plants call a [`Body`]; `crate::patient` implements it. Below both,
+//! so neither imports the other for it.
 
-use crate::MAX_DOFS;
+use crate::sample::MAX_DOFS;
 
 /// Kinematic state of the coupled DoFs handed to the body each substep.
 #[derive(Debug, Clone, Copy)]

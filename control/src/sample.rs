@@ -1,0 +1,135 @@
+//! The ground floor: the types every layer shares — the per-DoF array sizes, the device's
+//! state and phase, one control-loop [`Sample`] and how an exercise ended. Imports nothing of
+//! this crate.
+
+/// Size of the per-DoF arrays of a [`Sample`].
+pub const MAX_DOFS: usize = 16;
+/// Size of the force array of a [`Sample`].
+pub const MAX_FORCES: usize = 12;
+
+/// Device state as the contract names it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum DeviceState {
+    /// Holding home, ready for an exercise.
+    Idle,
+    /// An exercise is running.
+    Running,
+    /// An exercise is paused (held at its reference).
+    Paused,
+    /// Controlled stop in progress (exercise stop or protective stop).
+    Stopping,
+    /// Emergency stop latched; drives disabled.
+    Estop,
+    /// Fault latched; drives disabled.
+    Fault,
+}
+
+impl DeviceState {
+    /// Contract name.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            DeviceState::Idle => "idle",
+            DeviceState::Running => "running",
+            DeviceState::Paused => "paused",
+            DeviceState::Stopping => "stopping",
+            DeviceState::Estop => "estop",
+            DeviceState::Fault => "fault",
+        }
+    }
+}
+
+/// Finer-grained phase of what the reference is doing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Phase {
+    /// No exercise (idle hold or homing, or drives disabled).
+    Idle,
+    /// First cycle: amplitude rising.
+    RampIn,
+    /// Full amplitude.
+    Steady,
+    /// Last cycle: amplitude falling.
+    RampOut,
+    /// Paused (or slowing down into the pause).
+    Paused,
+    /// Exercise stop: slowing down, then returning home.
+    Stopping,
+    /// Protective stop: holding still before going limp.
+    Holding,
+    /// Idle, moving back to the home pose (after a reset); exercises start once home.
+    Homing,
+    /// After a protective stop, on the therapist's "lower to rest": moving slowly to the
+    /// rest pose (the home pose the exercise started from) with power on.
+    Lowering,
+}
+
+impl Phase {
+    /// snake_case name.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Phase::Idle => "idle",
+            Phase::RampIn => "ramp_in",
+            Phase::Steady => "steady",
+            Phase::RampOut => "ramp_out",
+            Phase::Paused => "paused",
+            Phase::Stopping => "stopping",
+            Phase::Holding => "holding",
+            Phase::Homing => "homing",
+            Phase::Lowering => "lowering",
+        }
+    }
+}
+
+/// One control-loop sample.
+#[derive(Debug, Clone, Copy)]
+pub struct Sample {
+    /// Device time (the `now_s` passed to tick), s.
+    pub t_s: f64,
+    /// Time since the exercise started, s (wall time on the device clock, pauses included;
+    /// 0 without an exercise).
+    pub exercise_t_s: f64,
+    /// Token of the running exercise, 0 = none.
+    pub exercise_token: u64,
+    /// Device state after this tick.
+    pub state: DeviceState,
+    /// Phase after this tick.
+    pub phase: Phase,
+    /// Completed cycles of the exercise.
+    pub rep: u32,
+    /// Reference per DoF; NaN where the DoF has no reference (and beyond the DoF count).
+    pub reference: [f64; MAX_DOFS],
+    /// Measured position per DoF (index = `DeviceDescription::dofs`; NaN beyond the count).
+    pub position: [f64; MAX_DOFS],
+    /// Force/torque per channel (index = `DeviceDescription::force_channels`; NaN beyond).
+    pub force: [f64; MAX_FORCES],
+    /// Generalized force the controller commanded on each DoF this tick, before the
+    /// actuators (N on `_m` DoFs, N·m on `_rad` DoFs; the 3RRP's task wrench on `gh_x_m`,
+    /// `gh_z_m`, `flexion_rad`): the torque the device applies to the limb where no
+    /// force sensor measures it. 0 where the drives are off or the DoF is not driven.
+    pub effort: [f64; MAX_DOFS],
+    /// Support level of the running exercise, 0 (none) .. 1 (full prescribed impedance):
+    /// 1 in passive mode, adapted between repetitions in active-assisted mode, 0 in
+    /// active and resistive mode; NaN without an exercise.
+    pub assistance: f64,
+}
+
+/// How an exercise ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ExerciseOutcome {
+    /// All repetitions / the whole duration done.
+    Completed,
+    /// Stopped on request.
+    Stopped,
+    /// Ended by an e-stop, a protective stop or a fault.
+    Aborted,
+}
+
+impl ExerciseOutcome {
+    /// snake_case name.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            ExerciseOutcome::Completed => "completed",
+            ExerciseOutcome::Stopped => "stopped",
+            ExerciseOutcome::Aborted => "aborted",
+        }
+    }
+}
