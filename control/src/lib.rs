@@ -13,6 +13,7 @@
 /// The kinematics crate (the bottom layer), under its old path.
 pub use exoarm_kinematics as kinematics;
 
+pub mod actuation;
 pub mod body;
 pub mod characterization;
 pub mod clock;

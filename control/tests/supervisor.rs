@@ -6,7 +6,7 @@ use exoarm_control::device::{DeviceDescription, DeviceModel, assiston};
 use exoarm_control::exercise::ParamValue::{Number as N, Text as T};
 use exoarm_control::exercise::{ExerciseType, Mode, ParamList, plan_exercise};
 use exoarm_control::hardware::{ActuatorCommand, Hardware, SensorFrame};
-use exoarm_control::runtime::{LATE_TICK_PERIODS, OVERRUN_STREAK_TICKS};
+use exoarm_control::runtime::{LATE_TICK_PERIODS, OVERRUN_STREAK_TICKS, Quantity};
 use exoarm_control::sim::AssistOnArmSim;
 use exoarm_control::{Command, DeviceRuntime, DeviceState, Event, SafetyKind};
 
@@ -117,18 +117,18 @@ fn an_encoder_jump_makes_the_device_limp_in_the_same_tick() {
         "limp in the tick that saw the jump"
     );
     assert!(rt.hardware().last.motor_torque_nm.iter().all(|t| *t == 0.0));
-    let detail = events.iter().find_map(|e| match e {
+    let measured = events.iter().find_map(|e| match e {
         Event::Safety {
             kind: SafetyKind::SensorFault,
-            detail,
+            measured,
             ..
-        } => Some(*detail),
+        } => *measured,
         _ => None,
     });
-    assert_eq!(
-        detail,
-        Some("rrp_q1_rad encoder jumped (farther in one tick than the device can move)")
-    );
+    // The event names the arm by its index (the host words it), with the jump and the limit.
+    let m = measured.expect("the jump is measured");
+    assert_eq!(m.quantity, Quantity::EncoderStep(assiston::Q1 as u8));
+    assert!(m.value > m.limit, "{m:?}");
     assert!(
         events
             .iter()

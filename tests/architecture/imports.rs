@@ -175,8 +175,8 @@ fn blank_comments_and_literals(text: &str) -> String {
                 }
                 j += 1;
             }
-            for k in i..j.min(chars.len()) {
-                out.push(blank(chars[k]));
+            for &c in &chars[i..j.min(chars.len())] {
+                out.push(blank(c));
             }
             i = j;
         } else if c == '"' {

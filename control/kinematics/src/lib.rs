@@ -21,6 +21,9 @@ pub mod rrp3;
 pub mod schmidt;
 pub mod wrist;
 
+/// An angle wrapped to (−π, π] (any mechanism's, not only the 3RRP's).
+pub use rrp3::wrap_pi;
+
 /// Why a kinematic request could not be answered. Never NaN: every failure is one of these.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum KinematicsError {

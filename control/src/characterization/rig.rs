@@ -23,10 +23,11 @@
 use nalgebra::{Matrix3, Vector3};
 
 use super::{ExperimentData, ExperimentError, ExperimentParams, Plot, Row, Series};
+use crate::actuation::{Actuation, Demand};
 use crate::control_law;
 use crate::device::{DeviceDescription, DeviceModel, assiston};
 use crate::hardware::{ActuatorCommand, Hardware, MAX_CHANNELS, SensorFrame};
-use crate::kinematics::rrp3::{self, Rrp3Geometry, Rrp3Joints, TaskPose};
+use crate::kinematics::rrp3::{self, Rrp3Geometry, TaskPose};
 use crate::runtime::estimator::VelocityEstimator;
 use crate::sample::{MAX_DOFS, MAX_FORCES};
 use crate::sim::{AssistOnArmSim, Body, BodyState};
@@ -193,7 +194,8 @@ impl Default for Peaks {
 /// The bench rig (see the module docs).
 pub struct Rig {
     sim: AssistOnArmSim,
-    geometry: Rrp3Geometry,
+    /// The runtime's own actuation step (forward kinematics, `τ = Jᵀ F`, the limits).
+    actuation: Actuation,
     estimator: VelocityEstimator,
     frame: SensorFrame,
     sensed: Sensed,
@@ -225,10 +227,9 @@ impl Rig {
         for (i, d) in description.dofs.iter().enumerate() {
             angular[i] = d.unit == "rad";
         }
-        let geometry = description.geometry.rrp3.unwrap_or_default();
         let mut rig = Self {
             sim,
-            geometry,
+            actuation: Actuation::for_device(&description),
             estimator: VelocityEstimator::new(description.dofs.len(), angular),
             frame: SensorFrame::default(),
             sensed: Sensed {
@@ -293,30 +294,25 @@ impl Rig {
             enabled: command.enabled,
         };
         if command.enabled {
-            let mut saturated = false;
-            let mut tau =
-                control_law::joint_torques_for_wrench(&self.sensed.jacobian, &command.wrench);
-            let arm_limits = [
-                self.limits[ARMS[0]],
-                self.limits[ARMS[1]],
-                self.limits[ARMS[2]],
-            ];
-            if tau.iter().all(|t| t.is_finite()) {
-                saturated |= control_law::saturate_uniform(&mut tau, &arm_limits);
-            } else {
-                tau = [0.0; 3];
-                saturated = true;
-            }
-            for k in 0..3 {
-                out.motor_torque_nm[ARMS[k]] = tau[k];
-            }
-            for &j in &JOINT_DOFS {
-                let t = command.joint_nm[j];
-                let limit = self.limits[j];
-                let t = if t.is_finite() { t } else { 0.0 };
-                saturated |= t.abs() > limit;
-                out.motor_torque_nm[j] = t.clamp(-limit, limit);
-            }
+            // The same step as the runtime's: what the twin proves is what the patient gets.
+            let demand = Demand {
+                wrench: command.wrench,
+                joint_nm: command.joint_nm,
+            };
+            let mut effort = [0.0; MAX_DOFS];
+            let saturated = match self.actuation.actuate(
+                &self.sensed.position,
+                &demand,
+                &mut out.motor_torque_nm,
+                &mut effort,
+            ) {
+                Ok(saturated) => saturated,
+                Err(_) => {
+                    out.motor_torque_nm = [0.0; MAX_CHANNELS];
+                    true
+                }
+            };
+            let tau = ARMS.map(|a| out.motor_torque_nm[a]);
             // The wrench the device really applied: F = J⁻ᵀ τ.
             let applied = self
                 .sensed
@@ -349,17 +345,9 @@ impl Rig {
         let mut position = [0.0; MAX_DOFS];
         position[..MAX_CHANNELS.min(MAX_DOFS)]
             .copy_from_slice(&self.frame.position[..MAX_CHANNELS.min(MAX_DOFS)]);
-        let q = [
-            self.frame.position[ARMS[0]],
-            self.frame.position[ARMS[1]],
-            self.frame.position[ARMS[2]],
-        ];
         // A failed forward kinematics (never inside the end stops) keeps the last pose.
-        if let Ok((pose, s_m)) = rrp3::forward(&self.geometry, q) {
-            position[TASK[0]] = pose.x_m;
-            position[TASK[1]] = pose.z_m;
-            position[TASK[2]] = pose.theta_rad;
-            if let Ok(j) = rrp3::jacobian_at(&self.geometry, &pose, &Rrp3Joints { q_rad: q, s_m }) {
+        if self.actuation.sense(&mut position).is_ok() {
+            if let Ok(j) = self.actuation.task_jacobian(&position) {
                 self.sensed.jacobian = j;
             }
         } else {

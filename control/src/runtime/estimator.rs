@@ -5,7 +5,7 @@
 //! adding only ~18° of phase at the 16 Hz bandwidth of the stiffest impedance.
 
 use super::MAX_DOFS;
-use crate::kinematics::rrp3::wrap_pi;
+use crate::kinematics::wrap_pi;
 
 /// Cut-off of the velocity low-pass, Hz (typical 30 .. 100).
 pub const VELOCITY_FILTER_HZ: f64 = 50.0;

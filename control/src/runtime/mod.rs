@@ -19,18 +19,28 @@ mod command;
 mod device_runtime;
 pub mod estimator;
 mod event;
+mod exercise_run;
+mod gains;
 pub mod motion;
+mod protective;
 pub mod supervisor;
-
-pub use device_runtime::{
-    DEADMAN_TIMEOUT_S, DeviceRuntime, GAIN_BLEND_S, HOMING_SPEED_M_PER_S, HOMING_SPEED_RAD_PER_S,
-    LATE_TICK_PERIODS, LOWER_TO_REST_SPEED_M_PER_S, LOWER_TO_REST_SPEED_RAD_PER_S,
-    MAX_UNACKED_WRITES, OVERRUN_STREAK_TICKS, PAUSE_RAMP_S, PROTECTIVE_CATCH_S, PROTECTIVE_REST_S,
-    PROTECTIVE_TIMEOUT_S, STALE_FRAME_TICKS, STALE_SENSOR_TICKS, START_TOLERANCE_M,
-    START_TOLERANCE_RAD, STOP_DECEL_S, STOP_MAX_S, STOP_RETURN_MAX_S,
-};
+pub mod watchdog;
 
 pub use crate::safety::{Measured, ProtectiveStopStatus, Quantity, SafetyKind, StopCategory};
 pub use crate::sample::{DeviceState, ExerciseOutcome, MAX_DOFS, MAX_FORCES, Phase, Sample};
 pub use command::{Command, CommandError};
+pub use device_runtime::{
+    DeviceRuntime, HOMING_SPEED_M_PER_S, HOMING_SPEED_RAD_PER_S, LOWER_TO_REST_SPEED_M_PER_S,
+    LOWER_TO_REST_SPEED_RAD_PER_S, PAUSE_RAMP_S, START_TOLERANCE_M, START_TOLERANCE_RAD,
+    STOP_DECEL_S, STOP_MAX_S, STOP_RETURN_MAX_S,
+};
 pub use event::Event;
+pub use gains::GAIN_BLEND_S;
+pub use protective::{
+    PROTECTIVE_CATCH_S, PROTECTIVE_MAX_LEAD_M, PROTECTIVE_MAX_LEAD_RAD, PROTECTIVE_REST_S,
+    PROTECTIVE_STIFFNESS_N_PER_M, PROTECTIVE_STIFFNESS_NM_PER_RAD, PROTECTIVE_TIMEOUT_S,
+};
+pub use watchdog::{
+    DEADMAN_TIMEOUT_S, FORCE_TARE_TAU_S, LATE_TICK_PERIODS, MAX_UNACKED_WRITES,
+    OVERRUN_STREAK_TICKS, STALE_FRAME_TICKS, STALE_SENSOR_TICKS,
+};

@@ -1,10 +1,13 @@
 //! Safety supervisor checks run inside every tick (allocation-free): sensor sanity, DoF ranges,
-//! speeds and interaction forces. The runtime decides what to do with a violation
-//! (fault or protective stop).
+//! speeds and interaction forces, against the limit tables of one device. The watchdog
+//! (`watchdog.rs`) runs them and decides the stop. A violation names the DoF or channel by its
+//! index in [`Measured`] with the value and the limit; the host words it (the joint's
+//! anatomical name, the screen's units), off the loop.
 
-use super::{MAX_DOFS, Measured, Quantity, SafetyKind};
 use crate::device::DeviceDescription;
 use crate::hardware::SensorFrame;
+use crate::safety::{Measured, Quantity, SafetyKind};
+use crate::sample::{MAX_DOFS, MAX_FORCES};
 
 /// A violated limit.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -36,68 +39,6 @@ fn measured(quantity: Quantity, value: f64, limit: f64) -> Option<Measured> {
     })
 }
 
-/// Generates, for every DoF name of every device, functions returning a `&'static str`
-/// detail per DoF (events carry static text: nothing is formatted inside the tick).
-macro_rules! per_dof_detail {
-    ($fn_name:ident, $suffix:literal, $fallback:literal, [$($name:literal),* $(,)?]) => {
-        fn $fn_name(name: &str) -> &'static str {
-            match name {
-                $($name => concat!($name, $suffix),)*
-                _ => $fallback,
-            }
-        }
-    };
-}
-
-/// One `per_dof_detail!` per `(function, suffix, fallback)`, all over the same DoF names.
-macro_rules! per_dof_details {
-    ($names:tt, $(($fn_name:ident, $suffix:literal, $fallback:literal)),* $(,)?) => {
-        $(per_dof_detail!($fn_name, $suffix, $fallback, $names);)*
-    };
-}
-
-per_dof_details!(
-    [
-        "abduction_rad",
-        "slider_m",
-        "gh_x_m",
-        "gh_z_m",
-        "flexion_rad",
-        "rrp_q1_rad",
-        "rrp_q2_rad",
-        "rrp_q3_rad",
-        "ie_rotation_rad",
-        "elbow_rad",
-        "elbow_y_m",
-        "elbow_z_m",
-        "pronation_rad",
-        "wrist_flexion_rad",
-        "wrist_deviation_rad",
-        "shoulder_flexion_rad",
-        "shoulder_abduction_rad",
-    ],
-    (
-        position_detail,
-        " is outside its allowed range",
-        "a DoF is outside its allowed range"
-    ),
-    (
-        velocity_detail,
-        " moves faster than its speed limit",
-        "a DoF moves faster than its speed limit"
-    ),
-    (
-        tracking_detail,
-        " does not follow the homing motion",
-        "a DoF does not follow the homing motion"
-    ),
-    (
-        jump_detail,
-        " encoder jumped (farther in one tick than the device can move)",
-        "an encoder jumped"
-    ),
-);
-
 /// An encoder reading may change by at most this many times the DoF's speed limit × the
 /// period in one tick; more is a glitch, not motion (the velocity limit stops real motion
 /// long before). Dimensionless, typical 5–20.
@@ -124,10 +65,9 @@ pub struct Supervisor {
     derived: [bool; MAX_DOFS],
     /// Measured-only DoFs (moved by the patient, not the device).
     measured: [bool; MAX_DOFS],
-    names: [&'static str; MAX_DOFS],
     gh_xz: Option<(usize, usize)>,
     /// Per force channel, the magnitude at which it saturates.
-    full_scale: [f64; super::MAX_FORCES],
+    full_scale: [f64; MAX_FORCES],
     interaction_force: Option<(usize, usize, f64)>,
     interaction_torque: Option<(usize, f64)>,
     max_translation_speed_m_per_s: f64,
@@ -142,15 +82,14 @@ impl Supervisor {
         let count = d.dofs.len().min(MAX_DOFS);
         let mut s = Self {
             count,
-            force_count: d.force_channels.len().min(super::MAX_FORCES),
+            force_count: d.force_channels.len().min(MAX_FORCES),
             min: [0.0; MAX_DOFS],
             max: [0.0; MAX_DOFS],
             is_angle: [false; MAX_DOFS],
             derived: [false; MAX_DOFS],
             measured: [false; MAX_DOFS],
-            names: [""; MAX_DOFS],
             gh_xz: None,
-            full_scale: [f64::INFINITY; super::MAX_FORCES],
+            full_scale: [f64::INFINITY; MAX_FORCES],
             interaction_force: None,
             interaction_torque: None,
             max_translation_speed_m_per_s: d
@@ -172,7 +111,6 @@ impl Supervisor {
             s.min[i] = spec.min - margin;
             s.max[i] = spec.max + margin;
             s.derived[i] = d.is_derived(i);
-            s.names[i] = spec.name;
         }
         for (f, spec) in s.full_scale.iter_mut().zip(d.force_channels) {
             *f = spec.full_scale;
@@ -201,6 +139,11 @@ impl Supervisor {
         self.is_angle[i]
     }
 
+    /// `rad` for an angular DoF `i`, `m` for a translational one (a limit in its unit).
+    pub fn by_unit(&self, i: usize, rad: f64, m: f64) -> f64 {
+        if self.is_angle[i] { rad } else { m }
+    }
+
     /// Force channels of the interaction force sensor (x, z), if the device has one.
     pub fn interaction_channels(&self) -> Option<(usize, usize)> {
         self.interaction_force.map(|(x, z, _)| (x, z))
@@ -222,7 +165,7 @@ impl Supervisor {
             .find(|&i| !(self.min[i]..=self.max[i]).contains(&position[i]))
             .map(|i| Violation {
                 kind: SafetyKind::PositionLimit,
-                detail: position_detail(self.names[i]),
+                detail: "a DoF is outside its allowed range",
                 measured: measured(
                     Quantity::Position(i as u8),
                     position[i],
@@ -245,29 +188,20 @@ impl Supervisor {
         dofs.iter()
             .copied()
             .find(|&i| {
-                let limit = if self.is_angle[i] {
-                    HOMING_TRACKING_LIMIT_RAD
-                } else {
-                    HOMING_TRACKING_LIMIT_M
-                };
+                let limit = self.by_unit(i, HOMING_TRACKING_LIMIT_RAD, HOMING_TRACKING_LIMIT_M);
                 reference[i].is_finite() && (position[i] - reference[i]).abs() > limit
             })
             .map(|i| Violation {
                 kind: SafetyKind::PositionLimit,
-                detail: tracking_detail(self.names[i]),
+                detail: "a DoF does not follow the homing motion",
                 measured: measured(
                     Quantity::Tracking(i as u8),
                     (position[i] - reference[i]).abs(),
-                    if self.is_angle[i] {
-                        HOMING_TRACKING_LIMIT_RAD
-                    } else {
-                        HOMING_TRACKING_LIMIT_M
-                    },
+                    self.by_unit(i, HOMING_TRACKING_LIMIT_RAD, HOMING_TRACKING_LIMIT_M),
                 ),
             })
     }
 
-    /// First DoF over its speed limit (the GH translation counts as one 2-D speed).
     /// A measured (non-derived) position that moved farther since the previous tick than
     /// [`ENCODER_JUMP_FACTOR`] × its speed limit × `dt_s` allows: an encoder glitch.
     pub fn encoder_jump(
@@ -288,28 +222,21 @@ impl Supervisor {
         (0..self.count)
             .filter(|&i| !self.derived[i] && previous[i].is_finite() && position[i].is_finite())
             .find(|&i| {
-                let limit = if self.is_angle[i] {
-                    angle_limit
-                } else {
-                    translation_limit
-                };
+                let limit = self.by_unit(i, angle_limit, translation_limit);
                 (position[i] - previous[i]).abs() > limit
             })
             .map(|i| Violation {
                 kind: SafetyKind::SensorFault,
-                detail: jump_detail(self.names[i]),
+                detail: "an encoder jumped (farther in one tick than the device can move)",
                 measured: measured(
                     Quantity::EncoderStep(i as u8),
                     (position[i] - previous[i]).abs(),
-                    if self.is_angle[i] {
-                        angle_limit
-                    } else {
-                        translation_limit
-                    },
+                    self.by_unit(i, angle_limit, translation_limit),
                 ),
             })
     }
 
+    /// First DoF over its speed limit (the GH translation counts as one 2-D speed).
     pub fn velocity(&self, velocity: &[f64; MAX_DOFS]) -> Option<Violation> {
         if let Some((x, z)) = self.gh_xz
             && exceeds_hypot(velocity[x], velocity[z], self.max_translation_speed_m_per_s)
@@ -329,34 +256,33 @@ impl Supervisor {
         (0..self.count)
             .filter(|&i| !self.measured[i])
             .find(|&i| {
-                let limit = if self.is_angle[i] {
-                    self.max_rotation_speed_rad_per_s
-                } else {
-                    self.max_translation_speed_m_per_s
-                };
+                let limit = self.by_unit(
+                    i,
+                    self.max_rotation_speed_rad_per_s,
+                    self.max_translation_speed_m_per_s,
+                );
                 velocity[i].abs() > limit
             })
             .map(|i| Violation {
                 kind: SafetyKind::VelocityLimit,
-                detail: velocity_detail(self.names[i]),
+                detail: "a DoF moves faster than its speed limit",
                 measured: measured(
                     Quantity::Speed(i as u8),
                     velocity[i].abs(),
-                    if self.is_angle[i] {
-                        self.max_rotation_speed_rad_per_s
-                    } else {
-                        self.max_translation_speed_m_per_s
-                    },
+                    self.by_unit(
+                        i,
+                        self.max_rotation_speed_rad_per_s,
+                        self.max_translation_speed_m_per_s,
+                    ),
                 ),
             })
     }
 
-    /// Interaction force or torque over its limit.
     /// Interaction force and torque against the device limits; `lowered_force_limit_n`
     /// (a therapist's prescription for this exercise) can only lower the force limit.
     pub fn force(
         &self,
-        force: &[f64; super::MAX_FORCES],
+        force: &[f64; MAX_FORCES],
         lowered_force_limit_n: Option<f64>,
     ) -> Option<Violation> {
         if let Some((fx, fz, limit)) = self.interaction_force {
@@ -387,7 +313,7 @@ impl Supervisor {
 
     /// A force/torque channel reading at (or beyond) its full scale: the true value is
     /// unknown, so the interaction can no longer be supervised.
-    pub fn saturation(&self, force: &[f64; super::MAX_FORCES]) -> Option<Violation> {
+    pub fn saturation(&self, force: &[f64; MAX_FORCES]) -> Option<Violation> {
         force
             .iter()
             .zip(&self.full_scale)
@@ -407,11 +333,7 @@ impl Supervisor {
     /// Every DoF slower than the rest speeds of `Limits`.
     pub fn at_rest(&self, velocity: &[f64; MAX_DOFS]) -> bool {
         (0..self.count).all(|i| {
-            let limit = if self.is_angle[i] {
-                self.rest_speed_rad_per_s
-            } else {
-                self.rest_speed_m_per_s
-            };
+            let limit = self.by_unit(i, self.rest_speed_rad_per_s, self.rest_speed_m_per_s);
             velocity[i].abs() < limit
         })
     }
@@ -476,28 +398,30 @@ mod tests {
     }
 
     #[test]
-    fn details_name_the_dof() {
-        assert_eq!(
-            position_detail("gh_z_m"),
-            "gh_z_m is outside its allowed range"
-        );
+    fn violations_carry_the_dof_index_and_values() {
         let d = DeviceDescription::for_model(DeviceModel::AssistOnArm);
         let s = Supervisor::new(&d);
         let mut p = [0.0; MAX_DOFS];
         p[..d.home.len()].copy_from_slice(d.home);
         assert_eq!(s.position(&p), None);
         p[assiston::GH_Z] = -0.056;
-        assert_eq!(
-            s.position(&p).unwrap().detail,
-            "gh_z_m is outside its allowed range"
-        );
+        let m = s.position(&p).unwrap().measured.unwrap();
+        assert_eq!(m.quantity, Quantity::Position(assiston::GH_Z as u8));
+        approx::assert_abs_diff_eq!(m.value, -0.056, epsilon = 1e-12);
+        // The range's lower edge less the 5 mm margin.
+        approx::assert_abs_diff_eq!(m.limit, d.dofs[assiston::GH_Z].min - 0.005, epsilon = 1e-12);
         p[assiston::GH_Z] = -0.054; // within the 5 mm margin
         assert_eq!(s.position(&p), None);
         let mut v = [0.0; MAX_DOFS];
         v[assiston::GH_X] = 0.25;
         v[assiston::GH_Z] = 0.25;
         assert_eq!(s.velocity(&v).unwrap().kind, SafetyKind::VelocityLimit);
-        let mut f = [0.0; super::super::MAX_FORCES];
+        let mut v = [0.0; MAX_DOFS];
+        v[assiston::ELBOW] = 3.5;
+        let m = s.velocity(&v).unwrap().measured.unwrap();
+        assert_eq!(m.quantity, Quantity::Speed(assiston::ELBOW as u8));
+        approx::assert_abs_diff_eq!(m.limit, 3.0, epsilon = 1e-12);
+        let mut f = [0.0; MAX_FORCES];
         f[assiston::EE_FX] = 61.0;
         assert_eq!(s.force(&f, None).unwrap().kind, SafetyKind::ForceLimit);
     }
