@@ -185,21 +185,23 @@ impl Supervisor {
         reference: &[f64; MAX_DOFS],
         dofs: &[usize],
     ) -> Option<Violation> {
-        dofs.iter()
-            .copied()
-            .find(|&i| {
-                let limit = self.by_unit(i, HOMING_TRACKING_LIMIT_RAD, HOMING_TRACKING_LIMIT_M);
-                reference[i].is_finite() && (position[i] - reference[i]).abs() > limit
-            })
-            .map(|i| Violation {
-                kind: SafetyKind::PositionLimit,
-                detail: "a DoF does not follow the homing motion",
-                measured: measured(
-                    Quantity::Tracking(i as u8),
-                    (position[i] - reference[i]).abs(),
+        first_over(
+            dofs.iter().copied(),
+            |i| {
+                let lag = if reference[i].is_finite() {
+                    (position[i] - reference[i]).abs()
+                } else {
+                    f64::NAN
+                };
+                (
+                    lag,
                     self.by_unit(i, HOMING_TRACKING_LIMIT_RAD, HOMING_TRACKING_LIMIT_M),
-                ),
-            })
+                )
+            },
+            SafetyKind::PositionLimit,
+            "a DoF does not follow the homing motion",
+            Quantity::Tracking,
+        )
     }
 
     /// A measured (non-derived) position that moved farther since the previous tick than
@@ -219,63 +221,53 @@ impl Supervisor {
             .max(ENCODER_JUMP_FLOOR_RAD);
         let translation_limit = (ENCODER_JUMP_FACTOR * self.max_translation_speed_m_per_s * dt_s)
             .max(ENCODER_JUMP_FLOOR_M);
-        (0..self.count)
-            .filter(|&i| !self.derived[i] && previous[i].is_finite() && position[i].is_finite())
-            .find(|&i| {
-                let limit = self.by_unit(i, angle_limit, translation_limit);
-                (position[i] - previous[i]).abs() > limit
-            })
-            .map(|i| Violation {
-                kind: SafetyKind::SensorFault,
-                detail: "an encoder jumped (farther in one tick than the device can move)",
-                measured: measured(
-                    Quantity::EncoderStep(i as u8),
+        first_over(
+            (0..self.count).filter(|&i| {
+                !self.derived[i] && previous[i].is_finite() && position[i].is_finite()
+            }),
+            |i| {
+                (
                     (position[i] - previous[i]).abs(),
                     self.by_unit(i, angle_limit, translation_limit),
-                ),
-            })
+                )
+            },
+            SafetyKind::SensorFault,
+            "an encoder jumped (farther in one tick than the device can move)",
+            Quantity::EncoderStep,
+        )
     }
 
     /// First DoF over its speed limit (the GH translation counts as one 2-D speed).
     pub fn velocity(&self, velocity: &[f64; MAX_DOFS]) -> Option<Violation> {
         if let Some((x, z)) = self.gh_xz
-            && exceeds_hypot(velocity[x], velocity[z], self.max_translation_speed_m_per_s)
+            && let Some(v) = planar_over(
+                (velocity[x], velocity[z]),
+                self.max_translation_speed_m_per_s,
+                SafetyKind::VelocityLimit,
+                "GH translation faster than its speed limit",
+                Quantity::GhSpeed,
+            )
         {
-            return Some(Violation {
-                kind: SafetyKind::VelocityLimit,
-                detail: "GH translation faster than its speed limit",
-                measured: measured(
-                    Quantity::GhSpeed,
-                    velocity[x].hypot(velocity[z]),
-                    self.max_translation_speed_m_per_s,
-                ),
-            });
+            return Some(v);
         }
         // The device limits the speed of what it drives; measured-only DoFs (forearm, wrist,
         // passive sliders) move at the patient's own speed.
-        (0..self.count)
-            .filter(|&i| !self.measured[i])
-            .find(|&i| {
-                let limit = self.by_unit(
-                    i,
-                    self.max_rotation_speed_rad_per_s,
-                    self.max_translation_speed_m_per_s,
-                );
-                velocity[i].abs() > limit
-            })
-            .map(|i| Violation {
-                kind: SafetyKind::VelocityLimit,
-                detail: "a DoF moves faster than its speed limit",
-                measured: measured(
-                    Quantity::Speed(i as u8),
+        first_over(
+            (0..self.count).filter(|&i| !self.measured[i]),
+            |i| {
+                (
                     velocity[i].abs(),
                     self.by_unit(
                         i,
                         self.max_rotation_speed_rad_per_s,
                         self.max_translation_speed_m_per_s,
                     ),
-                ),
-            })
+                )
+            },
+            SafetyKind::VelocityLimit,
+            "a DoF moves faster than its speed limit",
+            Quantity::Speed,
+        )
     }
 
     /// Interaction force and torque against the device limits; `lowered_force_limit_n`
@@ -287,16 +279,14 @@ impl Supervisor {
     ) -> Option<Violation> {
         if let Some((fx, fz, limit)) = self.interaction_force {
             let limit = lowered_force_limit_n.map_or(limit, |l| l.min(limit));
-            if exceeds_hypot(force[fx], force[fz], limit) {
-                return Some(Violation {
-                    kind: SafetyKind::ForceLimit,
-                    detail: "interaction force at the shoulder above its limit",
-                    measured: measured(
-                        Quantity::InteractionForce,
-                        force[fx].hypot(force[fz]),
-                        limit,
-                    ),
-                });
+            if let Some(v) = planar_over(
+                (force[fx], force[fz]),
+                limit,
+                SafetyKind::ForceLimit,
+                "interaction force at the shoulder above its limit",
+                Quantity::InteractionForce,
+            ) {
+                return Some(v);
             }
         }
         if let Some((ty, limit)) = self.interaction_torque
@@ -337,6 +327,42 @@ impl Supervisor {
             velocity[i].abs() < limit
         })
     }
+}
+
+/// The first of `dofs` whose measured value is over its limit (`value_and_limit`, in the
+/// DoF's unit; a NaN value is never over), as a violation naming the DoF by its index.
+#[inline]
+fn first_over(
+    mut dofs: impl Iterator<Item = usize>,
+    value_and_limit: impl Fn(usize) -> (f64, f64),
+    kind: SafetyKind,
+    detail: &'static str,
+    quantity: fn(u8) -> Quantity,
+) -> Option<Violation> {
+    dofs.find_map(|i| {
+        let (value, limit) = value_and_limit(i);
+        (value > limit).then(|| Violation {
+            kind,
+            detail,
+            measured: measured(quantity(i as u8), value, limit),
+        })
+    })
+}
+
+/// The magnitude of a planar quantity `(a, b)` over `limit`, as a violation.
+#[inline]
+fn planar_over(
+    (a, b): (f64, f64),
+    limit: f64,
+    kind: SafetyKind,
+    detail: &'static str,
+    quantity: Quantity,
+) -> Option<Violation> {
+    exceeds_hypot(a, b, limit).then(|| Violation {
+        kind,
+        detail,
+        measured: measured(quantity, a.hypot(b), limit),
+    })
 }
 
 /// `a.hypot(b) > limit`, with the `hypot` (a slow libm routine) skipped where it cannot

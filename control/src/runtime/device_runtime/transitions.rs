@@ -94,25 +94,26 @@ impl<H: Hardware> DeviceRuntime<H> {
                 }
                 Ok(())
             }
-            Command::Pause => match self.state {
-                DeviceState::Running => {
-                    self.ramp_exercise_clock(now_s, 0.0, DeviceState::Paused, events);
-                    Ok(())
-                }
-                DeviceState::Paused => Ok(()),
-                state => Err(CommandError::WrongState { state }),
-            },
-            Command::Resume => match self.state {
-                DeviceState::Stopping if self.protective.is_some_and(|p| p.resumable) => {
-                    self.resume_after_stop(now_s, events)
-                }
-                DeviceState::Paused => {
-                    self.ramp_exercise_clock(now_s, 1.0, DeviceState::Running, events);
-                    Ok(())
-                }
-                DeviceState::Running => Ok(()),
-                state => Err(CommandError::WrongState { state }),
-            },
+            Command::Pause => self.ramp_exercise_clock(
+                now_s,
+                DeviceState::Running,
+                DeviceState::Paused,
+                0.0,
+                events,
+            ),
+            Command::Resume
+                if self.state == DeviceState::Stopping
+                    && self.protective.is_some_and(|p| p.resumable) =>
+            {
+                self.resume_after_stop(now_s, events)
+            }
+            Command::Resume => self.ramp_exercise_clock(
+                now_s,
+                DeviceState::Paused,
+                DeviceState::Running,
+                1.0,
+                events,
+            ),
             Command::Stop => match self.state {
                 DeviceState::Running | DeviceState::Paused => {
                     if let Some(ex) = self.exercise.as_mut() {
@@ -207,18 +208,27 @@ impl<H: Hardware> DeviceRuntime<H> {
         }
     }
 
-    /// Pause or resume: the exercise clock's rate ramps to `rate` over [`PAUSE_RAMP_S`].
+    /// Pause (`Running` → `Paused`, rate 0) or resume (`Paused` → `Running`, rate 1): the
+    /// exercise clock's rate ramps over [`PAUSE_RAMP_S`]; already in `to`, nothing to do.
     fn ramp_exercise_clock(
         &mut self,
         now_s: f64,
+        from: DeviceState,
+        to: DeviceState,
         rate: f64,
-        state: DeviceState,
         events: &mut dyn FnMut(Event),
-    ) {
-        if let Some(ex) = self.exercise.as_mut() {
-            ex.rate = ex.rate.retarget(now_s, rate, PAUSE_RAMP_S);
+    ) -> Result<(), CommandError> {
+        match self.state {
+            state if state == from => {
+                if let Some(ex) = self.exercise.as_mut() {
+                    ex.rate = ex.rate.retarget(now_s, rate, PAUSE_RAMP_S);
+                }
+                self.set_state(to, events);
+                Ok(())
+            }
+            state if state == to => Ok(()),
+            state => Err(CommandError::WrongState { state }),
         }
-        self.set_state(state, events);
     }
 
     fn start(
