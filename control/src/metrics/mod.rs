@@ -112,6 +112,16 @@ pub struct ExerciseMetrics {
     /// Largest change of the interaction force at the shoulder F/T sensor from its reading at
     /// the start of the exercise (the limb at rest in the cuffs), N (`null` without a sensor).
     pub peak_interaction_force_n: Option<f64>,
+    /// Largest |generalized force the limb exerted on the device| per controlled DoF (key =
+    /// DoF name; N on `_m`, N·m on `_rad` DoFs), from the same source as the work
+    /// ([`power`]): the DoF's interface force/torque sensor relative to the exercise's first
+    /// sample where it has one (`ee_fx`, `ee_fz`, `ee_ty` on the 3RRP, the handle's torque
+    /// channels), else the drive's commanded effort — which also carries the device's own
+    /// inertia and friction, so it bounds the limb's share from above. A spastic or stiff
+    /// joint reads higher in passive mode.
+    pub peak_interaction: BTreeMap<String, f64>,
+    /// RMS of the same force over the exercise, per controlled DoF.
+    pub rms_interaction: BTreeMap<String, f64>,
     /// Smoothness per controlled DoF (key = DoF name): SPARC, dimensionless, negative, closer to
     /// 0 is smoother (minimum jerk ≈ −1.4; see [`sparc`]) of the DoF's measured speed `|q̇|`.
     /// `q̇` is the central difference of the position resampled at 100 Hz (10 ms bin means),
@@ -471,6 +481,16 @@ impl MetricsAccumulator {
             max_abs_error,
             range_of_motion,
             peak_interaction_force_n: self.interaction.map(|_| self.peak_force_n),
+            peak_interaction: self
+                .work
+                .interaction()
+                .map(|(dof, peak, _)| (self.names[dof].to_string(), peak))
+                .collect(),
+            rms_interaction: self
+                .work
+                .interaction()
+                .map(|(dof, _, rms)| (self.names[dof].to_string(), rms))
+                .collect(),
             smoothness_sparc: self.smoothness(pending),
             gh_translation_range_m,
             sh_ratio: self.sh.as_ref().and_then(|(_, _, sh)| sh.ratio()),

@@ -55,6 +55,10 @@ pub(crate) struct WorkAccumulator {
     previous: Option<(f64, [f64; MAX_DOFS], [f64; MAX_DOFS])>,
     patient_j: f64,
     device_j: f64,
+    /// Largest |F_i| and Σ F_i² over the finite samples, per DoF (index = DoF).
+    peak: [f64; MAX_DOFS],
+    sq_sum: [f64; MAX_DOFS],
+    finite: [u64; MAX_DOFS],
 }
 
 impl WorkAccumulator {
@@ -70,6 +74,9 @@ impl WorkAccumulator {
             previous: None,
             patient_j: 0.0,
             device_j: 0.0,
+            peak: [0.0; MAX_DOFS],
+            sq_sum: [0.0; MAX_DOFS],
+            finite: [0; MAX_DOFS],
         }
     }
 
@@ -86,6 +93,12 @@ impl WorkAccumulator {
                 ForceSource::Sensor(channel) => sample.force[channel] - self.tare[channel],
                 ForceSource::Effort => -sample.effort[dof],
             };
+            let f = force[dof];
+            if f.is_finite() {
+                self.peak[dof] = self.peak[dof].max(f.abs());
+                self.sq_sum[dof] += f * f;
+                self.finite[dof] += 1;
+            }
         }
         if let Some((t0, q0, f0)) = &self.previous {
             let dt = sample.t_s - t0;
@@ -108,6 +121,20 @@ impl WorkAccumulator {
         if sample.t_s.is_finite() {
             self.previous = Some((sample.t_s, sample.position, force));
         }
+    }
+
+    /// Per DoF with a finite force: (DoF, peak |F|, RMS F), in the DoF's unit (N or N·m).
+    pub(crate) fn interaction(&self) -> impl Iterator<Item = (usize, f64, f64)> + '_ {
+        self.dofs[..self.count]
+            .iter()
+            .filter(|(dof, _)| self.finite[*dof] > 0)
+            .map(|&(dof, _)| {
+                (
+                    dof,
+                    self.peak[dof],
+                    (self.sq_sum[dof] / self.finite[dof] as f64).sqrt(),
+                )
+            })
     }
 
     /// `W_patient`, J.

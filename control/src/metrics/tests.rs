@@ -104,6 +104,16 @@ fn only_the_exercise_counts_and_json_is_flat() {
     assert_abs_diff_eq!(r.max_abs_error["gh_x_m"], 0.01, epsilon = 1e-15);
     assert_abs_diff_eq!(r.range_of_motion["gh_x_m"], 0.01, epsilon = 1e-15);
     assert_eq!(r.peak_interaction_force_n, Some(5.0));
+    // Per DoF, from its interface channel relative to the first sample: 0, 3, 0 N along x
+    // and 0, 4, 0 N along z.
+    assert_abs_diff_eq!(r.peak_interaction["gh_x_m"], 3.0, epsilon = 1e-12);
+    assert_abs_diff_eq!(r.rms_interaction["gh_x_m"], 3.0f64.sqrt(), epsilon = 1e-12);
+    assert_abs_diff_eq!(r.peak_interaction["gh_z_m"], 4.0, epsilon = 1e-12);
+    assert_abs_diff_eq!(
+        r.rms_interaction["gh_z_m"],
+        (16.0f64 / 3.0).sqrt(),
+        epsilon = 1e-12
+    );
     // The flat JSON object a clinician reads.
     let json = serde_json::to_value(&r).unwrap();
     assert_eq!(json["samples"], 3);

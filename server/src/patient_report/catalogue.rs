@@ -46,6 +46,8 @@ impl Direction {
 pub enum Unit {
     /// The DoF's own unit (`rad` or `m`).
     OfDof,
+    /// The unit of a generalized force on the DoF: `N.m` on a rotation, `N` on a translation.
+    ForceOfDof,
     /// A fixed unit: `s`, `m`, `N`, `J`, `1` (ratio), `count`.
     Fixed(&'static str),
 }
@@ -90,7 +92,7 @@ const fn own(
 }
 
 /// Every reported metric, in report order.
-pub const METRICS: [Metric; 17] = [
+pub const METRICS: [Metric; 19] = [
     Metric {
         name: "duration_s",
         label: "Exercise duration",
@@ -155,6 +157,28 @@ pub const METRICS: [Metric; 17] = [
         code: own(
             "peak-interaction-force",
             "Peak human-device interaction force",
+        ),
+    },
+    Metric {
+        name: "peak_interaction",
+        label: "Peak interaction per joint",
+        source: Source::PerDof("peak_interaction"),
+        unit: Unit::ForceOfDof,
+        direction: Direction::Neutral,
+        code: own(
+            "peak-interaction-per-joint",
+            "Peak force or torque the limb exerted on the device along the joint",
+        ),
+    },
+    Metric {
+        name: "rms_interaction",
+        label: "Interaction per joint (RMS)",
+        source: Source::PerDof("rms_interaction"),
+        unit: Unit::ForceOfDof,
+        direction: Direction::Neutral,
+        code: own(
+            "rms-interaction-per-joint",
+            "RMS force or torque the limb exerted on the device along the joint",
         ),
     },
     Metric {
@@ -295,6 +319,11 @@ impl Metric {
         match self.unit {
             Unit::Fixed(u) => u,
             Unit::OfDof => dof.map_or("1", dof_unit),
+            Unit::ForceOfDof => dof.map_or("1", |d| match dof_unit(d) {
+                "rad" => "N.m",
+                "m" => "N",
+                other => other,
+            }),
         }
     }
 }
@@ -333,6 +362,7 @@ pub fn display(unit: &str) -> Display {
         "m" => d(1000.0, "mm", "mm"),
         "s" => d(1.0, "s", "s"),
         "N" => d(1.0, "N", "N"),
+        "N.m" => d(1.0, "N.m", "N·m"),
         "J" => d(1.0, "J", "J"),
         "count" => d(1.0, "{count}", ""),
         _ => d(1.0, "1", ""),

@@ -26,11 +26,13 @@ pub const LEADING_COLUMNS: [&str; 11] = [
 ];
 
 /// Per-DoF metrics, as stored.
-const PER_DOF: [&str; 4] = [
+const PER_DOF: [&str; 6] = [
     "range_of_motion",
     "rms_error",
     "max_abs_error",
     "smoothness_sparc",
+    "peak_interaction",
+    "rms_interaction",
 ];
 
 /// One CSV field, quoted when it needs to be (RFC 4180).

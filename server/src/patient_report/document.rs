@@ -208,6 +208,17 @@ pub fn document(data: &ReportData, progress: &Progress) -> Vec<Block> {
         "peak_interaction_force_n",
         origin,
     );
+    trend_section(
+        &mut doc,
+        "Interaction per joint",
+        "RMS of the force or torque the limb exerted on the device along each exercised joint: \
+         from the joint's force/torque sensor where it has one, else from the drive's effort \
+         (which also carries the device's own friction and inertia). A stiff or spastic joint \
+         reads higher in passive exercises, more so at higher speed.",
+        progress,
+        "rms_interaction",
+        origin,
+    );
     safety(&mut doc, data, progress);
     sessions(&mut doc, data);
     doc.push(Block::Note(format!(

@@ -1,0 +1,85 @@
+//! Interaction measured on the exercised DoF: a clinician reads the limb's resistance to a
+//! passive movement in the metrics, ordered as the presets are (issue 16).
+
+use exoarm_control::device::{DeviceDescription, DeviceModel};
+use exoarm_control::exercise::ParamValue::Number as N;
+use exoarm_control::exercise::{ExerciseType, Mode, ParamList, plan_exercise};
+use exoarm_control::metrics::ExerciseMetrics;
+use exoarm_control::patient::PatientParams;
+use exoarm_control::runtime::ExerciseOutcome;
+use exoarm_control::sim::simulated_patient_hardware;
+use exoarm_control::simulation::run_exercise;
+
+const PRESETS: [&str; 4] = [
+    "healthy",
+    "mild_hemiparesis",
+    "severe_hemiparesis",
+    "spastic",
+];
+
+/// Passive elbow flexion/extension, 1.3 ± 0.4 rad, on `preset`, at `frequency_hz`.
+fn passive_elbow(model: DeviceModel, preset: &str, frequency_hz: f64) -> ExerciseMetrics {
+    let d = DeviceDescription::for_model(model);
+    let center = if model == DeviceModel::AssistOnArm {
+        1.3
+    } else {
+        1.9
+    };
+    let params = [
+        ("center_rad", N(center)),
+        ("amplitude_rad", N(0.4)),
+        ("frequency_hz", N(frequency_hz)),
+        ("repetitions", N(3.0)),
+    ];
+    let plan = plan_exercise(
+        &d,
+        ExerciseType::ElbowFlexionExtension,
+        Mode::Passive,
+        &ParamList(&params),
+    )
+    .unwrap();
+    let hardware = simulated_patient_hardware(&d, PatientParams::preset(preset).unwrap(), 7);
+    let r = run_exercise(d, hardware, plan, &mut |_| {}).unwrap();
+    assert_eq!(
+        r.outcome,
+        Some(ExerciseOutcome::Completed),
+        "{preset}: {:?}",
+        r.events
+    );
+    r.metrics
+}
+
+#[test]
+fn passive_elbow_resistance_orders_the_presets_and_spasticity_grows_with_speed() {
+    let rms = |preset: &str, f: f64| {
+        let m = passive_elbow(DeviceModel::AssistOnArm, preset, f);
+        let v = m.rms_interaction["elbow_rad"];
+        println!(
+            "{f} Hz {preset}: elbow interaction rms {v:.2} N·m, peak {:.2} N·m",
+            m.peak_interaction["elbow_rad"]
+        );
+        v
+    };
+    let slow: Vec<f64> = PRESETS.iter().map(|p| rms(p, 0.25)).collect();
+    let fast: Vec<f64> = PRESETS.iter().map(|p| rms(p, 0.5)).collect();
+    for (k, preset) in PRESETS.iter().enumerate() {
+        // Faster movement, more resistance (tissue damping, the stretch reflex).
+        assert!(
+            fast[k] > 1.2 * slow[k],
+            "{preset}: {} vs {}",
+            fast[k],
+            slow[k]
+        );
+    }
+    // Weaker, stiffer arms resist more: healthy < mild < severe at either speed.
+    for r in [&slow, &fast] {
+        assert!(r[0] < r[1] && r[0] < r[2], "{r:?}");
+    }
+    // Spasticity is velocity-dependent: its excess over a healthy arm grows with speed, and at
+    // the faster speed it resists most of all.
+    assert!(fast[3] / fast[0] > slow[3] / slow[0], "{slow:?} {fast:?}");
+    assert!(
+        fast[3] > fast[0] && fast[3] > fast[1] && fast[3] > fast[2],
+        "{fast:?}"
+    );
+}
