@@ -83,3 +83,40 @@ fn passive_elbow_resistance_orders_the_presets_and_spasticity_grows_with_speed()
         "{fast:?}"
     );
 }
+
+#[test]
+fn a_healthy_arm_moves_its_elbow_most_smoothly_in_active_mode() {
+    // SPARC per single movement (issue 16): the healthy arm's flexions and extensions are
+    // smoother than any impaired arm's (measured −1.67 healthy; −1.84 … −1.92 the others).
+    let sparc = |preset: &str| {
+        let d = DeviceDescription::for_model(DeviceModel::AssistOnArm);
+        let params = [
+            ("center_rad", N(1.3)),
+            ("amplitude_rad", N(0.4)),
+            ("frequency_hz", N(0.25)),
+            ("repetitions", N(4.0)),
+        ];
+        let plan = plan_exercise(
+            &d,
+            ExerciseType::ElbowFlexionExtension,
+            Mode::Active,
+            &ParamList(&params),
+        )
+        .unwrap();
+        let hardware = simulated_patient_hardware(&d, PatientParams::preset(preset).unwrap(), 7);
+        let r = run_exercise(d, hardware, plan, &mut |_| {}).unwrap();
+        let s = r.metrics.smoothness_sparc["elbow_rad"];
+        println!("active elbow {preset}: SPARC {s:.3}");
+        s
+    };
+    let healthy = sparc(PRESETS[0]);
+    for preset in &PRESETS[1..] {
+        let impaired = sparc(preset);
+        assert!(
+            healthy > impaired + 0.1,
+            "{preset}: {impaired} vs healthy {healthy}"
+        );
+    }
+    // Every score is one of single smooth-ish movements (a whole cycle read −2.6 … −3.5).
+    assert!(healthy > -2.0 && healthy < -1.3, "{healthy}");
+}

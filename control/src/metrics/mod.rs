@@ -27,9 +27,6 @@ use sparc::{Binner, RESAMPLE_HZ};
 /// Longest stretch of an exercise whose resampled positions are kept for SPARC, s: the longest
 /// exercise (30 min) plus 10 min of pauses. Later samples do not enter SPARC.
 pub const RESAMPLED_CAPACITY_S: f64 = 2400.0;
-/// Most repetition boundaries kept for the per-repetition SPARC windows (the exercises allow
-/// at most 200 repetitions).
-pub const MAX_REPETITION_WINDOWS: usize = 1024;
 /// Shortest window SPARC is computed over, s.
 pub const MIN_SPARC_WINDOW_S: f64 = 0.1;
 
@@ -125,13 +122,13 @@ pub struct ExerciseMetrics {
     /// Smoothness per controlled DoF (key = DoF name): SPARC, dimensionless, negative, closer to
     /// 0 is smoother (minimum jerk ≈ −1.4; see [`sparc`]) of the DoF's measured speed `|q̇|`.
     /// `q̇` is the central difference of the position resampled at 100 Hz (10 ms bin means),
-    /// lightly smoothed ([`sparc::speed_profile`]). Computed over each complete repetition
-    /// (from one change of `Sample::rep` to the next; the first starts with the exercise, the
-    /// part after the last change is left out) and averaged over the repetitions; over the
-    /// whole exercise when it has no complete repetition. Windows in which the DoF's peak speed
-    /// stays below the device's at-rest speed (`Limits::rest_speed_*`) are left out: the DoF
-    /// did not move there. A DoF without any window is absent. Pauses inside a window count
-    /// as the arrest they are.
+    /// lightly smoothed ([`sparc::velocity_profile`]). Computed per single movement
+    /// ([`sparc::movements`]: the DoF moves faster than the device's at-rest speed,
+    /// `Limits::rest_speed_*`; a movement ends where the direction reverses or after a rest of
+    /// [`sparc::DWELL_S`]; one cut by the start or end of the exercise is left out) and
+    /// averaged over the movements, so a back-and-forth cycle scores like its two movements,
+    /// not like their mixture. A shorter arrest stays inside its movement and lowers the
+    /// score, as it should. A DoF without a movement is absent.
     pub smoothness_sparc: BTreeMap<String, f64>,
     /// GH-centre excursion from the measured positions (`null` on devices without the
     /// `gh_x_m` and `gh_z_m` DoFs), m.
@@ -186,9 +183,6 @@ pub struct MetricsAccumulator {
     /// sample; NaN for a bin without a finite position. Capacity allocated in `new`.
     resampled: Vec<Vec<f32>>,
     resampled_capacity: usize,
-    /// Bin of each first sample with a new `rep` value. Capacity allocated in `new`.
-    rep_bins: Vec<u64>,
-    last_rep: Option<u32>,
     /// `gh_x_m`, `gh_z_m` indices.
     gh: Option<(usize, usize)>,
     gh_min: [f64; 2],
@@ -301,8 +295,6 @@ impl MetricsAccumulator {
                 .map(|_| Vec::with_capacity(resampled_capacity))
                 .collect(),
             resampled_capacity,
-            rep_bins: Vec::with_capacity(MAX_REPETITION_WINDOWS),
-            last_rep: None,
             gh,
             gh_min: [f64::INFINITY; 2],
             gh_max: [f64::NEG_INFINITY; 2],
@@ -371,15 +363,6 @@ impl MetricsAccumulator {
 
         if let Some((bin, mean)) = self.binner.push(sample.t_s, &sample.position) {
             self.close_bin(bin, &mean);
-        }
-        if let Some(bin) = self.binner.current_bin() {
-            match self.last_rep {
-                Some(r) if r != sample.rep && self.rep_bins.len() < self.rep_bins.capacity() => {
-                    self.rep_bins.push(bin);
-                }
-                _ => {}
-            }
-            self.last_rep = Some(sample.rep);
         }
         if let Some((x, z)) = self.gh {
             for (k, p) in [sample.position[x], sample.position[z]]
@@ -524,24 +507,12 @@ impl MetricsAccumulator {
             if !sparc::fill_gaps(&mut position) {
                 continue;
             }
-            let speed = sparc::speed_profile(&position, RESAMPLE_HZ);
-            let n = speed.len();
-            let mut windows: Vec<(usize, usize)> = Vec::new();
-            let mut start = 0usize;
-            for &b in &self.rep_bins {
-                let end = (b as usize).min(n);
-                windows.push((start, end));
-                start = end;
-            }
-            if windows.is_empty() {
-                windows.push((0, n));
-            }
-            let values: Vec<f64> = windows
+            let velocity = sparc::velocity_profile(&position, RESAMPLE_HZ);
+            let speed: Vec<f64> = velocity.iter().map(|v| v.abs()).collect();
+            let values: Vec<f64> = sparc::movements(&velocity, self.rest_speed[dof], RESAMPLE_HZ)
                 .into_iter()
                 .filter(|(a, b)| b - a >= min_window)
-                .map(|(a, b)| &speed[a..b])
-                .filter(|w| w.iter().copied().fold(0.0, f64::max) >= self.rest_speed[dof])
-                .filter_map(|w| sparc::sparc(w, RESAMPLE_HZ))
+                .filter_map(|(a, b)| sparc::sparc(&speed[a..b], RESAMPLE_HZ))
                 .collect();
             if !values.is_empty() {
                 out.insert(

@@ -73,11 +73,11 @@ pub fn sparc(speed: &[f64], fs_hz: f64) -> Option<f64> {
     Some(-arc)
 }
 
-/// Speed `|v|` from positions resampled at `fs_hz`: central differences
+/// Velocity from positions resampled at `fs_hz`: central differences
 /// `v_k = (p_{k+1} − p_{k−1}) fs / 2` (one-sided at the ends), then the binomial smoother
 /// `(v_{k−1} + 2 v_k + v_{k+1}) / 4` (gain 0.90 at 10 Hz, 0.65 at 20 Hz, 0 at 50 Hz): the
 /// "light smoothing" before SPARC. Non-finite positions must have been interpolated.
-pub fn speed_profile(position: &[f64], fs_hz: f64) -> Vec<f64> {
+pub fn velocity_profile(position: &[f64], fs_hz: f64) -> Vec<f64> {
     let n = position.len();
     if n < 2 {
         return vec![0.0; n];
@@ -92,9 +92,80 @@ pub fn speed_profile(position: &[f64], fs_hz: f64) -> Vec<f64> {
         .map(|k| {
             let a = velocity[k.saturating_sub(1)];
             let b = velocity[(k + 1).min(n - 1)];
-            (0.25 * a + 0.5 * velocity[k] + 0.25 * b).abs()
+            0.25 * a + 0.5 * velocity[k] + 0.25 * b
         })
         .collect()
+}
+
+/// Speed `|v|` of [`velocity_profile`].
+pub fn speed_profile(position: &[f64], fs_hz: f64) -> Vec<f64> {
+    velocity_profile(position, fs_hz)
+        .into_iter()
+        .map(f64::abs)
+        .collect()
+}
+
+/// Shortest rest, s, that separates two movements in the same direction: a shorter one is an
+/// arrest inside one movement — the intermittency SPARC is there to penalise. Typical
+/// 0.2–0.5.
+pub const DWELL_S: f64 = 0.25;
+/// A stretch of motion whose peak speed stays below this share of the profile's largest is
+/// not a movement of its own (a tremor or the ripple of a slow start): it counts as rest, so
+/// it neither splits nor makes a movement. Dimensionless, typical 0.1–0.3.
+pub const MIN_MOVEMENT_PEAK_SHARE: f64 = 0.2;
+
+/// The single movements of a velocity profile sampled at `fs_hz`, as index ranges: it moves
+/// where `|v| ≥ rest_speed` (in stretches peaking above [`MIN_MOVEMENT_PEAK_SHARE`] of the
+/// largest peak); a movement ends where the direction reverses or after a rest of
+/// [`DWELL_S`] (the boundary in the middle of the slow stretch between them). A movement cut
+/// by the start or the end of the profile (moving there) is left out. SPARC is defined for
+/// one movement (Balasubramanian 2015); over a back-and-forth cycle it mixes two movements
+/// and the dwell between them.
+pub fn movements(velocity: &[f64], rest_speed: f64, fs_hz: f64) -> Vec<(usize, usize)> {
+    let n = velocity.len();
+    // Runs of motion: (first, one past the last, direction).
+    let mut runs: Vec<(usize, usize, bool)> = Vec::new();
+    let mut k = 0;
+    while k < n {
+        if velocity[k].abs() < rest_speed || !velocity[k].is_finite() {
+            k += 1;
+            continue;
+        }
+        let positive = velocity[k] > 0.0;
+        let start = k;
+        while k < n && velocity[k].abs() >= rest_speed && (velocity[k] > 0.0) == positive {
+            k += 1;
+        }
+        runs.push((start, k, positive));
+    }
+    let peak = |&(a, b, _): &(usize, usize, bool)| {
+        velocity[a..b].iter().fold(0.0f64, |m, v| m.max(v.abs()))
+    };
+    let largest = runs.iter().map(peak).fold(0.0, f64::max);
+    runs.retain(|r| peak(r) >= MIN_MOVEMENT_PEAK_SHARE * largest);
+    // Same direction across a short rest: one (intermittent) movement.
+    let dwell = (DWELL_S * fs_hz).round() as usize;
+    let mut merged: Vec<(usize, usize, bool)> = Vec::new();
+    for run in runs {
+        match merged.last_mut() {
+            Some(last) if last.2 == run.2 && run.0 - last.1 < dwell => last.1 = run.1,
+            _ => merged.push(run),
+        }
+    }
+    let mut out = Vec::with_capacity(merged.len());
+    for (i, &(start, end, _)) in merged.iter().enumerate() {
+        if start == 0 || end == n {
+            continue;
+        }
+        let from = if i == 0 {
+            0
+        } else {
+            (merged[i - 1].1 + start) / 2
+        };
+        let to = merged.get(i + 1).map_or(n, |next| (end + next.0) / 2);
+        out.push((from, to));
+    }
+    out
 }
 
 /// Replaces every run of non-finite values by the straight line between its finite
@@ -219,12 +290,6 @@ impl<const N: usize> Binner<N> {
             }
         }
         closed
-    }
-
-    /// Index of the bin being accumulated (`pending()`'s index without working out its
-    /// means: the metrics ask for it on every sample).
-    pub(crate) fn current_bin(&self) -> Option<u64> {
-        self.bin
     }
 
     /// The bin being accumulated and its means so far.

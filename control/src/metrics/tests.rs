@@ -172,39 +172,90 @@ fn ripple_inside_the_band_lowers_sparc_and_above_10_hz_it_does_not() {
     assert_abs_diff_eq!(at_20_hz, smooth, epsilon = 0.02);
 }
 
-#[test]
-fn sparc_is_averaged_over_complete_repetitions() {
-    // Three repetitions, each one minimum-jerk step of 20 mm in 1 s and 0.5 s of rest, then
-    // half a fourth step (left out). Per repetition ≈ −1.4; over the whole exercise the
-    // three steps would be far less smooth.
+/// SPARC of `gh_x_m` along `position(t)` sampled at 1 kHz for `duration_s` (repetition
+/// counter `rep(t)`), through the accumulator.
+fn sparc_with_reps(
+    duration_s: f64,
+    position: impl Fn(f64) -> f64,
+    rep: impl Fn(f64) -> u32,
+) -> MetricsAccumulator {
     let d = arm();
     let mut m = MetricsAccumulator::new(&d, &gh_plan(&d));
-    let step = |t: f64| minimum_jerk(0.02, 1.0, t - 0.25).0;
-    for k in 0..=5250 {
+    for k in 0..=(duration_s / DT_S).round() as usize {
         let t = k as f64 * DT_S;
-        let rep = (t / 1.5).floor() as u32;
         let mut s = blank(1, t);
-        s.rep = rep;
-        s.position[assiston::GH_X] = 0.02 * rep as f64 + step(t - 1.5 * rep as f64);
+        s.rep = rep(t);
+        s.position[assiston::GH_X] = position(t);
         m.push(&s);
     }
-    let per_rep = m.finish().smoothness_sparc["gh_x_m"];
-    let mut whole = MetricsAccumulator::new(&d, &gh_plan(&d));
-    for k in 0..=4500 {
-        let t = k as f64 * DT_S;
-        let rep = (t / 1.5).floor() as u32;
-        let mut s = blank(1, t);
-        s.position[assiston::GH_X] = 0.02 * rep as f64 + step(t - 1.5 * rep as f64);
-        whole.push(&s);
-    }
-    let whole = whole.finish().smoothness_sparc["gh_x_m"];
-    println!("SPARC per repetition {per_rep:.4}, whole exercise {whole:.4}");
-    assert_abs_diff_eq!(per_rep, -1.41, epsilon = 0.1);
-    assert!(whole < per_rep - 0.5);
+    m
+}
+
+#[test]
+fn sparc_is_averaged_over_single_movements() {
+    // Three steps of 20 mm, each minimum-jerk in 1 s with 0.5 s of rest between them, then
+    // half a fourth step (cut by the end: left out). Each movement ≈ −1.4.
+    let step = |t: f64| minimum_jerk(0.02, 1.0, t - 0.25).0;
+    let steps = |t: f64| {
+        let rep = (t / 1.5).floor();
+        0.02 * rep + step(t - 1.5 * rep)
+    };
+    let m = sparc_with_reps(5.25, steps, |t| (t / 1.5).floor() as u32);
+    let per_movement = m.finish().smoothness_sparc["gh_x_m"];
+    // The same steps one after the other (the speed drops to 0 between them for less than a
+    // dwell): one intermittent movement, far less smooth.
+    let arrested = |t: f64| {
+        let rep = ((t - 0.3) / 1.0).floor().clamp(0.0, 2.0);
+        0.02 * rep + minimum_jerk(0.02, 1.0, t - 0.3 - rep).0
+    };
+    let intermittent = sparc_with_reps(3.6, arrested, |_| 0)
+        .finish()
+        .smoothness_sparc["gh_x_m"];
+    println!("SPARC per movement {per_movement:.4}, with arrests {intermittent:.4}");
+    assert_abs_diff_eq!(per_movement, -1.41, epsilon = 0.1);
+    assert!(intermittent < per_movement - 0.5, "{intermittent}");
     // The DoFs that did not move have no SPARC.
     let r = m.finish();
     assert!(!r.smoothness_sparc.contains_key("gh_z_m"));
     assert!(!r.smoothness_sparc.contains_key("flexion_rad"));
+}
+
+#[test]
+fn a_back_and_forth_cycle_scores_like_its_movements_not_their_mixture() {
+    // Out in 1 s and back in 1 s (minimum jerk each), with and without a 0.4 s dwell at the
+    // far end, at 20 mm and at 5 mm: every variant is two smooth movements, ≈ −1.4. Over the
+    // whole cycle SPARC would read about −2.6 (issue 16).
+    for amplitude in [0.02, 0.005] {
+        for dwell in [0.0, 0.4] {
+            let cycle = move |t: f64| {
+                let out = minimum_jerk(amplitude, 1.0, t - 0.3).0;
+                let back = minimum_jerk(amplitude, 1.0, t - 1.3 - dwell).0;
+                out - back
+            };
+            let s = sparc_with_reps(2.6 + dwell + 0.3, cycle, |_| 0)
+                .finish()
+                .smoothness_sparc["gh_x_m"];
+            println!("SPARC out-and-back {amplitude} m, dwell {dwell} s: {s:.4}");
+            assert_abs_diff_eq!(s, -1.41, epsilon = 0.1);
+        }
+    }
+}
+
+#[test]
+fn movements_split_at_reversals_and_dwells_and_drop_cut_ones() {
+    let fs = 100.0;
+    // +, rest 0.1 s, + (one movement), reversal, −, rest 0.5 s, − (two), moving at the end.
+    let mut v = vec![0.0; 10];
+    v.extend(vec![1.0; 50]);
+    v.extend(vec![0.0; 10]);
+    v.extend(vec![1.0; 50]);
+    v.extend(vec![-1.0; 50]);
+    v.extend(vec![0.0; 50]);
+    v.extend(vec![-1.0; 50]);
+    v.extend(vec![0.0; 30]);
+    v.extend(vec![1.0; 20]);
+    let m = sparc::movements(&v, 0.5, fs);
+    assert_eq!(m, vec![(0, 120), (120, 195), (195, 285)]);
 }
 
 /// Samples of an sh_rhythm exercise: humeral elevation swept 0.2 → 2.4 → 0.2 rad in 10 s, the

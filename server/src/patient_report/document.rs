@@ -193,7 +193,8 @@ pub fn document(data: &ReportData, progress: &Progress) -> Vec<Block> {
     trend_section(
         &mut doc,
         "Smoothness",
-        "SPARC (spectral arc length) of the measured speed, averaged over complete repetitions: \
+        "SPARC (spectral arc length) of the measured speed, averaged over the single movements \
+         (each flexion or extension, split where the direction reverses or after a rest): \
          negative, closer to 0 is smoother (minimum jerk ≈ −1.4).",
         progress,
         "smoothness_sparc",
