@@ -25,19 +25,39 @@ pub const PRUNE_INTERVAL: Duration = Duration::from_secs(3600);
 const BATCH_PAUSE: Duration = Duration::from_millis(20);
 
 /// How long each kind of record is kept, in days.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, utoipa::ToSchema)]
 pub struct RetentionPolicy {
     /// Audit entries of authenticated users: 6 years by default (HIPAA's six years for
     /// security records, 45 CFR 164.316(b)(2); EU member states ask for similar or longer).
+    #[schema(minimum = 365, maximum = 36500)]
     pub audit_days: u32,
     /// Audit entries of no authenticated user (failed logins, anonymous refusals): what a
     /// scripted client can add at will, so kept shorter: 1 to 365 days (the shortest
     /// `audit_days`).
+    #[schema(minimum = 1, maximum = 365)]
     pub anonymous_audit_days: u32,
-    /// Full-rate telemetry of exercises that ended this long ago; `None`: kept for ever.
+    /// Full-rate telemetry of exercises that ended this long ago; null: kept for ever.
+    #[schema(minimum = 30, maximum = 36500, required = true)]
     pub telemetry_days: Option<u32>,
     /// Headless simulations (their request, metrics and samples).
+    #[schema(minimum = 1, maximum = 36500)]
     pub simulation_days: u32,
+}
+
+/// Any subset of the retention policy's fields (the others are kept); 422 names each bad
+/// field and nothing changes.
+#[derive(Debug, Deserialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RetentionPatch {
+    #[schema(value_type = u32, required = false, minimum = 365, maximum = 36500)]
+    pub audit_days: Option<u32>,
+    #[schema(value_type = u32, required = false, minimum = 1, maximum = 365)]
+    pub anonymous_audit_days: Option<u32>,
+    /// null: keep telemetry for ever.
+    #[schema(minimum = 30, maximum = 36500)]
+    pub telemetry_days: Option<u32>,
+    #[schema(value_type = u32, required = false, minimum = 1, maximum = 36500)]
+    pub simulation_days: Option<u32>,
 }
 
 impl Default for RetentionPolicy {
@@ -122,7 +142,7 @@ pub async fn store(pool: &SqlitePool, policy: &RetentionPolicy, user_id: &str) -
 }
 
 /// What one application of the policy removed.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, utoipa::ToSchema)]
 pub struct Pruned {
     pub audit_entries: u64,
     pub anonymous_audit_entries: u64,

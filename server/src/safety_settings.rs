@@ -17,9 +17,21 @@ use crate::json::Fields;
 
 const SETTING_KEY: &str = "safety";
 
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, utoipa::ToSchema)]
 pub struct SafetySettings {
+    /// When true an exercise starts only for a therapist whose login's telemetry WebSocket sent
+    /// a heartbeat within the deadman's timeout (else 409), so the deadman is armed from the
+    /// first tick. Default false.
     pub require_live_connection: bool,
+}
+
+/// A change of the safety settings: any subset of them; 422 names each bad field and nothing
+/// changes.
+#[derive(Debug, Deserialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SafetyPatch {
+    #[schema(value_type = bool, required = false)]
+    pub require_live_connection: Option<bool>,
 }
 
 impl SafetySettings {

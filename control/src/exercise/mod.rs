@@ -312,7 +312,7 @@ fn interaction_force_spec(device: &DeviceDescription) -> Option<ParamSpec> {
     )
 }
 
-mod dofs {
+pub mod dofs {
     //! DoF lists per exercise: recorded (telemetry CSV columns), controlled (tracking
     //! metrics) and primary (where the mode's law acts).
     use crate::device::assiston::*;

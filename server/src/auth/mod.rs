@@ -15,7 +15,8 @@ use crate::error::ApiError;
 use crate::state::AppState;
 
 /// The authenticated user of this request.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+#[schema(as = User)]
 pub struct CurrentUser {
     pub id: String,
     pub username: String,

@@ -40,19 +40,22 @@ pub async fn insert(pool: &SqlitePool, e: &NewEntry) -> sqlx::Result<()> {
     Ok(())
 }
 
-#[derive(Debug, Clone, Serialize, sqlx::FromRow)]
+/// One audit entry.
+#[derive(Debug, Clone, Serialize, sqlx::FromRow, utoipa::ToSchema)]
+#[schema(as = AuditEntry)]
 pub struct EntryRow {
-    pub id: i64,
-    pub at: String,
-    pub user_id: Option<String>,
-    pub username: Option<String>,
-    pub role: Option<String>,
+    // In alphabetical order: the order in which entries have always been sent.
     pub action: String,
-    pub method: String,
-    pub target: String,
-    pub status: i64,
+    pub at: String,
     pub client: Option<String>,
     pub detail: Option<String>,
+    pub id: i64,
+    pub method: String,
+    pub role: Option<String>,
+    pub status: i64,
+    pub target: String,
+    pub user_id: Option<String>,
+    pub username: Option<String>,
 }
 
 /// Filters of a listing; newest first.

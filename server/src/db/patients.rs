@@ -4,10 +4,13 @@ use sqlx::SqlitePool;
 use crate::domain::{NewPatient, PatientPatch, PrescriptionLimits, new_id};
 use crate::time_fmt::now_rfc3339;
 
-#[derive(Debug, Clone, Serialize, sqlx::FromRow)]
+/// A patient.
+#[derive(Debug, Clone, Serialize, sqlx::FromRow, utoipa::ToSchema)]
+#[schema(as = Patient)]
 pub struct PatientRow {
     pub id: String,
     pub display_name: String,
+    #[schema(schema_with = crate::routes::schema::affected_side)]
     pub affected_side: String,
     pub birth_year: Option<i64>,
     pub sex: Option<String>,
@@ -20,8 +23,10 @@ pub struct PatientRow {
     /// The stored prescription (`patients.prescription`: JSON text in the contract's format,
     /// NULL without limits); served as a JSON object, `{}` without limits.
     #[serde(serialize_with = "prescription_object")]
+    #[schema(value_type = crate::routes::schema::PrescriptionSchema, required = true)]
     pub prescription: Option<String>,
-    /// Last `PATCH`, RFC 3339; null if never edited.
+    /// last edit (RFC 3339); null if never edited
+    #[schema(required = true)]
     pub updated_at: Option<String>,
 }
 
@@ -148,18 +153,22 @@ pub async fn update(
 }
 
 /// One session of a patient's history with its exercises summed up.
-#[derive(Debug, Clone, Serialize, sqlx::FromRow)]
+#[derive(Debug, Clone, Serialize, sqlx::FromRow, utoipa::ToSchema)]
+#[schema(as = PatientSession)]
 pub struct SessionSummaryRow {
     pub id: String,
     pub device_id: String,
     pub device_model: String,
+    #[schema(schema_with = crate::routes::schema::session_state)]
     pub state: String,
     pub started_at: String,
+    #[schema(required = true)]
     pub ended_at: Option<String>,
     /// Exercises run in the session (any end state; starts the device refused are left out).
     pub exercise_count: i64,
     /// The distinct exercise types, in the order they were first run.
     #[sqlx(try_from = "String")]
+    #[schema(value_type = Vec<String>)]
     pub exercise_types: ExerciseTypes,
     /// Sum of the exercises' `metrics.duration_s` (first to last sample; as the report's
     /// therapy dose), minutes; an exercise still running counts 0.

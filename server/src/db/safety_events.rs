@@ -1,7 +1,9 @@
 use serde::Serialize;
 use sqlx::SqlitePool;
 
-#[derive(Debug, Clone, Serialize, sqlx::FromRow)]
+/// A safety event (limit hit, protective stop, e-stop, fault).
+#[derive(Debug, Clone, Serialize, sqlx::FromRow, utoipa::ToSchema)]
+#[schema(as = SafetyEvent)]
 pub struct SafetyEventRow {
     pub device_id: String,
     pub session_id: Option<String>,
@@ -12,6 +14,7 @@ pub struct SafetyEventRow {
     /// How many times it happened in a row (merged repeats); 1 for a single event.
     pub count: i64,
     /// When the last repeat happened (`null` for a single event).
+    #[schema(required = true)]
     pub last_at: Option<String>,
 }
 

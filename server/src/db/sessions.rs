@@ -5,6 +5,21 @@ use sqlx::SqlitePool;
 use crate::domain::new_id;
 use crate::time_fmt::now_rfc3339;
 
+/// Every `sessions.state`: open until closed, or interrupted by a restart.
+pub const SESSION_STATES: [&str; 3] = ["open", "closed", "interrupted"];
+
+/// Every `exercises.state`: running, paused or stopping while the device runs it, then how it
+/// ended.
+pub const EXERCISE_STATES: [&str; 7] = [
+    "running",
+    "paused",
+    "stopping",
+    "completed",
+    "stopped",
+    "aborted",
+    "interrupted",
+];
+
 #[derive(Debug, Clone, sqlx::FromRow)]
 pub struct SessionRow {
     pub id: String,

@@ -86,10 +86,12 @@ pub async fn by_username(pool: &SqlitePool, username: &str) -> sqlx::Result<Opti
 }
 
 /// A user as administrators see it: never the password hash.
-#[derive(Debug, Clone, serde::Serialize, sqlx::FromRow)]
+#[derive(Debug, Clone, serde::Serialize, sqlx::FromRow, utoipa::ToSchema)]
+#[schema(as = UserAccount)]
 pub struct UserSummary {
     pub id: String,
     pub username: String,
+    #[schema(value_type = crate::domain::Role)]
     pub role: String,
     pub disabled: bool,
     pub created_at: String,

@@ -5,5 +5,5 @@ mod patient;
 mod user;
 
 pub use ids::new_id;
-pub use patient::{AffectedSide, DisplayName, NewPatient, PatientPatch, PrescriptionLimits};
+pub use patient::{AffectedSide, DisplayName, NewPatient, PatientPatch, PrescriptionLimits, SEXES};
 pub use user::{Password, PasswordHash, Role, Username};

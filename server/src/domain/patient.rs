@@ -10,6 +10,9 @@ use crate::json::Fields;
 pub struct DisplayName(String);
 
 impl DisplayName {
+    /// The most characters a name may have once trimmed.
+    pub const MAX_CHARS: usize = 100;
+
     /// A name as it will be shown and printed: trimmed, 1–100 characters, any script, but no
     /// control characters (they corrupt reports and FHIR strings), no bidirectional
     /// overrides or isolates (they make a name read as another one) and not only invisible
@@ -32,7 +35,7 @@ impl DisplayName {
         let s = s.trim_matches(|c: char| c.is_whitespace() || is_invisible(c));
         match s.chars().count() {
             0 => Err("must not be empty".into()),
-            n if n > 100 => Err("must be at most 100 characters".into()),
+            n if n > Self::MAX_CHARS => Err("must be at most 100 characters".into()),
             _ => Ok(Self(s.to_owned())),
         }
     }
@@ -59,6 +62,8 @@ pub enum AffectedSide {
 }
 
 impl AffectedSide {
+    pub const ALL: [Self; 2] = [Self::Left, Self::Right];
+
     pub fn parse(s: &str) -> Option<Self> {
         match s {
             "left" => Some(Self::Left),
@@ -201,7 +206,7 @@ impl PrescriptionLimits {
 
 // ---- the patient fields: one parser each, shared by create and patch ----
 
-const SEXES: [&str; 3] = ["female", "male", "other"];
+pub const SEXES: [&str; 3] = ["female", "male", "other"];
 
 fn in_range(fields: &mut Fields<'_>, key: &str, lo: f64, hi: f64, unit: &str) -> Option<f64> {
     let v = fields.optional_f64(key)?;

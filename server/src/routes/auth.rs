@@ -5,11 +5,13 @@ use axum::http::{HeaderMap, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 use axum::{Json, Router};
-use serde_json::json;
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
 
 use crate::audit::{self, ClientAddr};
 use crate::auth::{CurrentUser, password, session};
 use crate::db::{self, audit::NewEntry};
+use crate::domain::Role;
 use crate::error::{ApiError, ApiResult};
 use crate::json::{Fields, JsonObject};
 use crate::state::AppState;
@@ -19,6 +21,28 @@ pub fn router() -> Router<AppState> {
         .route("/auth/login", post(login))
         .route("/auth/logout", post(logout))
         .route("/auth/me", get(me))
+}
+
+/// A login.
+#[derive(Debug, Deserialize, ToSchema)]
+#[allow(dead_code)] // the schema of what `login` reads with `Fields`
+pub struct Login {
+    pub username: String,
+    pub password: String,
+}
+
+/// The user logged in (the fields in alphabetical order, as they have always been sent).
+#[derive(Debug, Serialize, ToSchema)]
+pub struct LoggedIn {
+    pub user: LoggedInUser,
+}
+
+#[derive(Debug, Serialize, ToSchema)]
+pub struct LoggedInUser {
+    pub id: String,
+    #[schema(value_type = Role)]
+    pub role: &'static str,
+    pub username: String,
 }
 
 /// An audit entry of a login attempt: the name tried, never the password.
@@ -39,7 +63,16 @@ fn login_entry(
     }
 }
 
-async fn login(
+/// Log in; sets the session cookie
+#[utoipa::path(post, path = "/auth/login", security(()), request_body = Login,
+    responses(
+        (status = 200, description = "OK", body = LoggedIn),
+        (status = 401, description = "Wrong username or password (or the account is disabled)"),
+        (status = 422, description = "Missing field, or not a string"),
+        (status = 429, description = "Too many failed logins for this account from this address (5 in 15 min) or from this address (20); Retry-After gives the seconds to wait"),
+        (status = 503, description = "Too many logins at once (the password checks' queue is full), or the database cannot be written; try again"),
+    ))]
+pub(super) async fn login(
     State(state): State<AppState>,
     ClientAddr(client): ClientAddr,
     JsonObject(body): JsonObject,
@@ -97,8 +130,13 @@ async fn login(
     entry.user_id = Some(user.id.clone());
     entry.role = Some(user.role().as_str());
     audit::write(&state, entry).await;
-    let body =
-        json!({"user": {"id": user.id, "username": user.username, "role": user.role().as_str()}});
+    let body = LoggedIn {
+        user: LoggedInUser {
+            id: user.id.clone(),
+            role: user.role().as_str(),
+            username: user.username.clone(),
+        },
+    };
     Ok((
         [(
             header::SET_COOKIE,
@@ -109,7 +147,10 @@ async fn login(
         .into_response())
 }
 
-async fn logout(
+/// Log out: revokes the session of the cookie sent, if any (without one, or with an expired one, there is nothing to revoke: 204 all the same); clears the cookie
+#[utoipa::path(post, path = "/auth/logout", security(()),
+    responses((status = 204, description = "No content")))]
+pub(super) async fn logout(
     State(state): State<AppState>,
     ClientAddr(client): ClientAddr,
     headers: HeaderMap,
@@ -145,6 +186,9 @@ async fn logout(
         .into_response())
 }
 
-async fn me(user: CurrentUser) -> Json<CurrentUser> {
+/// The current user
+#[utoipa::path(get, path = "/auth/me",
+    responses((status = 200, description = "OK", body = CurrentUser), (status = 401)))]
+pub(super) async fn me(user: CurrentUser) -> Json<CurrentUser> {
     Json(user)
 }

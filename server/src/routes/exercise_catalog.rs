@@ -5,83 +5,212 @@
 
 use exoarm_control::device::{DeviceDescription, DeviceModel};
 use exoarm_control::exercise::{ExerciseType, Mode, ParamKind, ParamSpec, parameter_specs};
+use serde::Serialize;
 use serde_json::{Map, Value, json};
+use utoipa::ToSchema;
+
+use crate::routes::schema;
+
+// The fields of the response types are in alphabetical order: the order in which they have
+// always been sent.
+
+/// What a device model runs: every exercise type × mode, with the parameters of each available
+/// combination, or why it is not available.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct DeviceExercises {
+    /// The device asked about (`GET /devices/{id}/exercises`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(required = true, value_type = String)]
+    pub device_id: Option<String>,
+    pub exercises: Vec<ExerciseEntry>,
+    #[schema(schema_with = schema::device_model)]
+    pub model: &'static str,
+    /// The patient the joint ranges are narrowed to (`?patient_id=`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = String)]
+    pub patient_id: Option<String>,
+}
+
+/// One exercise type on a device model.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct ExerciseEntry {
+    /// The DoFs the type moves on this model, by name ([`type_dofs`]; empty where the model
+    /// runs no mode of it).
+    pub dofs: Vec<&'static str>,
+    pub modes: Vec<ModeEntry>,
+    #[serde(rename = "type")]
+    #[schema(schema_with = schema::exercise_type)]
+    pub kind: &'static str,
+}
+
+/// One mode of an exercise type: its parameters, or why it is not available.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+#[serde(untagged)]
+pub enum ModeEntry {
+    Available(AvailableMode),
+    Unavailable(UnavailableMode),
+}
+
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct AvailableMode {
+    #[schema(schema_with = schema::const_true)]
+    pub available: bool,
+    #[schema(schema_with = schema::mode)]
+    pub mode: &'static str,
+    pub parameters: Vec<Parameter>,
+}
+
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct UnavailableMode {
+    #[schema(schema_with = schema::const_false)]
+    pub available: bool,
+    /// the request field a start with this combination is refused on (422); params.center_rad only with ?patient_id=, when the patient's prescription leaves no centre this device allows
+    #[schema(schema_with = schema::unavailable_field)]
+    pub field: String,
+    #[schema(schema_with = schema::mode)]
+    pub mode: &'static str,
+    pub reason: String,
+}
 
 /// One parameter as the dashboard reads it: `kind` is `number`, `integer` or `choice`;
 /// `options` only for choices; `unit`, `minimum`, `maximum` and `default` are `null` when
 /// they do not apply.
-pub fn parameter_json(spec: &ParamSpec) -> Value {
-    let (kind, options) = match spec.kind {
-        ParamKind::Number => ("number", None),
-        ParamKind::Integer => ("integer", None),
-        ParamKind::Choice(options) => ("choice", Some(options)),
-    };
-    let default = match (spec.default, spec.default_choice) {
-        (Some(v), _) => json!(v),
-        (None, Some(c)) => json!(c),
-        (None, None) => Value::Null,
-    };
-    let mut v = json!({
-        "name": spec.name,
-        "kind": kind,
-        "unit": (!spec.unit.is_empty()).then_some(spec.unit),
-        "minimum": spec.minimum,
-        "maximum": spec.maximum,
-        "default": default,
-        "required": spec.required,
-        "description": spec.description,
-    });
-    if let Some(options) = options {
-        v["options"] = json!(options);
-    }
-    v
+#[derive(Debug, Clone, Serialize, ToSchema)]
+#[schema(as = ExerciseParameter)]
+pub struct Parameter {
+    #[schema(schema_with = schema::parameter_default, required = true)]
+    pub default: Option<Value>,
+    pub description: &'static str,
+    #[schema(schema_with = schema::parameter_kind)]
+    pub kind: &'static str,
+    #[schema(required = true)]
+    pub maximum: Option<f64>,
+    #[schema(required = true)]
+    pub minimum: Option<f64>,
+    pub name: &'static str,
+    /// the accepted values of a choice
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = Vec<String>)]
+    pub options: Option<&'static [&'static str]>,
+    /// `center_rad` with `?patient_id=` only: the patient's prescribed range of the movement
+    /// (anatomical).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub prescribed: Option<Prescribed>,
+    /// `repetitions` and `duration_s` are both listed as optional: exactly one of them is required
+    pub required: bool,
+    /// SI unit (`m`, `rad`, `Hz`, `s`, `N`, `N/m`, `N·m/rad`, `1` for a ratio); null for choices
+    #[schema(required = true, value_type = Option<String>)]
+    pub unit: Option<&'static str>,
 }
 
-/// Every exercise type × mode on `description`'s model: the parameters of each available
-/// combination, or why it is not available.
-pub fn exercises_json(description: &DeviceDescription) -> Value {
-    let exercises: Vec<Value> = ExerciseType::ALL
+/// A prescribed range, anatomical angles in rad.
+#[derive(Debug, Clone, Copy, Serialize, ToSchema)]
+pub struct Prescribed {
+    pub max_rad: f64,
+    pub min_rad: f64,
+}
+
+impl From<&ParamSpec> for Parameter {
+    fn from(spec: &ParamSpec) -> Self {
+        let (kind, options) = match spec.kind {
+            ParamKind::Number => ("number", None),
+            ParamKind::Integer => ("integer", None),
+            ParamKind::Choice(options) => ("choice", Some(options)),
+        };
+        let default = match (spec.default, spec.default_choice) {
+            (Some(v), _) => Some(Value::from(v)),
+            (None, Some(c)) => Some(Value::from(c)),
+            (None, None) => None,
+        };
+        Self {
+            default,
+            description: spec.description,
+            kind,
+            maximum: spec.maximum,
+            minimum: spec.minimum,
+            name: spec.name,
+            options,
+            prescribed: None,
+            required: spec.required,
+            unit: (!spec.unit.is_empty()).then_some(spec.unit),
+        }
+    }
+}
+
+/// The DoFs `ty` moves on `description`'s model, by name (what the dashboard charts until an
+/// exercise's metrics name its controlled DoFs), from the core's tables: a joint exercise's
+/// moved DoF and the posture DoF it turns in and holds (`joint::moved_dof`); the glenohumeral
+/// translation of `gh_mobilisation`, with the arm's elevation for `scapular_stabilisation`,
+/// and with the abduction too for `sh_rhythm` (AssistOn-Arm only: `exercise::dofs`). Empty
+/// where the model has no such DoFs.
+pub fn type_dofs(description: &DeviceDescription, ty: ExerciseType) -> Vec<&'static str> {
+    use exoarm_control::exercise::{dofs, joint};
+    let shoulder_girdle = description.model == DeviceModel::AssistOnArm;
+    let indices: Vec<usize> = match ty {
+        ExerciseType::GhMobilisation if shoulder_girdle => dofs::GH_XZ.to_vec(),
+        ExerciseType::ScapularStabilisation if shoulder_girdle => dofs::GH_XZ_THETA.to_vec(),
+        ExerciseType::ShRhythm if shoulder_girdle => dofs::SH_GUIDED_ABDUCTION.to_vec(),
+        _ => joint::moved_dof(description.model, ty)
+            .map(|(dof, posture)| std::iter::once(dof).chain(posture.map(|p| p.0)).collect())
+            .unwrap_or_default(),
+    };
+    indices
+        .into_iter()
+        .filter_map(|i| description.dofs.get(i).map(|d| d.name))
+        .collect()
+}
+
+/// Every exercise type × mode on `description`'s model: the DoFs it moves ([`type_dofs`]), the
+/// parameters of each available combination, or why it is not available.
+pub fn exercises_of(description: &DeviceDescription) -> DeviceExercises {
+    let exercises = ExerciseType::ALL
         .iter()
         .map(|&ty| {
-            let modes: Vec<Value> = Mode::ALL
+            let modes = Mode::ALL
                 .iter()
                 .map(|&mode| match parameter_specs(description, ty, mode) {
-                    Ok(specs) => json!({
-                        "mode": mode.as_str(),
-                        "available": true,
-                        "parameters": specs.iter().map(parameter_json).collect::<Vec<_>>(),
+                    Ok(specs) => ModeEntry::Available(AvailableMode {
+                        available: true,
+                        mode: mode.as_str(),
+                        parameters: specs.iter().map(Parameter::from).collect(),
                     }),
-                    Err(e) => json!({
-                        "mode": mode.as_str(),
-                        "available": false,
-                        "field": e.field,
-                        "reason": e.message,
+                    Err(e) => ModeEntry::Unavailable(UnavailableMode {
+                        available: false,
+                        field: e.field,
+                        mode: mode.as_str(),
+                        reason: e.message,
                     }),
                 })
                 .collect();
-            json!({"type": ty.as_str(), "modes": modes})
+            ExerciseEntry {
+                dofs: type_dofs(description, ty),
+                modes,
+                kind: ty.as_str(),
+            }
         })
         .collect();
-    json!({"model": description.model.as_str(), "exercises": exercises})
+    DeviceExercises {
+        device_id: None,
+        exercises,
+        model: description.model.as_str(),
+        patient_id: None,
+    }
 }
 
-/// Narrows a catalogue ([`exercises_json`]) to a patient's prescription: for each joint type
+/// Narrows a catalogue ([`exercises_of`]) to a patient's prescription: for each joint type
 /// with a limit, `center_rad` to the prescribed range (converted from anatomical angles to the
 /// device's DoF) and `amplitude_rad` to half its width, both within the device's own ranges;
 /// a mode whose centre range becomes empty is marked unavailable on `params.center_rad`. The
 /// validator does not read this: a start is checked against the prescription itself
 /// (`check_prescription`), this only keeps the dashboard's form within it.
 pub fn narrow_to_prescription(
-    catalogue: &mut Value,
+    catalogue: &mut DeviceExercises,
     description: &DeviceDescription,
     prescription: &exoarm_control::exercise::Prescription,
 ) {
     use exoarm_control::exercise::{joint, prescription::movement_label};
-    let Some(exercises) = catalogue["exercises"].as_array_mut() else {
-        return;
-    };
-    for exercise in exercises {
-        let Some(ty) = exercise["type"].as_str().and_then(ExerciseType::parse) else {
+    for exercise in &mut catalogue.exercises {
+        let Some(ty) = ExerciseType::parse(exercise.kind) else {
             continue;
         };
         let Some((min, max)) = prescription.limit(ty) else {
@@ -92,40 +221,44 @@ pub fn narrow_to_prescription(
         }
         let off = joint::anatomical_offset_rad(description.model, ty);
         let (lo, hi) = (min - off, max - off);
-        let Some(modes) = exercise["modes"].as_array_mut() else {
-            continue;
-        };
-        for mode in modes.iter_mut().filter(|m| m["available"] == true) {
-            let Some(params) = mode["parameters"].as_array_mut() else {
+        for entry in &mut exercise.modes {
+            let ModeEntry::Available(mode) = entry else {
                 continue;
             };
-            let bound = |p: &Value, k: &str| p[k].as_f64();
-            let center = params.iter_mut().find(|p| p["name"] == "center_rad");
-            let Some(center) = center else { continue };
-            let (Some(cmin), Some(cmax)) = (bound(center, "minimum"), bound(center, "maximum"))
-            else {
+            let params = &mut mode.parameters;
+            let Some(center) = params.iter_mut().find(|p| p.name == "center_rad") else {
+                continue;
+            };
+            let (Some(cmin), Some(cmax)) = (center.minimum, center.maximum) else {
                 continue;
             };
             let (nmin, nmax) = (cmin.max(lo), cmax.min(hi));
             if nmin >= nmax {
-                *mode = json!({
-                    "mode": mode["mode"],
-                    "available": false,
-                    "field": "params.center_rad",
-                    "reason": format!(
+                *entry = ModeEntry::Unavailable(UnavailableMode {
+                    available: false,
+                    field: "params.center_rad".into(),
+                    mode: mode.mode,
+                    reason: format!(
                         "the patient's prescribed range {:.1}° .. {:.1}° of {} does not overlap what this device allows ({:.1}° .. {:.1}°, anatomical)",
-                        min.to_degrees(), max.to_degrees(), movement_label(ty), (cmin + off).to_degrees(), (cmax + off).to_degrees()
+                        min.to_degrees(),
+                        max.to_degrees(),
+                        movement_label(ty),
+                        (cmin + off).to_degrees(),
+                        (cmax + off).to_degrees()
                     ),
                 });
                 continue;
             }
-            center["minimum"] = json!(nmin);
-            center["maximum"] = json!(nmax);
-            center["prescribed"] = json!({"min_rad": min, "max_rad": max});
-            if let Some(amplitude) = params.iter_mut().find(|p| p["name"] == "amplitude_rad")
-                && let Some(amax) = bound(amplitude, "maximum")
+            center.minimum = Some(nmin);
+            center.maximum = Some(nmax);
+            center.prescribed = Some(Prescribed {
+                max_rad: max,
+                min_rad: min,
+            });
+            if let Some(amplitude) = params.iter_mut().find(|p| p.name == "amplitude_rad")
+                && let Some(amax) = amplitude.maximum
             {
-                amplitude["maximum"] = json!(amax.min(0.5 * (nmax - nmin)));
+                amplitude.maximum = Some(amax.min(0.5 * (nmax - nmin)));
             }
         }
     }
@@ -477,11 +610,51 @@ mod tests {
     #[test]
     fn the_catalog_lists_every_type_and_mode() {
         let d = DeviceDescription::for_model(DeviceModel::AssistOnArm);
-        let v = exercises_json(&d);
+        let v = serde_json::to_value(exercises_of(&d)).unwrap();
         let exercises = v["exercises"].as_array().unwrap();
         assert_eq!(exercises.len(), 8);
         for e in exercises {
             assert_eq!(e["modes"].as_array().unwrap().len(), 4);
+        }
+    }
+
+    #[test]
+    fn each_type_names_the_dofs_it_moves_on_each_model() {
+        let arm = DeviceDescription::for_model(DeviceModel::AssistOnArm);
+        let oc5 = DeviceDescription::for_model(DeviceModel::Overconstrained5Dof);
+        assert_eq!(
+            type_dofs(&arm, ExerciseType::GhMobilisation),
+            ["gh_x_m", "gh_z_m"]
+        );
+        assert_eq!(
+            type_dofs(&arm, ExerciseType::ScapularStabilisation),
+            ["gh_x_m", "gh_z_m", "flexion_rad"]
+        );
+        assert_eq!(
+            type_dofs(&arm, ExerciseType::ElbowFlexionExtension),
+            ["elbow_rad"]
+        );
+        assert_eq!(
+            type_dofs(&arm, ExerciseType::ShoulderAbductionAdduction),
+            ["flexion_rad", "abduction_rad"]
+        );
+        assert!(type_dofs(&oc5, ExerciseType::GhMobilisation).is_empty());
+        assert_eq!(
+            type_dofs(&oc5, ExerciseType::ShoulderFlexionExtension),
+            ["shoulder_flexion_rad"]
+        );
+        for ty in ExerciseType::ALL {
+            for d in [&arm, &oc5] {
+                let runs = Mode::ALL
+                    .into_iter()
+                    .any(|m| parameter_specs(d, ty, m).is_ok());
+                assert_eq!(
+                    runs,
+                    !type_dofs(d, ty).is_empty(),
+                    "{ty:?} on {:?}",
+                    d.model
+                );
+            }
         }
     }
 }

@@ -6,15 +6,17 @@ use axum::routing::post;
 use axum::{Json, Router};
 use exoarm_control::exercise::{ExerciseType, Mode, check_prescription, plan_exercise};
 use exoarm_control::runtime::Command;
-use serde_json::{Map, Value, json};
+use serde_json::{Map, Value};
+use utoipa::ToSchema;
 
 use super::devices::command_error;
-use super::sessions::{exercise_json, load_session};
+use super::sessions::{ExerciseView, load_session};
 use crate::auth::CurrentUser;
 use crate::db::{self, sessions::NewExercise};
 use crate::error::{ApiError, ApiResult, FieldProblem};
 use crate::json::{Fields, JsonObject, JsonParams};
 use crate::realtime::{CurrentExercise, DeviceHandle, RecordingSpec};
+use crate::routes::schema;
 use crate::state::AppState;
 use crate::telemetry::csv::ChannelLayout;
 
@@ -32,6 +34,21 @@ fn device_of(state: &AppState, device_id: &str) -> ApiResult<Arc<DeviceHandle>> 
             "device `{device_id}` is not hosted by this server any more"
         ))
     })
+}
+
+/// A new exercise. The `params` of each type are described by `Params_<type>`, selected by `type` (the `oneOf` below).
+#[derive(Debug, ToSchema)]
+#[schema(as = NewExercise)]
+#[allow(dead_code)] // the schema of what `start` reads with `Fields`
+pub struct NewExerciseBody {
+    #[serde(rename = "type")]
+    #[schema(schema_with = schema::exercise_type)]
+    pub kind: String,
+    #[schema(schema_with = schema::mode)]
+    pub mode: String,
+    /// Parameters of the exercise type: see `Params_<type>` (e.g. `Params_gh_mobilisation`); unknown keys are ignored.
+    #[schema(value_type = Object)]
+    pub params: Map<String, Value>,
 }
 
 pub(super) fn parse_kind(f: &mut Fields<'_>) -> (Option<ExerciseType>, Option<Mode>) {
@@ -60,12 +77,16 @@ pub(super) fn parse_kind(f: &mut Fields<'_>) -> (Option<ExerciseType>, Option<Mo
     (kind, mode)
 }
 
-async fn start(
+/// Start an exercise on the session's device at once
+#[utoipa::path(post, path = "/sessions/{id}/exercises", params(("id" = String, Path)),
+    request_body(content = NewExerciseBody, example = json!(schema::exercise_example())),
+    responses((status = 201, description = "OK", body = ExerciseView), (status = 401), (status = 403), (status = 404), (status = 409), (status = 503)))]
+pub(super) async fn start(
     user: CurrentUser,
     State(state): State<AppState>,
     Path(session_id): Path<String>,
     JsonObject(body): JsonObject,
-) -> ApiResult<(StatusCode, Json<Value>)> {
+) -> ApiResult<(StatusCode, Json<ExerciseView>)> {
     user.require_operator("start exercises")?;
     if let Some(why) = state.recorder.stats().write_failure() {
         // An exercise that cannot be recorded is not started (issue 21).
@@ -197,7 +218,7 @@ async fn start(
     }
     device.arm_deadman_for(&user.login);
     tracing::info!(device = %device.id, exercise = %row.id, kind = kind.as_str(), mode = mode.as_str(), "exercise started");
-    Ok((StatusCode::CREATED, Json(exercise_json(&row))))
+    Ok((StatusCode::CREATED, Json(ExerciseView::from(&row))))
 }
 
 /// The device running exercise `eid` of session `sid`, or 404/409.
@@ -254,7 +275,7 @@ async fn control(
     state: AppState,
     (session_id, exercise_id): (String, String),
     what: Control,
-) -> ApiResult<Json<Value>> {
+) -> ApiResult<Json<ExerciseView>> {
     user.require_operator(what.action)?;
     let (device, _) = running_exercise(&state, &session_id, &exercise_id).await?;
     if matches!(what.command, Command::Resume) {
@@ -267,8 +288,8 @@ async fn control(
     let row = db::sessions::exercise(&state.pool, &session_id, &exercise_id)
         .await?
         .ok_or_else(|| ApiError::not_found("exercise", &exercise_id))?;
-    let mut v = exercise_json(&row);
-    v["device_state"] = json!(device.state().as_str());
+    let mut v = ExerciseView::from(&row);
+    v.device_state = Some(device.state().as_str());
     Ok(Json(v))
 }
 
@@ -296,26 +317,35 @@ fn resumer_may_resume(device: &DeviceHandle, user: &CurrentUser) -> ApiResult<()
 
 type Ids = Path<(String, String)>;
 
-async fn pause(
+/// Pause (controlled hold)
+#[utoipa::path(post, path = "/sessions/{id}/exercises/{eid}/pause", params(("id" = String, Path), ("eid" = String, Path)),
+    responses((status = 200, description = "OK", body = ExerciseView), (status = 401), (status = 403), (status = 404), (status = 409), (status = 503)))]
+pub(super) async fn pause(
     user: CurrentUser,
     State(state): State<AppState>,
     Path(ids): Ids,
-) -> ApiResult<Json<Value>> {
+) -> ApiResult<Json<ExerciseView>> {
     control(user, state, ids, PAUSE).await
 }
 
-async fn resume(
+/// Resume
+#[utoipa::path(post, path = "/sessions/{id}/exercises/{eid}/resume", params(("id" = String, Path), ("eid" = String, Path)),
+    responses((status = 200, description = "OK", body = ExerciseView), (status = 401), (status = 403), (status = 404), (status = 409), (status = 503)))]
+pub(super) async fn resume(
     user: CurrentUser,
     State(state): State<AppState>,
     Path(ids): Ids,
-) -> ApiResult<Json<Value>> {
+) -> ApiResult<Json<ExerciseView>> {
     control(user, state, ids, RESUME).await
 }
 
-async fn stop(
+/// Stop (controlled ramp to standstill)
+#[utoipa::path(post, path = "/sessions/{id}/exercises/{eid}/stop", params(("id" = String, Path), ("eid" = String, Path)),
+    responses((status = 200, description = "OK", body = ExerciseView), (status = 401), (status = 403), (status = 404), (status = 409), (status = 503)))]
+pub(super) async fn stop(
     user: CurrentUser,
     State(state): State<AppState>,
     Path(ids): Ids,
-) -> ApiResult<Json<Value>> {
+) -> ApiResult<Json<ExerciseView>> {
     control(user, state, ids, STOP).await
 }

@@ -11,12 +11,16 @@ use exoarm_control::kinematics::{KinematicsError, arm, oc5, rrp3, schmidt, wrist
 use nalgebra::{Matrix3, Vector3};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
-use serde_json::{Map, Value, json};
+use serde_json::{Map, Value};
 
 use crate::auth::CurrentUser;
 use crate::error::{ApiError, ApiResult, FieldProblem};
 use crate::json::{Fields, JsonObject, merge_overrides};
+use crate::routes::schema;
 use crate::state::AppState;
+
+mod types;
+pub use types::*;
 
 pub fn router() -> Router<AppState> {
     Router::new()
@@ -93,29 +97,53 @@ fn pose_fields(f: &mut Fields<'_>) -> Option<rrp3::TaskPose> {
     })
 }
 
-async fn rrp3_inverse(_u: CurrentUser, JsonObject(body): JsonObject) -> ApiResult<Json<Value>> {
+/// 3RRP inverse kinematics (closed form)
+#[utoipa::path(post, path = "/kinematics/rrp3/inverse", request_body(content = inline(Rrp3Pose), example = json!(schema::kinematics_example("rrp3/inverse"))),
+    responses((status = 200, description = "OK", body = Rrp3Joints), (status = 401)))]
+pub(super) async fn rrp3_inverse(
+    _u: CurrentUser,
+    JsonObject(body): JsonObject,
+) -> ApiResult<Json<Rrp3Joints>> {
     let g = geometry(rrp3::Rrp3Geometry::default(), &body)?;
     let mut f = Fields::new(&body);
     let pose = pose_fields(&mut f);
     let pose = f.finish(pose)?;
     let j = rrp3::inverse(&g, &pose).map_err(kin_error)?;
     finite(j.q_rad.iter().chain(&j.s_m).copied())?;
-    Ok(Json(json!({"q_rad": j.q_rad, "s_m": j.s_m})))
+    Ok(Json(Rrp3Joints {
+        q_rad: j.q_rad,
+        s_m: j.s_m,
+    }))
 }
 
-async fn rrp3_forward(_u: CurrentUser, JsonObject(body): JsonObject) -> ApiResult<Json<Value>> {
+/// 3RRP forward kinematics (closed form)
+#[utoipa::path(post, path = "/kinematics/rrp3/forward", request_body(content = inline(Rrp3ForwardRequest), example = json!(schema::kinematics_example("rrp3/forward"))),
+    responses((status = 200, description = "OK", body = Rrp3Forward), (status = 401)))]
+pub(super) async fn rrp3_forward(
+    _u: CurrentUser,
+    JsonObject(body): JsonObject,
+) -> ApiResult<Json<Rrp3Forward>> {
     let g = geometry(rrp3::Rrp3Geometry::default(), &body)?;
     let mut f = Fields::new(&body);
     let q = f.required_f64_array::<3>("q_rad");
     let q = f.finish(q)?;
     let (pose, s) = rrp3::forward(&g, q).map_err(kin_error)?;
     finite([pose.x_m, pose.z_m, pose.theta_rad].into_iter().chain(s))?;
-    Ok(Json(
-        json!({"x_m": pose.x_m, "z_m": pose.z_m, "theta_rad": pose.theta_rad, "s_m": s}),
-    ))
+    Ok(Json(Rrp3Forward {
+        s_m: s,
+        theta_rad: pose.theta_rad,
+        x_m: pose.x_m,
+        z_m: pose.z_m,
+    }))
 }
 
-async fn rrp3_jacobian(_u: CurrentUser, JsonObject(body): JsonObject) -> ApiResult<Json<Value>> {
+/// 3RRP Jacobian d(x,z,theta)/d(q1..q3), |det J| and singularity distance
+#[utoipa::path(post, path = "/kinematics/rrp3/jacobian", request_body(content = inline(Rrp3Pose), example = json!(schema::kinematics_example("rrp3/jacobian"))),
+    responses((status = 200, description = "OK", body = Rrp3Jacobian), (status = 401)))]
+pub(super) async fn rrp3_jacobian(
+    _u: CurrentUser,
+    JsonObject(body): JsonObject,
+) -> ApiResult<Json<Rrp3Jacobian>> {
     let g = geometry(rrp3::Rrp3Geometry::default(), &body)?;
     let mut f = Fields::new(&body);
     let pose = pose_fields(&mut f);
@@ -125,14 +153,20 @@ async fn rrp3_jacobian(_u: CurrentUser, JsonObject(body): JsonObject) -> ApiResu
     let manipulability = rrp3::manipulability(&jac);
     let distance = rrp3::singularity_distance(&g, &pose).map_err(kin_error)?;
     finite(jac.iter().copied().chain([manipulability, distance]))?;
-    Ok(Json(json!({
-        "jacobian": matrix_rows(&jac),
-        "manipulability": manipulability,
-        "singularity_distance": distance,
-    })))
+    Ok(Json(Rrp3Jacobian {
+        jacobian: matrix_rows(&jac),
+        manipulability,
+        singularity_distance: distance,
+    }))
 }
 
-async fn rrp3_workspace(_u: CurrentUser, JsonObject(body): JsonObject) -> ApiResult<Json<Value>> {
+/// 3RRP translational workspace and manipulability ratio on a grid (Fig. 4.1a, 4.2)
+#[utoipa::path(post, path = "/kinematics/rrp3/workspace", request_body(content = inline(Rrp3WorkspaceRequest)),
+    responses((status = 200, description = "OK", body = Rrp3Workspace), (status = 401)))]
+pub(super) async fn rrp3_workspace(
+    _u: CurrentUser,
+    JsonObject(body): JsonObject,
+) -> ApiResult<Json<Rrp3Workspace>> {
     let g = geometry(rrp3::Rrp3Geometry::default(), &body)?;
     let mut f = Fields::new(&body);
     let theta = f.optional_f64("theta_rad").unwrap_or(0.0);
@@ -142,12 +176,20 @@ async fn rrp3_workspace(_u: CurrentUser, JsonObject(body): JsonObject) -> ApiRes
     }
     f.finish(Some(()))?;
     let points = rrp3::translational_workspace(&g, theta, grid_n as usize);
-    Ok(Json(
-        json!({"theta_rad": theta, "grid_n": grid_n as usize, "points": points}),
-    ))
+    Ok(Json(Rrp3Workspace {
+        grid_n: grid_n as usize,
+        points: as_json(points)?,
+        theta_rad: theta,
+    }))
 }
 
-async fn schmidt_forward(_u: CurrentUser, JsonObject(body): JsonObject) -> ApiResult<Json<Value>> {
+/// Schmidt coupling: elbow translation and its Jacobian
+#[utoipa::path(post, path = "/kinematics/schmidt/forward", request_body(content = inline(SchmidtRequest), example = json!(schema::kinematics_example("schmidt/forward"))),
+    responses((status = 200, description = "OK", body = SchmidtForward), (status = 401)))]
+pub(super) async fn schmidt_forward(
+    _u: CurrentUser,
+    JsonObject(body): JsonObject,
+) -> ApiResult<Json<SchmidtForward>> {
     let g = geometry(schmidt::SchmidtGeometry::default(), &body)?;
     let mut f = Fields::new(&body);
     let sigma = f.required_f64_array::<2>("sigma_rad");
@@ -160,13 +202,21 @@ async fn schmidt_forward(_u: CurrentUser, JsonObject(body): JsonObject) -> ApiRe
             .into_iter()
             .chain(jac.iter().copied()),
     )?;
-    Ok(Json(json!({
-        "y_m": pose.y_m, "z_m": pose.z_m, "alpha3_rad": pose.alpha3_rad,
-        "jacobian": matrix_rows(&jac),
-    })))
+    Ok(Json(SchmidtForward {
+        alpha3_rad: pose.alpha3_rad,
+        jacobian: matrix_rows(&jac),
+        y_m: pose.y_m,
+        z_m: pose.z_m,
+    }))
 }
 
-async fn wrist_forward(_u: CurrentUser, JsonObject(body): JsonObject) -> ApiResult<Json<Value>> {
+/// Forearm–wrist module orientation and Z-Y-X Euler angles
+#[utoipa::path(post, path = "/kinematics/wrist/forward", request_body(content = inline(WristRequest)),
+    responses((status = 200, description = "OK", body = WristForward), (status = 401)))]
+pub(super) async fn wrist_forward(
+    _u: CurrentUser,
+    JsonObject(body): JsonObject,
+) -> ApiResult<Json<WristForward>> {
     let mut f = Fields::new(&body);
     let gamma = f.required_f64_array::<3>("gamma_rad");
     let gamma = f.finish(gamma)?;
@@ -179,11 +229,15 @@ async fn wrist_forward(_u: CurrentUser, JsonObject(body): JsonObject) -> ApiResu
             .copied()
             .chain([e.omega, e.epsilon, e.phi]),
     )?;
-    Ok(Json(json!({
-        "rotation": matrix_rows(&r),
-        "euler_zyx_rad": e,
-        "angular_velocity_jacobian": matrix_rows(&jw),
-    })))
+    Ok(Json(WristForward {
+        angular_velocity_jacobian: matrix_rows(&jw),
+        euler_zyx_rad: EulerZyx {
+            epsilon: e.epsilon,
+            omega: e.omega,
+            phi: e.phi,
+        },
+        rotation: matrix_rows(&r),
+    }))
 }
 
 /// `{"dof": value}` → the arm's joint vector; missing joints take the home value.
@@ -231,42 +285,56 @@ fn arm_joints(
     ok.then_some(q)
 }
 
-fn joints_json(q: &[f64; arm::ARM_JOINTS]) -> Value {
-    Value::Object(
-        arm::ARM_JOINT_NAMES
-            .iter()
-            .zip(q)
-            .map(|(n, v)| ((*n).to_owned(), json!(v)))
-            .collect(),
-    )
+fn joints_by_name(q: &[f64; arm::ARM_JOINTS]) -> std::collections::BTreeMap<&'static str, f64> {
+    arm::ARM_JOINT_NAMES
+        .iter()
+        .copied()
+        .zip(q.iter().copied())
+        .collect()
 }
 
-fn pose_json(p: &arm::ArmPose) -> Value {
-    json!({"position_m": [p.position_m.x, p.position_m.y, p.position_m.z], "rotation": matrix_rows(&p.rotation)})
+/// A serialized value of the control core, its keys in alphabetical order (as always sent).
+fn as_json(value: impl Serialize) -> ApiResult<Value> {
+    serde_json::to_value(value).map_err(|e| ApiError::Internal(e.into()))
 }
 
-async fn arm_forward(_u: CurrentUser, JsonObject(body): JsonObject) -> ApiResult<Json<Value>> {
+/// Whole AssistOn-Arm chain: hand position and orientation
+#[utoipa::path(post, path = "/kinematics/arm/forward", request_body(content = inline(ArmJointsRequest)),
+    responses((status = 200, description = "OK", body = ArmPoseView), (status = 401)))]
+pub(super) async fn arm_forward(
+    _u: CurrentUser,
+    JsonObject(body): JsonObject,
+) -> ApiResult<Json<ArmPoseView>> {
     let g = geometry(arm::ArmGeometry::default(), &body)?;
     let mut f = Fields::new(&body);
     let q = arm_joints(&mut f, "joints", &g, true);
     let q = f.finish(q)?;
     let pose = arm::forward(&g, &q).map_err(kin_error)?;
     finite(pose.position_m.iter().chain(pose.rotation.iter()).copied())?;
-    Ok(Json(pose_json(&pose)))
+    Ok(Json(ArmPoseView {
+        position_m: [pose.position_m.x, pose.position_m.y, pose.position_m.z],
+        rotation: matrix_rows(&pose.rotation),
+    }))
 }
 
-async fn arm_jacobian(_u: CurrentUser, JsonObject(body): JsonObject) -> ApiResult<Json<Value>> {
+/// Whole-arm 6×11 Jacobian (rows vx vy vz wx wy wz)
+#[utoipa::path(post, path = "/kinematics/arm/jacobian", request_body(content = inline(ArmJointsRequest)),
+    responses((status = 200, description = "OK", body = ArmJacobian), (status = 401)))]
+pub(super) async fn arm_jacobian(
+    _u: CurrentUser,
+    JsonObject(body): JsonObject,
+) -> ApiResult<Json<ArmJacobian>> {
     let g = geometry(arm::ArmGeometry::default(), &body)?;
     let mut f = Fields::new(&body);
     let q = arm_joints(&mut f, "joints", &g, true);
     let q = f.finish(q)?;
     let jac = arm::jacobian(&g, &q).map_err(kin_error)?;
     finite(jac.iter().copied())?;
-    Ok(Json(json!({
-        "jacobian": matrix_rows(&jac),
-        "rows": ["vx", "vy", "vz", "wx", "wy", "wz"],
-        "columns": arm::ARM_JOINT_NAMES,
-    })))
+    Ok(Json(ArmJacobian {
+        columns: arm::ARM_JOINT_NAMES.to_vec(),
+        jacobian: matrix_rows(&jac),
+        rows: ARM_JACOBIAN_ROWS.to_vec(),
+    }))
 }
 
 /// A rotation matrix given by a client: orthonormal with determinant +1 (to 1e-6).
@@ -284,7 +352,13 @@ fn rotation_field(f: &mut Fields<'_>, key: &str) -> Option<Matrix3<f64>> {
     Some(r)
 }
 
-async fn arm_inverse(_u: CurrentUser, JsonObject(body): JsonObject) -> ApiResult<Json<Value>> {
+/// Whole-arm numeric inverse (damped least squares, joint limits respected)
+#[utoipa::path(post, path = "/kinematics/arm/inverse", request_body(content = inline(ArmInverseRequest), example = json!(schema::kinematics_example("arm/inverse"))),
+    responses((status = 200, description = "OK", body = ArmInverse), (status = 401)))]
+pub(super) async fn arm_inverse(
+    _u: CurrentUser,
+    JsonObject(body): JsonObject,
+) -> ApiResult<Json<ArmInverse>> {
     let g = geometry(arm::ArmGeometry::default(), &body)?;
     let mut f = Fields::new(&body);
     let position = f.required_f64_array::<3>("position_m");
@@ -306,14 +380,20 @@ async fn arm_inverse(_u: CurrentUser, JsonObject(body): JsonObject) -> ApiResult
         .map_err(|e| ApiError::Internal(e.into()))?
         .map_err(kin_error)?;
     finite(solved.joints.iter().copied().chain([solved.residual]))?;
-    Ok(Json(json!({
-        "joints": joints_json(&solved.joints),
-        "iterations": solved.iterations,
-        "residual": solved.residual,
-    })))
+    Ok(Json(ArmInverse {
+        iterations: solved.iterations,
+        joints: joints_by_name(&solved.joints),
+        residual: solved.residual,
+    }))
 }
 
-async fn arm_workspace(_u: CurrentUser, JsonObject(body): JsonObject) -> ApiResult<Json<Value>> {
+/// Hand workspace by sampling joint space
+#[utoipa::path(post, path = "/kinematics/arm/workspace", request_body(content = inline(ArmWorkspaceRequest)),
+    responses((status = 200, description = "OK", body = ArmWorkspace), (status = 401)))]
+pub(super) async fn arm_workspace(
+    _u: CurrentUser,
+    JsonObject(body): JsonObject,
+) -> ApiResult<Json<ArmWorkspace>> {
     let g = geometry(arm::ArmGeometry::default(), &body)?;
     let mut f = Fields::new(&body);
     let samples = f.optional_f64("samples").unwrap_or(2000.0);
@@ -329,10 +409,19 @@ async fn arm_workspace(_u: CurrentUser, JsonObject(body): JsonObject) -> ApiResu
         tokio::task::spawn_blocking(move || arm::hand_workspace(&g, samples as usize, seed as u64))
             .await
             .map_err(|e| ApiError::Internal(e.into()))?;
-    Ok(Json(json!({"samples": points.len(), "points_m": points})))
+    Ok(Json(ArmWorkspace {
+        samples: points.len(),
+        points_m: points,
+    }))
 }
 
-async fn oc5_inverse(_u: CurrentUser, JsonObject(body): JsonObject) -> ApiResult<Json<Value>> {
+/// Overconstrained 5-DoF manipulator: inverse kinematics of both spherical manipulators
+#[utoipa::path(post, path = "/kinematics/oc5/inverse", request_body(content = inline(Oc5Request)),
+    responses((status = 200, description = "OK", body = Oc5Inverse), (status = 401)))]
+pub(super) async fn oc5_inverse(
+    _u: CurrentUser,
+    JsonObject(body): JsonObject,
+) -> ApiResult<Json<Oc5Inverse>> {
     let g = geometry(oc5::Oc5Geometry::default(), &body)?;
     let mut f = Fields::new(&body);
     let empty = Map::new();
@@ -399,14 +488,32 @@ async fn oc5_inverse(_u: CurrentUser, JsonObject(body): JsonObject) -> ApiResult
             .chain(flat(&l.r))
             .chain([u.jacobian_det, l.jacobian_det]),
     )?;
-    Ok(Json(json!({
-        "upper": {"theta1_rad": u.theta1_rad, "theta2_rad": u.theta2_rad, "v": u.v, "w": u.w, "jacobian_det": u.jacobian_det},
-        "lower": {"phi1_rad": l.phi1_rad, "phi2_rad": l.phi2_rad, "p": l.p, "r": l.r, "jacobian_det": l.jacobian_det},
-        "singular": oc5::is_singular(&g, u.jacobian_det, l.jacobian_det),
-    })))
+    Ok(Json(Oc5Inverse {
+        lower: Oc5Lower {
+            jacobian_det: l.jacobian_det,
+            p: l.p,
+            phi1_rad: l.phi1_rad,
+            phi2_rad: l.phi2_rad,
+            r: l.r,
+        },
+        singular: oc5::is_singular(&g, u.jacobian_det, l.jacobian_det),
+        upper: Oc5Upper {
+            jacobian_det: u.jacobian_det,
+            theta1_rad: u.theta1_rad,
+            theta2_rad: u.theta2_rad,
+            v: u.v,
+            w: u.w,
+        },
+    }))
 }
 
-async fn oc5_workspace(_u: CurrentUser, JsonObject(body): JsonObject) -> ApiResult<Json<Value>> {
+/// Overconstrained 5-DoF manipulator: reachable range of each exercise movement
+#[utoipa::path(post, path = "/kinematics/oc5/workspace", request_body(content = inline(Oc5WorkspaceRequest)),
+    responses((status = 200, description = "OK", body = Oc5Workspace), (status = 401)))]
+pub(super) async fn oc5_workspace(
+    _u: CurrentUser,
+    JsonObject(body): JsonObject,
+) -> ApiResult<Json<Oc5Workspace>> {
     let g = geometry(oc5::Oc5Geometry::default(), &body)?;
     let mut f = Fields::new(&body);
     let step_deg = f.optional_f64("step_deg").unwrap_or(1.0);
@@ -418,7 +525,5 @@ async fn oc5_workspace(_u: CurrentUser, JsonObject(body): JsonObject) -> ApiResu
         tokio::task::spawn_blocking(move || oc5::workspace_sweep(&g, step_deg.to_radians()))
             .await
             .map_err(|e| ApiError::Internal(e.into()))?;
-    Ok(Json(
-        serde_json::to_value(sweep).map_err(|e| ApiError::Internal(e.into()))?,
-    ))
+    Ok(Json(Oc5Workspace(as_json(sweep)?)))
 }

@@ -11,6 +11,7 @@ mod exercises;
 mod health;
 mod kinematics;
 pub mod openapi;
+pub(crate) use openapi::schema;
 mod patients;
 pub mod reports;
 mod sessions;

@@ -4,6 +4,7 @@ use axum::routing::get;
 use axum::{Json, Router};
 use exoarm_control::exercise::check_prescription;
 use exoarm_control::runtime::{Command, SafetyKind};
+use utoipa::ToSchema;
 
 use crate::auth::CurrentUser;
 use crate::db::{
@@ -13,7 +14,61 @@ use crate::db::{
 use crate::domain::{NewPatient, PatientPatch};
 use crate::error::{ApiError, ApiResult};
 use crate::json::JsonObject;
+use crate::routes::schema::{self, PrescriptionSchema};
 use crate::state::AppState;
+
+/// A new patient: display name and affected side, optional anthropometrics (plausible for an
+/// adult: ranges from 000 Table 4.3 with margin).
+#[derive(Debug, ToSchema)]
+#[schema(as = NewPatient)]
+#[allow(dead_code)] // the schema of what `NewPatient::parse` reads
+pub struct NewPatientBody {
+    #[schema(schema_with = schema::display_name)]
+    pub display_name: String,
+    #[schema(schema_with = schema::affected_side)]
+    pub affected_side: String,
+    #[schema(minimum = 1900, maximum = 2026)]
+    pub birth_year: Option<i64>,
+    #[schema(schema_with = schema::sex_or_null)]
+    pub sex: Option<String>,
+    #[schema(minimum = 1.0, maximum = 2.3)]
+    pub height_m: Option<f64>,
+    #[schema(minimum = 25, maximum = 250)]
+    pub mass_kg: Option<f64>,
+    #[schema(minimum = 0.155, maximum = 0.465)]
+    pub upper_arm_length_m: Option<f64>,
+    #[schema(minimum = 0.2, maximum = 0.31)]
+    pub forearm_length_m: Option<f64>,
+    #[schema(max_length = 2000)]
+    pub notes: Option<String>,
+}
+
+/// Any subset of the patient's editable fields, each with the rules of NewPatient; id, created_at and updated_at are read-only and ignored; other keys are a 422.
+#[derive(Debug, ToSchema)]
+#[schema(as = PatientPatch)]
+#[allow(dead_code)] // the schema of what `PatientPatch::parse` reads
+pub struct PatientPatchBody {
+    #[schema(schema_with = schema::display_name)]
+    pub display_name: Option<String>,
+    #[schema(schema_with = schema::affected_side)]
+    pub affected_side: Option<String>,
+    #[schema(minimum = 1900, maximum = 2026)]
+    pub birth_year: Option<i64>,
+    #[schema(schema_with = schema::sex_or_null)]
+    pub sex: Option<String>,
+    #[schema(minimum = 1.0, maximum = 2.3)]
+    pub height_m: Option<f64>,
+    #[schema(minimum = 25, maximum = 250)]
+    pub mass_kg: Option<f64>,
+    #[schema(minimum = 0.155, maximum = 0.465)]
+    pub upper_arm_length_m: Option<f64>,
+    #[schema(minimum = 0.2, maximum = 0.31)]
+    pub forearm_length_m: Option<f64>,
+    #[schema(max_length = 2000)]
+    pub notes: Option<String>,
+    /// replaces the whole prescription; null or {} removes every limit
+    pub prescription: Option<PrescriptionSchema>,
+}
 
 pub fn router() -> Router<AppState> {
     Router::new()
@@ -22,7 +77,10 @@ pub fn router() -> Router<AppState> {
         .route("/patients/{id}/sessions", get(sessions))
 }
 
-async fn create(
+/// Create a patient
+#[utoipa::path(post, path = "/patients", request_body = NewPatientBody,
+    responses((status = 201, description = "OK", body = PatientRow), (status = 401), (status = 403)))]
+pub(super) async fn create(
     user: CurrentUser,
     State(state): State<AppState>,
     JsonObject(body): JsonObject,
@@ -33,14 +91,20 @@ async fn create(
     Ok((StatusCode::CREATED, Json(row)))
 }
 
-async fn list(
+/// Patients
+#[utoipa::path(get, path = "/patients",
+    responses((status = 200, description = "OK", body = Vec<PatientRow>), (status = 401)))]
+pub(super) async fn list(
     _user: CurrentUser,
     State(state): State<AppState>,
 ) -> ApiResult<Json<Vec<PatientRow>>> {
     Ok(Json(db::patients::list(&state.pool).await?))
 }
 
-async fn get_one(
+/// One patient
+#[utoipa::path(get, path = "/patients/{id}", params(("id" = String, Path)),
+    responses((status = 200, description = "OK", body = PatientRow), (status = 401), (status = 404)))]
+pub(super) async fn get_one(
     _user: CurrentUser,
     State(state): State<AppState>,
     Path(id): Path<String>,
@@ -51,9 +115,10 @@ async fn get_one(
         .ok_or_else(|| ApiError::not_found("patient", id))
 }
 
-/// `PATCH /patients/{id}`: a partial update with the create's field rules; nothing changes
-/// unless every field is valid.
-async fn update(
+/// Edit a patient: a partial update of display_name, affected_side, birth_year, sex, height_m, mass_kg, upper_arm_length_m, forearm_length_m, notes and prescription (which replaces the whole object). Absent fields are kept; null clears an optional field (display_name and affected_side cannot be cleared; a null or {} prescription removes every limit). The rules are those of the create; any invalid field is a 422 naming it (e.g. prescription.elbow_flexion_extension.max_rad) and nothing changes. Therapists and admins only. Returns the updated patient.
+#[utoipa::path(patch, path = "/patients/{id}", params(("id" = String, Path)), request_body = PatientPatchBody,
+    responses((status = 200, description = "OK", body = PatientRow), (status = 401), (status = 403), (status = 404)))]
+pub(super) async fn update(
     user: CurrentUser,
     State(state): State<AppState>,
     Path(id): Path<String>,
@@ -97,9 +162,10 @@ async fn stop_exercises_outside(state: &AppState, patient: &PatientRow) -> ApiRe
     Ok(())
 }
 
-/// `GET /patients/{id}/sessions`: the patient's sessions, newest first, with exercise counts,
-/// types and minutes.
-async fn sessions(
+/// A patient's sessions, newest first, each with its number of exercises, their distinct types (in the order first run) and the exercise minutes (sum of the exercises' metrics.duration_s, as the report's therapy dose; a running exercise counts 0). Any role.
+#[utoipa::path(get, path = "/patients/{id}/sessions", params(("id" = String, Path)),
+    responses((status = 200, description = "OK", body = Vec<SessionSummaryRow>), (status = 401), (status = 404)))]
+pub(super) async fn sessions(
     _user: CurrentUser,
     State(state): State<AppState>,
     Path(id): Path<String>,

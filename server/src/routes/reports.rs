@@ -10,10 +10,12 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use axum::{Json, Router};
 use serde_json::Value;
+use utoipa::IntoParams;
 
 use crate::auth::CurrentUser;
 use crate::error::{ApiError, ApiResult};
 use crate::patient_report::{self, Period, ReportData, progress::Progress};
+use crate::routes::schema;
 use crate::state::AppState;
 
 pub fn router() -> Router<AppState> {
@@ -102,6 +104,27 @@ pub fn render(data: &ReportData, format: Format) -> Rendered {
     }
 }
 
+/// The period of a progress or report: sessions starting in [from, to].
+#[derive(Debug, IntoParams)]
+#[into_params(parameter_in = Query)]
+#[allow(dead_code)] // the schema of what `period` reads
+pub struct PeriodQuery {
+    /// RFC 3339 timestamp or date YYYY-MM-DD (a `to` date includes its whole day); sessions starting in [from, to]; `to` before `from` is a 422; an empty value is no bound
+    #[param(schema_with = schema::period_bound)]
+    pub from: Option<String>,
+    /// RFC 3339 timestamp or date YYYY-MM-DD (a `to` date includes its whole day); sessions starting in [from, to]; `to` before `from` is a 422; an empty value is no bound
+    #[param(schema_with = schema::period_bound)]
+    pub to: Option<String>,
+}
+
+#[derive(Debug, IntoParams)]
+#[into_params(parameter_in = Query)]
+#[allow(dead_code)] // the schema of what `Format::parse` reads
+pub struct FormatQuery {
+    #[param(schema_with = schema::report_format)]
+    pub format: Option<String>,
+}
+
 fn period(query: &HashMap<String, String>) -> ApiResult<Period> {
     Period::parse(
         query.get("from").map(String::as_str),
@@ -109,7 +132,13 @@ fn period(query: &HashMap<String, String>) -> ApiResult<Period> {
     )
 }
 
-async fn progress(
+/// A patient's progress: every stored exercise metric as a time series across sessions (one series per exercise type, mode, metric and DoF) with trends (first, latest, change, least-squares slope per week, best), range of motion against the human normative range and the prescribed movement, SH ratio against the 2:1 norm, assist-as-needed support over time. Any role.
+#[utoipa::path(get, path = "/patients/{id}/progress", params(("id" = String, Path), PeriodQuery),
+    responses(
+        (status = 200, description = "OK", body = ref("#/components/schemas/Progress")),
+        (status = 401), (status = 404), (status = 422),
+    ))]
+pub(super) async fn progress(
     _user: CurrentUser,
     State(state): State<AppState>,
     Path(id): Path<String>,
@@ -123,7 +152,20 @@ async fn progress(
     Ok(Json(value))
 }
 
-async fn report(
+/// The clinician report from the same data as the progress: printable A4 HTML with inline SVG charts (default), the same content as PDF, CSV (one row per exercise with its metrics), or a FHIR R4 Bundle (type collection) of Observations (one per metric value per exercise, UCUM units). A patient without sessions gets an empty report. Any role.
+#[utoipa::path(get, path = "/patients/{id}/report", params(("id" = String, Path), FormatQuery, PeriodQuery),
+    responses(
+        (status = 200, description = "The report", content(
+            (String = "text/html"),
+            (schema::ReportPdf = "application/pdf"),
+            (schema::ReportCsv = "text/csv"),
+            (ref("#/components/schemas/FhirBundle") = "application/fhir+json"),
+        )),
+        (status = 401),
+        (status = 404, description = "Unknown patient"),
+        (status = 422, description = "Unknown format or bad period"),
+    ))]
+pub(super) async fn report(
     _user: CurrentUser,
     State(state): State<AppState>,
     Path(id): Path<String>,

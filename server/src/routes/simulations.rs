@@ -21,14 +21,17 @@ use exoarm_control::exercise::{check_prescription, plan_exercise};
 use exoarm_control::patient::PatientParams;
 use exoarm_control::sim::simulated_patient_hardware;
 use exoarm_control::simulation::run_exercise;
-use serde_json::{Map, Value, json};
+use serde::Serialize;
+use serde_json::{Map, Value};
+use utoipa::ToSchema;
 
-use super::exercises::parse_kind;
+use super::exercises::{NewExerciseBody, parse_kind};
 use crate::auth::CurrentUser;
 use crate::db::{self, simulations::NewSimulation};
 use crate::domain::new_id;
 use crate::error::{ApiError, ApiResult, FieldProblem};
 use crate::json::{Fields, JsonObject, JsonParams, merge_overrides};
+use crate::routes::schema;
 use crate::state::AppState;
 use crate::telemetry::codec::Chunker;
 use crate::telemetry::csv::{self, ChannelLayout};
@@ -43,6 +46,82 @@ pub fn router() -> Router<AppState> {
         .route("/simulations", post(create))
         .route("/simulations/{id}", get(get_one))
         .route("/simulations/{id}/telemetry.csv", get(telemetry_csv))
+}
+
+/// A headless simulation.
+#[derive(Debug, ToSchema)]
+#[schema(as = NewSimulation)]
+#[allow(dead_code)] // the schema of what `create` reads with `Fields`
+pub struct NewSimulationBody {
+    #[schema(schema_with = schema::device_model)]
+    pub device_model: String,
+    #[schema(schema_with = schema::simulated_patient)]
+    pub patient: Option<Map<String, Value>>,
+    /// a stored patient (also accepted as patient.patient_id): the exercise must keep within that patient's prescription limits, as in a live session (422 on exercise.params.amplitude_rad or exercise.params.center_rad otherwise); unknown id: 422 on the field
+    pub patient_id: Option<String>,
+    pub exercise: NewExerciseBody,
+    #[schema(minimum = 0, maximum = 9_000_000_000_000_000_i64, default = 1)]
+    pub seed: Option<u64>,
+}
+
+// The fields of the response types are in alphabetical order: the order in which they have
+// always been sent.
+
+/// A simulation's result.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct Simulation {
+    #[schema(schema_with = schema::device_model)]
+    pub device_model: &'static str,
+    /// Its safety events.
+    pub events: Vec<SimulationEvent>,
+    pub id: String,
+    #[schema(value_type = Object)]
+    pub metrics: Value,
+    /// How the exercise ended (null if it did not).
+    #[schema(required = true)]
+    pub outcome: Option<&'static str>,
+    pub patient: SimulatedPatient,
+    pub samples: u64,
+    pub sim_time_s: f64,
+    /// sim_time_s / wall_time_s
+    pub speedup: f64,
+    pub wall_time_s: f64,
+}
+
+#[derive(Debug, Serialize, ToSchema)]
+pub struct SimulationEvent {
+    pub detail: &'static str,
+    pub kind: &'static str,
+    pub t_s: f64,
+}
+
+/// The patient simulated.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct SimulatedPatient {
+    /// The stored patient whose prescription applied, if any.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = String)]
+    pub patient_id: Option<String>,
+    pub preset: String,
+    pub simulated: bool,
+}
+
+/// A stored simulation: its request and outcome.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct StoredSimulation {
+    pub created_at: String,
+    pub device_model: String,
+    pub id: String,
+    #[schema(value_type = Object)]
+    pub metrics: Value,
+    #[schema(required = true)]
+    pub outcome: Option<String>,
+    /// The request as sent.
+    #[schema(value_type = Object)]
+    pub request: Value,
+    pub samples: i64,
+    pub sim_time_s: f64,
+    pub wall_time_s: f64,
 }
 
 /// The patient of a request: `preset` (default `healthy`) and any parameter of
@@ -98,11 +177,15 @@ fn prefixed(problems: Vec<FieldProblem>, prefix: &str) -> impl Iterator<Item = F
         .map(move |p| FieldProblem::new(format!("{prefix}.{}", p.field), p.message))
 }
 
-async fn create(
+/// Run an exercise headless against a simulated device, faster than real time (same control code as a session)
+#[utoipa::path(post, path = "/simulations",
+    request_body(content = NewSimulationBody, example = json!(schema::simulation_example())),
+    responses((status = 200, description = "OK", body = Simulation), (status = 401), (status = 503)))]
+pub(super) async fn create(
     user: CurrentUser,
     State(state): State<AppState>,
     JsonObject(body): JsonObject,
-) -> ApiResult<Json<Value>> {
+) -> ApiResult<Json<Simulation>> {
     let empty = Map::new();
     let mut f = Fields::new(&body);
     let model = f.required_str("device_model").and_then(|m| {
@@ -234,10 +317,14 @@ async fn create(
     let metrics =
         serde_json::to_value(&result.metrics).map_err(|e| ApiError::Internal(e.into()))?;
     let outcome = result.outcome.map(|o| o.as_str());
-    let events: Vec<Value> = result
+    let events = result
         .events
         .iter()
-        .map(|e| json!({"t_s": e.t_s, "kind": e.kind.as_str(), "detail": e.detail}))
+        .map(|e| SimulationEvent {
+            detail: e.detail,
+            kind: e.kind.as_str(),
+            t_s: e.t_s,
+        })
         .collect();
     let request = Value::Object(body.clone());
     db::simulations::insert(
@@ -258,22 +345,26 @@ async fn create(
     )
     .await?;
     tracing::info!(simulation = %id, samples = result.samples, sim_time_s = result.sim_time_s, wall_time_s, "simulation finished");
-    let mut patient_json = json!({"preset": preset, "simulated": true});
-    if let Some(id) = patient_id {
-        patient_json["patient_id"] = json!(id);
-    }
-    Ok(Json(json!({
-        "id": id,
-        "device_model": model.as_str(),
-        "patient": patient_json,
-        "outcome": outcome,
-        "metrics": metrics,
-        "samples": result.samples,
-        "sim_time_s": result.sim_time_s,
-        "wall_time_s": wall_time_s,
-        "speedup": if wall_time_s > 0.0 { result.sim_time_s / wall_time_s } else { 0.0 },
-        "events": events,
-    })))
+    Ok(Json(Simulation {
+        device_model: model.as_str(),
+        events,
+        id,
+        metrics,
+        outcome,
+        patient: SimulatedPatient {
+            patient_id: patient_id.map(|id| id.to_owned()),
+            preset: preset.to_owned(),
+            simulated: true,
+        },
+        samples: result.samples,
+        sim_time_s: result.sim_time_s,
+        speedup: if wall_time_s > 0.0 {
+            result.sim_time_s / wall_time_s
+        } else {
+            0.0
+        },
+        wall_time_s,
+    }))
 }
 
 async fn load(state: &AppState, id: &str) -> ApiResult<db::simulations::SimulationRow> {
@@ -282,27 +373,37 @@ async fn load(state: &AppState, id: &str) -> ApiResult<db::simulations::Simulati
         .ok_or_else(|| ApiError::not_found("simulation", id))
 }
 
-async fn get_one(
+/// A stored simulation's request and outcome
+#[utoipa::path(get, path = "/simulations/{id}", params(("id" = String, Path)),
+    responses((status = 200, description = "OK", body = StoredSimulation), (status = 401), (status = 404)))]
+pub(super) async fn get_one(
     _user: CurrentUser,
     State(state): State<AppState>,
     Path(id): Path<String>,
-) -> ApiResult<Json<Value>> {
+) -> ApiResult<Json<StoredSimulation>> {
     let row = load(&state, &id).await?;
     let parse = |s: &str| serde_json::from_str::<Value>(s).unwrap_or(Value::Null);
-    Ok(Json(json!({
-        "id": row.id,
-        "created_at": row.created_at,
-        "device_model": row.device_model,
-        "request": parse(&row.request),
-        "outcome": row.outcome,
-        "metrics": parse(&row.metrics),
-        "samples": row.samples,
-        "sim_time_s": row.sim_time_s,
-        "wall_time_s": row.wall_time_s,
-    })))
+    Ok(Json(StoredSimulation {
+        created_at: row.created_at,
+        device_model: row.device_model,
+        id: row.id,
+        metrics: parse(&row.metrics),
+        outcome: row.outcome,
+        request: parse(&row.request),
+        samples: row.samples,
+        sim_time_s: row.sim_time_s,
+        wall_time_s: row.wall_time_s,
+    }))
 }
 
-async fn telemetry_csv(
+/// Every simulated control-loop sample (same columns as a session's telemetry)
+#[utoipa::path(get, path = "/simulations/{id}/telemetry.csv", params(("id" = String, Path)),
+    responses(
+        (status = 200, description = "CSV", content_type = "text/csv", body = String),
+        (status = 401),
+        (status = 404, description = "Unknown simulation"),
+    ))]
+pub(super) async fn telemetry_csv(
     _user: CurrentUser,
     State(state): State<AppState>,
     Path(id): Path<String>,

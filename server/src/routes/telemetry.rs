@@ -5,6 +5,7 @@ use axum::extract::{Path, State};
 use axum::http::header;
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
+use utoipa::IntoParams;
 
 use super::devices::device;
 use super::sessions::load_session;
@@ -25,7 +26,16 @@ pub fn router() -> Router<AppState> {
         .route("/devices/{id}/telemetry", get(telemetry_ws))
 }
 
-async fn telemetry_csv(
+/// Every recorded control-loop sample of the exercise
+#[utoipa::path(get, path = "/sessions/{id}/exercises/{eid}/telemetry.csv",
+    params(("id" = String, Path), ("eid" = String, Path)),
+    responses(
+        (status = 200, description = "CSV: t_s, ref.<dof>, pos.<dof>, force.<name>, phase, rep", content_type = "text/csv", body = String),
+        (status = 401),
+        (status = 404, description = "Unknown session, or no such exercise in it"),
+        (status = 410, description = "The samples were removed under the retention policy (the exercise and its metrics remain)"),
+    ))]
+pub(super) async fn telemetry_csv(
     _user: CurrentUser,
     State(state): State<AppState>,
     Path((session_id, exercise_id)): Path<(String, String)>,
@@ -61,11 +71,29 @@ async fn telemetry_csv(
         .into_response())
 }
 
-/// `GET /devices/{id}/telemetry`: 404 for an unknown device and 422 for a bad `rate_hz` come
-/// first; then a request that is not a WebSocket handshake is a 426 (`Upgrade: websocket`),
-/// one whose handshake is malformed (no `Sec-WebSocket-Key`) a 400 — all problem+json, unlike
-/// axum's bare-text rejections.
-async fn telemetry_ws(
+/// The query of the telemetry WebSocket.
+#[derive(Debug, IntoParams)]
+#[into_params(parameter_in = Query)]
+#[allow(dead_code)] // the schema of what `telemetry_ws` reads from `QueryParams`
+pub struct TelemetryQuery {
+    /// samples per second, decimated from the loop's rate
+    #[param(minimum = 1, maximum = 1000, default = 50)]
+    pub rate_hz: Option<u32>,
+}
+
+/// Live telemetry WebSocket (a GET with the WebSocket handshake headers: Connection: Upgrade, Upgrade: websocket, Sec-WebSocket-Version: 13, Sec-WebSocket-Key); query rate_hz 1..1000, default 50. Checked in this order: login (401), device (404), rate_hz (422), then the handshake: a plain GET is a 426, a handshake without Sec-WebSocket-Key a 400.
+///
+/// All refusals are problem+json, unlike axum's bare-text rejections.
+#[utoipa::path(get, path = "/devices/{id}/telemetry", params(("id" = String, Path), TelemetryQuery),
+    responses(
+        (status = 101, description = "Switching protocols: the telemetry WebSocket"),
+        (status = 400, description = "A malformed WebSocket handshake (no Sec-WebSocket-Key)"),
+        (status = 401),
+        (status = 404, description = "Unknown device"),
+        (status = 422, description = "Bad rate_hz (or a query parameter given twice)"),
+        (status = 426),
+    ))]
+pub(super) async fn telemetry_ws(
     user: CurrentUser,
     State(state): State<AppState>,
     Path(id): Path<String>,

@@ -5,10 +5,13 @@ use axum::extract::{Path, State};
 use axum::http::StatusCode;
 use axum::routing::{get, patch, post};
 use axum::{Json, Router};
-use serde_json::{Value, json};
+use serde::{Deserialize, Serialize};
+use utoipa::{IntoParams, ToSchema};
 
 use crate::auth::CurrentUser;
-use crate::db::{self, users::CreateUserError, users::UpdateError, users::UserSummary};
+use crate::db::{
+    self, audit::EntryRow, users::CreateUserError, users::UpdateError, users::UserSummary,
+};
 use crate::domain::{Password, Role, Username};
 use crate::error::{ApiError, ApiResult};
 use crate::json::{Fields, JsonObject, QueryParams};
@@ -20,6 +23,62 @@ pub fn router() -> Router<AppState> {
         .route("/users/{id}", patch(update))
         .route("/users/{id}/password", post(reset_password))
         .route("/audit", get(audit))
+}
+
+/// A new user account.
+#[derive(Debug, Deserialize, ToSchema)]
+#[allow(dead_code)] // the schema of what `create` reads with `Fields`
+pub struct NewUser {
+    /// 3-64 of letters, digits, `.`, `_`, `-`.
+    #[schema(min_length = 3, max_length = 64, pattern = "^[A-Za-z0-9._-]+$")]
+    pub username: String,
+    #[schema(value_type = Role)]
+    pub role: String,
+    /// 12-128 characters, stored as argon2id.
+    #[schema(min_length = 12, max_length = 128)]
+    pub password: String,
+}
+
+/// A change of a user: role and/or disabled (true ends every login session of the account).
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[allow(dead_code)] // the schema of what `update` reads with `Fields`
+pub struct UserPatch {
+    #[schema(value_type = Option<Role>)]
+    pub role: Option<String>,
+    pub disabled: Option<bool>,
+}
+
+/// A new password.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[allow(dead_code)] // the schema of what `reset_password` reads with `Fields`
+pub struct NewPassword {
+    #[schema(min_length = 12, max_length = 128)]
+    pub password: String,
+}
+
+/// A page of the audit log, newest first.
+#[derive(Debug, Serialize, ToSchema)]
+#[schema(as = AuditPage)]
+pub struct AuditPage {
+    pub entries: Vec<EntryRow>,
+    /// The `before_id` of the next page; null on the last one.
+    pub next_before_id: Option<i64>,
+}
+
+/// The query of `GET /audit`.
+#[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
+#[allow(dead_code)] // the schema of what `audit` reads from `QueryParams`
+pub struct AuditQuery {
+    #[param(minimum = 1, maximum = 1000, default = 100)]
+    pub limit: Option<i64>,
+    /// page: entries older than this id (the previous page's next_before_id)
+    #[param(minimum = 1)]
+    pub before_id: Option<i64>,
+    pub user_id: Option<String>,
+    pub action: Option<String>,
 }
 
 fn parse_role(f: &mut Fields<'_>, s: &str) -> Option<Role> {
@@ -36,7 +95,10 @@ fn parse_password(f: &mut Fields<'_>, s: &str) -> Option<Password> {
         .ok()
 }
 
-async fn list(
+/// Every user account (never a password hash). Admins only.
+#[utoipa::path(get, path = "/users",
+    responses((status = 200, description = "OK", body = Vec<UserSummary>), (status = 401), (status = 403)))]
+pub(super) async fn list(
     user: CurrentUser,
     State(state): State<AppState>,
 ) -> ApiResult<Json<Vec<UserSummary>>> {
@@ -44,7 +106,10 @@ async fn list(
     Ok(Json(db::users::list(&state.pool).await?))
 }
 
-async fn create(
+/// Create a user: username (3-64 of letters, digits, . _ -), role, password (12-128 characters, stored as argon2id). Admins only.
+#[utoipa::path(post, path = "/users", request_body = NewUser,
+    responses((status = 201, description = "OK", body = UserSummary), (status = 401), (status = 403), (status = 409)))]
+pub(super) async fn create(
     user: CurrentUser,
     State(state): State<AppState>,
     JsonObject(body): JsonObject,
@@ -77,7 +142,10 @@ async fn create(
     Ok((StatusCode::CREATED, Json(summary)))
 }
 
-async fn update(
+/// Change a user's role and/or disable (true: every login session of the account ends at once) or enable them. The last enabled admin cannot be disabled or demoted (409). Admins only.
+#[utoipa::path(patch, path = "/users/{id}", params(("id" = String, Path)), request_body = UserPatch,
+    responses((status = 200, description = "OK", body = UserSummary), (status = 401), (status = 403), (status = 404), (status = 409)))]
+pub(super) async fn update(
     user: CurrentUser,
     State(state): State<AppState>,
     Path(id): Path<String>,
@@ -113,7 +181,10 @@ async fn update(
     }
 }
 
-async fn reset_password(
+/// Set a new password (12-128 characters); every login session of the account ends. Admins only.
+#[utoipa::path(post, path = "/users/{id}/password", params(("id" = String, Path)), request_body = NewPassword,
+    responses((status = 204, description = "No content"), (status = 401), (status = 403), (status = 404)))]
+pub(super) async fn reset_password(
     user: CurrentUser,
     State(state): State<AppState>,
     Path(id): Path<String>,
@@ -141,13 +212,16 @@ async fn reset_password(
     }
 }
 
-/// The newest entries first, `limit` (1..=1000, default 100) at a time; page with
-/// `before_id` = the last entry's id.
-async fn audit(
+/// The audit log, newest first: logins and failures, access denials, reads and writes of patient data, device commands, user administration; with user, time, method, path, status and client address (never a password, token or body). Admins only.
+///
+/// `limit` (1..=1000, default 100) at a time; page with `before_id` = the last entry's id.
+#[utoipa::path(get, path = "/audit", params(AuditQuery),
+    responses((status = 200, description = "OK", body = AuditPage), (status = 401), (status = 403), (status = 422)))]
+pub(super) async fn audit(
     user: CurrentUser,
     State(state): State<AppState>,
     q: QueryParams,
-) -> ApiResult<Json<Value>> {
+) -> ApiResult<Json<AuditPage>> {
     user.require_admin("read the audit log")?;
     let mut problems = Vec::new();
     let mut int = |name: &str, v: Option<&str>, lo: i64, hi: i64| -> Option<i64> {
@@ -181,5 +255,8 @@ async fn audit(
     let next = (entries.len() as i64 == limit)
         .then(|| entries.last().map(|e| e.id))
         .flatten();
-    Ok(Json(json!({"entries": entries, "next_before_id": next})))
+    Ok(Json(AuditPage {
+        entries,
+        next_before_id: next,
+    }))
 }
