@@ -78,7 +78,7 @@ export async function runDryRun() {
     const result = await api.simulate(req);
     const series = await api.simulationSeries(result.id, PREVIEW_STEP_S);
     const dofNames = (dev.dofs || []).map((x) => x.name);
-    const tracked = trackedDofs(body.type, body.params, dofNames, result.metrics);
+    const tracked = trackedDofs(body.type, body.params, dofNames, result.metrics, state.catalog);
     if (state.dryRun && state.dryRun.key === key) update({ dryRun: { key, status: 'done', truncated, result, series, tracked, body, req } });
   } catch (e) {
     if (e.status === 422 || e.fieldErrors.length) {

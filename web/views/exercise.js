@@ -44,24 +44,21 @@ function currentEntry(s) {
 }
 
 // ---- which DoFs a type moves (the live and preview charts) ----
-const TYPE_DOFS = {
-  gh_mobilisation: ['gh_x_m', 'gh_z_m'],
-  scapular_stabilisation: ['gh_x_m', 'gh_z_m', 'flexion_rad'],
-  sh_rhythm: ['flexion_rad', 'abduction_rad', 'gh_z_m', 'gh_x_m'],
-  shoulder_flexion_extension: ['flexion_rad', 'shoulder_flexion_rad'],
-  shoulder_abduction_adduction: ['abduction_rad', 'shoulder_abduction_rad'],
-  internal_external_rotation: ['ie_rotation_rad'],
-  elbow_flexion_extension: ['elbow_rad'],
-  pronation_supination: ['pronation_rad'],
-};
+
+/** The DoFs `type` moves on the catalogue's device (`GET /devices/{id}/exercises`: each type's `dofs`). */
+export function typeDofs(catalog, type) {
+  const entry = catalog && Array.isArray(catalog.exercises) ? catalog.exercises.find((e) => e.type === type) : null;
+  return entry && Array.isArray(entry.dofs) ? entry.dofs : [];
+}
 
 /**
  * The controlled DoFs to chart: the metrics' `rms_error` keys (the server's controlled DoFs) when
- * known (a dry run or a finished exercise), else the DoFs the type moves; at most 4.
+ * known (a dry run or a finished exercise), else the DoFs the type moves (from the device's
+ * catalogue); at most 4.
  */
-export function trackedDofs(type, params, dofNames, metrics) {
+export function trackedDofs(type, params, dofNames, metrics, catalog) {
   const has = (n) => dofNames.includes(n);
-  let list = (TYPE_DOFS[type] || []).filter(has);
+  let list = typeDofs(catalog, type).filter(has);
   if (type === 'sh_rhythm' && params) {
     const drop = params.movement === 'abduction' ? ['flexion_rad'] : ['abduction_rad'];
     list = list.filter((n) => !drop.includes(n));

@@ -90,7 +90,7 @@ export function configureTracking(exercise, metrics) {
   const dr = state.dryRun;
   const m = metrics || (ex && ex.metrics && Object.keys(ex.metrics).length ? ex.metrics : null)
     || (dr && dr.status === 'done' && dr.body && dr.body.type === type ? dr.result.metrics : null);
-  const list = trackedDofs(type, params, names, m);
+  const list = trackedDofs(type, params, names, m, state.catalog);
   const key = JSON.stringify([state.deviceId, list]);
   if (key === trackedKey) return;
   trackedKey = key;
