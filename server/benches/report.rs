@@ -92,7 +92,11 @@ fn bench(c: &mut Criterion) {
     group.bench_function("progress_json", |b| {
         b.iter(|| {
             let data = load();
-            Progress::compute(&data).to_json(&data)
+            let progress = Progress::compute(&data);
+            serde_json::to_string(&exoarm_server::routes::reports::progress::body(
+                &progress, &data,
+            ))
+            .map(|s| s.len())
         })
     });
     group.finish();

@@ -22,39 +22,14 @@
 
 use std::collections::BTreeMap;
 
-use exoarm_control::exercise::prescription::{Prescription, movement_label};
-use serde_json::{Value, json};
 use time::OffsetDateTime;
 
-use super::catalogue::{Direction, METRICS, Metric, SH_RATIO_NORM, normative};
-use super::{ExerciseRecord, MovementOnDof, PrescribedLimit, ReportData, SessionRecord, rfc3339};
+use super::catalogue::{Direction, METRICS, Metric, normative};
+use super::{ExerciseRecord, MovementOnDof, PrescribedLimit, ReportData, SessionRecord};
 
 /// Where the patient prescription in the progress and the report comes from.
 pub const PRESCRIPTION_SOURCE: &str =
     "patient record: the therapist's current prescription (anatomical limits)";
-
-/// A patient-prescription limit as the progress JSON shows it (`unit` of the DoF).
-pub fn limit_json(l: &PrescribedLimit, unit: &str) -> Value {
-    json!({
-        "movement": l.movement.as_str(),
-        "label": movement_label(l.movement),
-        "min": l.min,
-        "max": l.max,
-        "range": l.range(),
-        "unit": unit,
-        "anatomical": {"min_rad": l.min_anatomical_rad, "max_rad": l.max_anatomical_rad},
-        "source": PRESCRIPTION_SOURCE,
-    })
-}
-
-/// The whole prescription in its stored form (anatomical rad per movement).
-pub fn prescription_json(p: &Prescription) -> Value {
-    Value::Object(
-        p.iter()
-            .map(|(m, lo, hi)| (m.as_str().to_owned(), json!({"min_rad": lo, "max_rad": hi})))
-            .collect(),
-    )
-}
 
 /// One value of a series: one exercise.
 #[derive(Debug, Clone, PartialEq)]
@@ -115,18 +90,6 @@ impl Trend {
             best,
         })
     }
-
-    pub fn to_json(&self) -> Value {
-        let point = |(at, value): (OffsetDateTime, f64)| json!({"at": rfc3339(at), "value": value});
-        json!({
-            "n": self.n,
-            "first": point(self.first),
-            "latest": point(self.latest),
-            "change": self.change,
-            "slope_per_week": self.slope_per_week,
-            "best": self.best.map(point),
-        })
-    }
 }
 
 /// One metric of one exercise type and mode (and DoF) over time.
@@ -156,37 +119,6 @@ impl Series {
 
     pub fn unit(&self) -> &'static str {
         self.metric.unit_for(self.dof.as_deref())
-    }
-
-    pub fn to_json(&self) -> Value {
-        let mut v = json!({
-            "exercise_type": self.exercise_type,
-            "mode": self.mode,
-            "metric": self.metric.name,
-            "dof": self.dof,
-            "unit": self.unit(),
-            "primary": self.primary,
-            "direction": self.metric.direction.as_str(),
-            "points": self.points.iter().map(|p| {
-                let mut o = json!({"at": rfc3339(p.at), "session_id": p.session_id, "exercise_id": p.exercise_id, "value": p.value});
-                if let Some(r) = p.prescribed {
-                    o["prescribed"] = json!(r);
-                    o["exercise_reference_range"] = json!(r);
-                }
-                o
-            }).collect::<Vec<_>>(),
-            "trend": self.trend.as_ref().map(Trend::to_json),
-        });
-        if let Direction::Target(t) = self.metric.direction {
-            v["target"] = json!(t);
-        }
-        if let Some(l) = &self.prescription {
-            v["prescription"] = limit_json(l, self.unit());
-            if v["trend"].is_object() {
-                v["trend"]["latest_of_prescription"] = json!(self.latest_of_prescription());
-            }
-        }
-        v
     }
 }
 
@@ -363,99 +295,6 @@ impl Progress {
             })
             .collect()
     }
-
-    /// The progress JSON (see the OpenAPI `Progress` schema).
-    pub fn to_json(&self, data: &ReportData) -> Value {
-        let p = &data.patient;
-        let rom: Vec<Value> = self
-            .range_of_motion()
-            .iter()
-            .map(|r| {
-                let norm = normative(&r.dof);
-                let mut v = json!({
-                    "exercise_type": r.exercise_type,
-                    "mode": r.mode,
-                    "dof": r.dof,
-                    "unit": super::catalogue::dof_unit(&r.dof),
-                    "first": r.trend.first.1,
-                    "latest": r.trend.latest.1,
-                    "best": r.trend.best.map(|b| b.1),
-                    "slope_per_week": r.trend.slope_per_week,
-                    "normative": norm.map(|n| json!({"movement": n.movement, "min": n.min, "max": n.max, "range": n.range(),
-                        "source": super::catalogue::NORMATIVE_SOURCE})),
-                    "latest_of_normative": r.latest_of_normative(),
-                    "latest_prescribed": r.latest_prescribed,
-                    "latest_of_prescribed": r.latest_of_prescribed(),
-                    "latest_exercise_reference_range": r.latest_prescribed,
-                    "latest_of_exercise_reference_range": r.latest_of_prescribed(),
-                });
-                if let Some(l) = &r.prescription {
-                    v["prescription"] = limit_json(l, super::catalogue::dof_unit(&r.dof));
-                    v["latest_of_prescription"] = json!(r.latest_of_prescription());
-                }
-                v
-            })
-            .collect();
-        let sh: Vec<Value> = self
-            .of("sh_ratio")
-            .map(|s| {
-                let t = s.trend.as_ref();
-                json!({
-                    "exercise_type": s.exercise_type,
-                    "mode": s.mode,
-                    "points": s.points.iter().map(|p| json!({"at": rfc3339(p.at), "exercise_id": p.exercise_id, "value": p.value})).collect::<Vec<_>>(),
-                    "first_deviation": t.map(|t| t.first.1 - SH_RATIO_NORM),
-                    "latest_deviation": t.map(|t| t.latest.1 - SH_RATIO_NORM),
-                    "trend": t.map(Trend::to_json),
-                })
-            })
-            .collect();
-        let assistance: Vec<Value> = data
-            .exercises()
-            .filter(|(_, e)| {
-                e.metrics["mean_assistance"].is_number() && e.row.mode == "active_assisted"
-            })
-            .map(|(s, e)| {
-                json!({
-                    "at": rfc3339(e.started), "session_id": s.row.id, "exercise_id": e.row.id,
-                    "exercise_type": e.row.kind, "mode": e.row.mode,
-                    "mean": e.metrics["mean_assistance"], "final": e.metrics["final_assistance"],
-                })
-            })
-            .collect();
-        let assistance_trend: Vec<Value> = self
-            .of("mean_assistance")
-            .filter(|s| s.mode == "active_assisted")
-            .map(|s| json!({"exercise_type": s.exercise_type, "mode": s.mode, "trend": s.trend.as_ref().map(Trend::to_json)}))
-            .collect();
-        let mut patient =
-            json!({"id": p.id, "display_name": p.display_name, "affected_side": p.affected_side});
-        if !data.prescription.is_empty() {
-            patient["prescription"] = prescription_json(&data.prescription);
-        }
-        json!({
-            "patient": patient,
-            "period": {
-                "from": data.period.from.map(rfc3339),
-                "to": data.period.to.map(rfc3339),
-                "first_session_at": data.sessions.first().map(|s| rfc3339(s.started)),
-                "last_session_at": data.sessions.last().map(|s| rfc3339(s.started)),
-            },
-            "generated_at": data.generated_at,
-            "dose": {
-                "sessions": self.dose.sessions,
-                "exercises": self.dose.exercises,
-                "exercise_minutes": self.dose.exercise_minutes,
-                "repetitions": self.dose.repetitions,
-            },
-            "sessions": data.sessions.iter().map(session_json).collect::<Vec<_>>(),
-            "series": self.series.iter().map(Series::to_json).collect::<Vec<_>>(),
-            "range_of_motion": rom,
-            "sh_ratio": {"norm": SH_RATIO_NORM, "series": sh},
-            "assistance": {"points": assistance, "trends": assistance_trend},
-            "safety_events": {"total": self.safety_total, "by_kind": self.safety_by_kind},
-        })
-    }
 }
 
 fn point(
@@ -471,22 +310,6 @@ fn point(
         value,
         prescribed,
     }
-}
-
-fn session_json(s: &SessionRecord) -> Value {
-    let minutes: f64 = s.exercises.iter().map(|e| e.duration_s()).sum::<f64>() / 60.0;
-    json!({
-        "id": s.row.id,
-        "started_at": s.row.started_at,
-        "ended_at": s.row.ended_at,
-        "state": s.row.state,
-        "device_id": s.row.device_id,
-        "device_model": s.row.device_model,
-        "exercises": s.exercises.iter().map(|e| json!({"id": e.row.id, "type": e.row.kind, "mode": e.row.mode, "state": e.row.state, "started_at": e.row.started_at})).collect::<Vec<_>>(),
-        "exercise_minutes": minutes,
-        "repetitions": s.exercises.iter().map(ExerciseRecord::repetitions).sum::<u64>(),
-        "safety_events": s.safety_events.len(),
-    })
 }
 
 #[cfg(test)]

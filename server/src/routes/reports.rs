@@ -10,13 +10,15 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use axum::{Json, Router};
 use serde_json::Value;
-use utoipa::IntoParams;
+use utoipa::{IntoParams, ToSchema};
 
 use crate::auth::CurrentUser;
 use crate::error::{ApiError, ApiResult};
 use crate::patient_report::{self, Period, ReportData, progress::Progress};
 use crate::routes::schema;
 use crate::state::AppState;
+
+pub mod progress;
 
 pub fn router() -> Router<AppState> {
     Router::new()
@@ -125,6 +127,29 @@ pub struct FormatQuery {
     pub format: Option<String>,
 }
 
+/// FHIR R4 Bundle: the Patient, then one Observation per metric value per exercise (status final, category therapy, code LOINC or https://exoarm.dev/fhir/CodeSystem/exercise-metric, valueQuantity in UCUM: deg, mm, s, N, J, 1, {count}; bodySite = the DoF)
+#[derive(Debug, ToSchema)]
+#[allow(dead_code)] // the schema of what `patient_report::fhir::render` writes (FHIR's own shape)
+pub struct FhirBundle {
+    #[schema(rename = "resourceType", schema_with = schema::fhir_bundle)]
+    pub resource_type: String,
+    #[schema(rename = "type", schema_with = schema::fhir_collection)]
+    pub kind: String,
+    #[schema(value_type = String, required = false)]
+    pub timestamp: Option<String>,
+    pub entry: Vec<FhirEntry>,
+}
+
+#[derive(Debug, ToSchema)]
+#[allow(dead_code)]
+pub struct FhirEntry {
+    #[schema(rename = "fullUrl", value_type = String, required = false)]
+    pub full_url: Option<String>,
+    /// a FHIR resource (Patient, Observation)
+    #[schema(value_type = Object, required = false)]
+    pub resource: Option<Value>,
+}
+
 fn period(query: &HashMap<String, String>) -> ApiResult<Period> {
     Period::parse(
         query.get("from").map(String::as_str),
@@ -135,7 +160,7 @@ fn period(query: &HashMap<String, String>) -> ApiResult<Period> {
 /// A patient's progress: every stored exercise metric as a time series across sessions (one series per exercise type, mode, metric and DoF) with trends (first, latest, change, least-squares slope per week, best), range of motion against the human normative range and the prescribed movement, SH ratio against the 2:1 norm, assist-as-needed support over time. Any role.
 #[utoipa::path(get, path = "/patients/{id}/progress", params(("id" = String, Path), PeriodQuery),
     responses(
-        (status = 200, description = "OK", body = ref("#/components/schemas/Progress")),
+        (status = 200, description = "OK", body = progress::ProgressBody),
         (status = 401), (status = 404), (status = 422),
     ))]
 pub(super) async fn progress(
@@ -143,12 +168,13 @@ pub(super) async fn progress(
     State(state): State<AppState>,
     Path(id): Path<String>,
     Query(query): Query<HashMap<String, String>>,
-) -> ApiResult<Json<Value>> {
+) -> ApiResult<Json<progress::ProgressBody>> {
     let period = period(&query)?;
     let data = patient_report::load(&state.pool, &id, period).await?;
-    let value = tokio::task::spawn_blocking(move || Progress::compute(&data).to_json(&data))
-        .await
-        .map_err(|e| ApiError::Internal(e.into()))?;
+    let value =
+        tokio::task::spawn_blocking(move || progress::body(&Progress::compute(&data), &data))
+            .await
+            .map_err(|e| ApiError::Internal(e.into()))?;
     Ok(Json(value))
 }
 
@@ -159,7 +185,7 @@ pub(super) async fn progress(
             (String = "text/html"),
             (schema::ReportPdf = "application/pdf"),
             (schema::ReportCsv = "text/csv"),
-            (ref("#/components/schemas/FhirBundle") = "application/fhir+json"),
+            (FhirBundle = "application/fhir+json"),
         )),
         (status = 401),
         (status = 404, description = "Unknown patient"),

@@ -7,7 +7,6 @@
 //! refusals of every JSON body (400, 413, 415, 422) and of every request target (414), and the
 //! session cookie. The API tests check that every routed path appears here.
 
-mod legacy;
 pub(crate) mod schema;
 
 use axum::routing::get;
@@ -127,7 +126,6 @@ const BODY_ERRORS: [&str; 4] = ["400", "413", "415", "422"];
 
 pub fn document() -> Value {
     let mut doc = serde_json::to_value(ApiDoc::openapi()).unwrap_or_default();
-    legacy::merge_unconverted(&mut doc);
     let components = doc["components"]
         .as_object_mut()
         .expect("the generated document has components");

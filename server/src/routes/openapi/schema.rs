@@ -540,3 +540,29 @@ impl utoipa::PartialSchema for ReportPdf {
 }
 
 impl utoipa::ToSchema for ReportPdf {}
+
+/// A metric of the progress (`patient_report::catalogue::METRICS`).
+pub fn metric() -> RefOr<Schema> {
+    string_enum(
+        crate::patient_report::catalogue::METRICS
+            .iter()
+            .map(|m| m.name),
+        false,
+    )
+    .into()
+}
+
+/// Which way a metric is better (`Direction::as_str`; null for neutral metrics).
+pub fn metric_direction() -> RefOr<Schema> {
+    string_enum(["higher", "lower", "target"], true).into()
+}
+
+/// `"Bundle"`, only.
+pub fn fhir_bundle() -> RefOr<Schema> {
+    string_enum(["Bundle"], false).into()
+}
+
+/// `"collection"`, only.
+pub fn fhir_collection() -> RefOr<Schema> {
+    string_enum(["collection"], false).into()
+}
