@@ -123,7 +123,7 @@ pub struct PeriodQuery {
 #[into_params(parameter_in = Query)]
 #[allow(dead_code)] // the schema of what `Format::parse` reads
 pub struct FormatQuery {
-    #[param(schema_with = schema::report_format)]
+    #[param(schema_with = report_format)]
     pub format: Option<String>,
 }
 
@@ -216,4 +216,12 @@ pub(super) async fn report(
             .insert(header::CONTENT_DISPOSITION, v);
     }
     Ok(response)
+}
+
+/// `format` of a patient report ([`Format::NAMES`], default html): beside the formats, so the
+/// shared schema helpers need not import this module.
+fn report_format() -> utoipa::openapi::RefOr<utoipa::openapi::schema::Schema> {
+    schema::string_enum(Format::NAMES, false)
+        .default(Some("html".into()))
+        .into()
 }

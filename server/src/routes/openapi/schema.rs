@@ -505,13 +505,6 @@ pub fn period_bound() -> RefOr<Schema> {
         .into()
 }
 
-/// `format` of a patient report (`reports::Format::NAMES`, default html).
-pub fn report_format() -> RefOr<Schema> {
-    string_enum(crate::routes::reports::Format::NAMES, false)
-        .default(Some("html".into()))
-        .into()
-}
-
 /// A patient report as CSV.
 #[derive(Debug)]
 pub struct ReportCsv;
