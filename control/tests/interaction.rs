@@ -17,8 +17,15 @@ const PRESETS: [&str; 4] = [
     "spastic",
 ];
 
-/// Passive elbow flexion/extension, 1.3 ± 0.4 rad, on `preset`, at `frequency_hz`.
-fn passive_elbow(model: DeviceModel, preset: &str, frequency_hz: f64) -> ExerciseMetrics {
+/// Elbow flexion/extension ± 0.4 rad about the middle of the device's range in `mode`, on
+/// `preset`, at `frequency_hz`, `repetitions` times.
+fn elbow(
+    model: DeviceModel,
+    mode: Mode,
+    preset: &str,
+    frequency_hz: f64,
+    repetitions: f64,
+) -> ExerciseMetrics {
     let d = DeviceDescription::for_model(model);
     let center = if model == DeviceModel::AssistOnArm {
         1.3
@@ -29,12 +36,12 @@ fn passive_elbow(model: DeviceModel, preset: &str, frequency_hz: f64) -> Exercis
         ("center_rad", N(center)),
         ("amplitude_rad", N(0.4)),
         ("frequency_hz", N(frequency_hz)),
-        ("repetitions", N(3.0)),
+        ("repetitions", N(repetitions)),
     ];
     let plan = plan_exercise(
         &d,
         ExerciseType::ElbowFlexionExtension,
-        Mode::Passive,
+        mode,
         &ParamList(&params),
     )
     .unwrap();
@@ -52,7 +59,7 @@ fn passive_elbow(model: DeviceModel, preset: &str, frequency_hz: f64) -> Exercis
 #[test]
 fn passive_elbow_resistance_orders_the_presets_and_spasticity_grows_with_speed() {
     let rms = |preset: &str, f: f64| {
-        let m = passive_elbow(DeviceModel::AssistOnArm, preset, f);
+        let m = elbow(DeviceModel::AssistOnArm, Mode::Passive, preset, f, 3.0);
         let v = m.rms_interaction["elbow_rad"];
         println!(
             "{f} Hz {preset}: elbow interaction rms {v:.2} N·m, peak {:.2} N·m",
@@ -89,23 +96,8 @@ fn a_healthy_arm_moves_its_elbow_most_smoothly_in_active_mode() {
     // SPARC per single movement (issue 16): the healthy arm's flexions and extensions are
     // smoother than any impaired arm's (measured −1.67 healthy; −1.84 … −1.92 the others).
     let sparc = |preset: &str| {
-        let d = DeviceDescription::for_model(DeviceModel::AssistOnArm);
-        let params = [
-            ("center_rad", N(1.3)),
-            ("amplitude_rad", N(0.4)),
-            ("frequency_hz", N(0.25)),
-            ("repetitions", N(4.0)),
-        ];
-        let plan = plan_exercise(
-            &d,
-            ExerciseType::ElbowFlexionExtension,
-            Mode::Active,
-            &ParamList(&params),
-        )
-        .unwrap();
-        let hardware = simulated_patient_hardware(&d, PatientParams::preset(preset).unwrap(), 7);
-        let r = run_exercise(d, hardware, plan, &mut |_| {}).unwrap();
-        let s = r.metrics.smoothness_sparc["elbow_rad"];
+        let m = elbow(DeviceModel::AssistOnArm, Mode::Active, preset, 0.25, 4.0);
+        let s = m.smoothness_sparc["elbow_rad"];
         println!("active elbow {preset}: SPARC {s:.3}");
         s
     };

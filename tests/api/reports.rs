@@ -435,7 +435,7 @@ async fn the_fhir_bundle_has_the_required_fields_and_ucum_codes() {
     let patient_ref = format!("Patient/{}", patient_resource["id"].as_str().unwrap());
     assert!(fhir_id(patient_resource["id"].as_str().unwrap()));
     assert_eq!(patient_resource["identifier"][0]["value"], patient.as_str());
-    let ucum = ["deg", "mm", "s", "N", "J", "1", "{count}"];
+    let ucum = ["deg", "mm", "s", "N", "N.m", "J", "1", "{count}"];
     let mut codes = std::collections::BTreeSet::new();
     let observations: Vec<&Value> = entries[1..].iter().map(|e| &e["resource"]).collect();
     assert!(
@@ -478,6 +478,11 @@ async fn the_fhir_bundle_has_the_required_fields_and_ucum_codes() {
     assert!(codes.contains(&("range-of-motion".to_owned(), "deg".to_owned())));
     assert!(codes.contains(&("range-of-motion".to_owned(), "mm".to_owned())));
     assert!(codes.contains(&("sh-ratio".to_owned(), "1".to_owned())));
+    // The limb's resistance per joint, N·m on the shoulder's rotation.
+    assert!(
+        codes.contains(&("rms-interaction-per-joint".to_owned(), "N.m".to_owned())),
+        "{codes:?}"
+    );
     let loinc = observations
         .iter()
         .find(|o| o["code"]["coding"][0]["code"] == "101691-4")

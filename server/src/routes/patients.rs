@@ -5,6 +5,8 @@ use axum::{Json, Router};
 use exoarm_control::exercise::check_prescription;
 use exoarm_control::runtime::{Command, SafetyKind};
 use utoipa::ToSchema;
+use utoipa::openapi::RefOr;
+use utoipa::openapi::schema::{ObjectBuilder, Schema};
 
 use crate::auth::CurrentUser;
 use crate::db::{
@@ -43,31 +45,62 @@ pub struct NewPatientBody {
     pub notes: Option<String>,
 }
 
-/// Any subset of the patient's editable fields, each with the rules of NewPatient; id, created_at and updated_at are read-only and ignored; other keys are a 422.
-#[derive(Debug, ToSchema)]
-#[schema(as = PatientPatch)]
-#[allow(dead_code)] // the schema of what `PatientPatch::parse` reads
-pub struct PatientPatchBody {
-    #[schema(schema_with = schema::display_name)]
-    pub display_name: Option<String>,
-    #[schema(schema_with = schema::affected_side)]
-    pub affected_side: Option<String>,
-    #[schema(minimum = 1900, maximum = 2026)]
-    pub birth_year: Option<i64>,
-    #[schema(schema_with = schema::sex_or_null)]
-    pub sex: Option<String>,
-    #[schema(minimum = 1.0, maximum = 2.3)]
-    pub height_m: Option<f64>,
-    #[schema(minimum = 25, maximum = 250)]
-    pub mass_kg: Option<f64>,
-    #[schema(minimum = 0.155, maximum = 0.465)]
-    pub upper_arm_length_m: Option<f64>,
-    #[schema(minimum = 0.2, maximum = 0.31)]
-    pub forearm_length_m: Option<f64>,
-    #[schema(max_length = 2000)]
-    pub notes: Option<String>,
-    /// replaces the whole prescription; null or {} removes every limit
-    pub prescription: Option<PrescriptionSchema>,
+/// Any subset of the patient's editable fields, each with the rules of NewPatient (null
+/// clears an optional one), and the prescription; id, created_at and updated_at are
+/// read-only and ignored; other keys are a 422. Its schema is NewPatient's with nothing
+/// required and the prescription added, so the two cannot drift apart.
+pub struct PatientPatchBody;
+
+impl utoipa::PartialSchema for PatientPatchBody {
+    fn schema() -> RefOr<Schema> {
+        let RefOr::T(Schema::Object(mut object)) =
+            <NewPatientBody as utoipa::PartialSchema>::schema()
+        else {
+            unreachable!("NewPatient derives an object schema");
+        };
+        object.required.clear();
+        object.description = Some(
+            "Any subset of the patient's editable fields, each with the rules of NewPatient \
+             (null clears an optional one); id, created_at and updated_at are read-only and \
+             ignored; other keys are a 422."
+                .into(),
+        );
+        let prescription = ObjectBuilder::new()
+            .description(Some(
+                "replaces the whole prescription; null or {} removes every limit",
+            ))
+            .build();
+        let nullable_prescription = utoipa::openapi::schema::OneOfBuilder::new()
+            .item(RefOr::Ref(utoipa::openapi::Ref::from_schema_name(
+                <PrescriptionSchema as ToSchema>::name(),
+            )))
+            .item(
+                ObjectBuilder::new()
+                    .schema_type(utoipa::openapi::schema::Type::Null)
+                    .build(),
+            )
+            .description(prescription.description)
+            .build();
+        object.properties.insert(
+            "prescription".into(),
+            Schema::OneOf(nullable_prescription).into(),
+        );
+        Schema::Object(object).into()
+    }
+}
+
+impl ToSchema for PatientPatchBody {
+    fn name() -> std::borrow::Cow<'static, str> {
+        "PatientPatch".into()
+    }
+
+    fn schemas(schemas: &mut Vec<(String, RefOr<Schema>)>) {
+        <NewPatientBody as ToSchema>::schemas(schemas);
+        schemas.push((
+            <PrescriptionSchema as ToSchema>::name().into(),
+            <PrescriptionSchema as utoipa::PartialSchema>::schema(),
+        ));
+    }
 }
 
 pub fn router() -> Router<AppState> {
