@@ -30,6 +30,7 @@ async fn websocket_frames_arrive_in_sequence_and_the_gh_centre_tracks_its_refere
     let mut tracked: Vec<(f64, f64)> = Vec::new();
     let mut messages = 0;
     let mut assisted = 0;
+    let mut largest_gh_effort_n: f64 = 0.0;
     let deadline = tokio::time::Instant::now() + Duration::from_secs(4);
     while tokio::time::Instant::now() < deadline {
         ws.send_json(&serde_json::json!({"type": "heartbeat"}))
@@ -50,6 +51,10 @@ async fn websocket_frames_arrive_in_sequence_and_the_gh_centre_tracks_its_refere
             if s["phase"] == "steady" {
                 assert_eq!(s["assistance"].as_f64(), Some(1.0), "{s}");
                 assisted += 1;
+                // What the device applies on the DoFs it drives, none on what it only measures.
+                let gh = s["effort"]["gh_x_m"].as_f64().expect("GH effort");
+                largest_gh_effort_n = largest_gh_effort_n.max(gh.abs());
+                assert!(s["effort"].get("pronation_rad").is_none(), "{s}");
             }
         }
     }
@@ -69,6 +74,11 @@ async fn websocket_frames_arrive_in_sequence_and_the_gh_centre_tracks_its_refere
     assert!(
         assisted > 0,
         "no steady-phase sample carried the support level"
+    );
+    // Moving the GH centre 20 mm around its circle against the girdle takes newtons.
+    assert!(
+        largest_gh_effort_n > 1.0,
+        "largest GH effort {largest_gh_effort_n} N"
     );
 }
 

@@ -14,7 +14,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use axum::extract::ws::{Message, WebSocket};
-use exoarm_control::runtime::Sample;
+use exoarm_control::runtime::{MAX_DOFS, Sample};
 use futures_util::{SinkExt, StreamExt};
 use tokio::sync::{broadcast, watch};
 use tokio::time::Instant;
@@ -96,6 +96,16 @@ fn write_sample(out: &mut String, device: &DeviceHandle, s: &Sample) {
         d.force_channels.iter().map(|x| x.name),
         &s.force,
     );
+    // The generalized force the device commands on each DoF it drives towards a reference
+    // (N or N·m; the 3RRP's task wrench on `gh_x_m`, `gh_z_m`, `flexion_rad`).
+    let mut effort = [f64::NAN; MAX_DOFS];
+    for (e, (v, r)) in effort.iter_mut().zip(s.effort.iter().zip(&s.reference)) {
+        if r.is_finite() {
+            *e = *v;
+        }
+    }
+    out.push(',');
+    write_named_values(out, "effort", d.dofs.iter().map(|x| x.name), &effort);
     let _ = write!(
         out,
         ",\"phase\":\"{}\",\"rep\":{},\"state\":\"{}\"",
