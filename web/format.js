@@ -135,6 +135,7 @@ export const optionLabel = (o) => ({ figure_eight: 'Figure eight' }[o] || humani
 
 // ---- metrics ----
 // [label, how the value is shown]: 'si' = by the key's unit suffix (per-DoF maps by each DoF's),
+// 'force' = per-DoF map of forces on each DoF (N·m on a rotation, N on a translation),
 // 'pct' = share 0..1 as %, 'int', 'plain'.
 const METRICS = {
   repetitions: ['Repetitions completed', 'int'],
@@ -143,6 +144,8 @@ const METRICS = {
   max_abs_error: ['Tracking error, largest', 'si'],
   range_of_motion: ['Range of motion', 'si'],
   peak_interaction_force_n: ['Highest push between arm and device', 'si'],
+  peak_interaction: ['Resistance of the arm, highest (per joint)', 'force'],
+  rms_interaction: ['Resistance of the arm, typical (RMS, per joint)', 'force'],
   smoothness_sparc: ['Smoothness (SPARC, nearer 0 is smoother)', 'plain'],
   gh_translation_range_m: ['Shoulder-joint (GH) centre travel', 'si'],
   sh_ratio: ['Scapulohumeral rhythm (GH : scapula, healthy ≈ 2)', 'plain'],
@@ -165,6 +168,9 @@ export const EVENT_LABELS = {
 };
 export const eventLabel = (k) => EVENT_LABELS[k] || humanize(k || 'safety event');
 
+/** The unit of a generalized force on DoF `dof`: N·m on a rotation, N on a translation. */
+const forceUnit = (dof) => (dofUnit(dof) === 'rad' ? 'nm' : 'n');
+
 function valueText(v, style, si) {
   if (v === null || v === undefined) return '—';
   if (typeof v === 'boolean') return v ? 'yes' : 'no';
@@ -172,6 +178,7 @@ function valueText(v, style, si) {
   if (style === 'pct') { const p = v * 100; return `${Math.abs(p) >= 10 ? p.toFixed(0) : p.toFixed(1)} %`; }
   if (style === 'int') return fmtNum(v);
   if (style === 'plain') return fmtNum(v);
+  if (style === 'force') return fmtSi(v, si);
   return fmtSi(v, si);
 }
 
@@ -195,7 +202,7 @@ export function metricRows(metrics) {
     if (v && typeof v === 'object' && !Array.isArray(v)) {
       const parts = Object.entries(v).map(([k, x]) => {
         const isDof = !!DOF_LABELS[k] || /_(m|rad)$/.test(k);
-        const si = isDof ? dofUnit(k) : own;
+        const si = isDof ? (style === 'force' ? forceUnit(k) : dofUnit(k)) : own;
         const st = key === 'safety_event_kinds' ? 'int' : style;
         return {
           key: `${key}.${k}`,

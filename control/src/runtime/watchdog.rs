@@ -78,15 +78,19 @@ pub struct TickView<'a> {
     pub frame: &'a SensorFrame,
     /// The frame was usable and the derived DoFs solved.
     pub measured_ok: bool,
-    /// Position per DoF the previous tick, this tick; velocity; forces.
+    /// Position per DoF at the previous tick (SI).
     pub previous: &'a [f64; MAX_DOFS],
+    /// Position per DoF at this tick (SI).
     pub position: &'a [f64; MAX_DOFS],
+    /// Estimated velocity per DoF (SI per second).
     pub velocity: &'a [f64; MAX_DOFS],
+    /// Force/torque per channel (N, N·m).
     pub force: &'a [f64; MAX_FORCES],
     /// The reference of the previous tick (what a tracked move asked for).
     pub reference: &'a [f64; MAX_DOFS],
     /// The DoFs the device drives (tracked while homing or lowering).
     pub controlled: &'a [usize],
+    /// What is checked besides the sensors.
     pub supervision: Supervision,
     /// An exercise is running, pausing or stopping (late ticks matter).
     pub exercise_in_motion: bool,
