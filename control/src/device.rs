@@ -367,6 +367,52 @@ pub mod nominal {
 
     /// Gravity acceleration, m/s².
     pub const G_M_PER_S2: f64 = 9.81;
+
+    // Calibrated friction of the assembled AssistOn-Arm: the simulator's plant uses these
+    // figures and the controllers' device compensation (`actuation::compensation`) models
+    // them, so the model the twin validates is the one a patient gets. On a real device they
+    // are what the backdrivability and joint-sine characterizations identify.
+
+    /// Coulomb friction of each 3RRP arm joint, N·m (000 Table 4.8: rotation 2.56 N·m = 3 c).
+    pub const RRP3_ARM_COULOMB_NM: f64 = 2.56 / 3.0;
+    /// Coulomb friction of each 3RRP slider, N (000 Table 4.8: horizontal 10.67 N =
+    /// (√3/l) c + 2 f).
+    pub const RRP3_SLIDER_COULOMB_N: f64 = 1.64;
+    /// Viscous friction of each 3RRP arm joint, N·m·s/rad (assumed).
+    pub const RRP3_ARM_VISCOUS_NM_S_PER_RAD: f64 = 0.05;
+    /// Abduction drive: inertia at the joint (motor reflected + 3RRP and distal modules about
+    /// the vertical axis), kg·m², moving (kinetic) Coulomb friction, N·m (fitted to 000
+    /// Fig. 5.1), viscous friction, N·m·s/rad.
+    pub const ABDUCTION_INERTIA_KGM2: f64 = 0.5;
+    /// See [`ABDUCTION_INERTIA_KGM2`].
+    pub const ABDUCTION_KINETIC_NM: f64 = 4.6;
+    /// See [`ABDUCTION_INERTIA_KGM2`].
+    pub const ABDUCTION_VISCOUS_NM_S_PER_RAD: f64 = 0.2;
+    /// Internal/external rotation drive: link inertia, kg·m² (fitted to 000 Fig. 5.3), the
+    /// two rotors reflected through 1:25 add 8.1e-3; kinetic Coulomb, N·m; viscous, N·m·s/rad.
+    pub const IE_LINK_INERTIA_KGM2: f64 = 0.024;
+    /// See [`IE_LINK_INERTIA_KGM2`].
+    pub const IE_KINETIC_NM: f64 = 0.35;
+    /// See [`IE_LINK_INERTIA_KGM2`].
+    pub const IE_VISCOUS_NM_S_PER_RAD: f64 = 0.02;
+    /// Elbow drive (harmonic drive 1:50 + Bowden cable): kinetic Coulomb on the motor side and
+    /// on the joint side, N·m (000 Table 4.8 breakaway 3.32 N·m in total, kinetic 80 %).
+    pub const ELBOW_MOTOR_KINETIC_NM: f64 = 0.9;
+    /// See [`ELBOW_MOTOR_KINETIC_NM`].
+    pub const ELBOW_JOINT_KINETIC_NM: f64 = 1.76;
+    /// Viscous friction on each side of the elbow cable, N·m·s/rad (assumed).
+    pub const ELBOW_VISCOUS_NM_S_PER_RAD: f64 = 0.05;
+    /// Elbow link inertia, kg·m² (assumed; the motor side adds 50² × 1.4e-5 = 0.035).
+    pub const ELBOW_LINK_INERTIA_KGM2: f64 = 0.015;
+    /// Elbow backlash (dead band of the cable and harmonic drive), rad (assumed 0.75°).
+    pub const ELBOW_BACKLASH_RAD: f64 = 0.75 * core::f64::consts::PI / 180.0;
+    /// Elbow Bowden-cable stiffness, N·m/rad (assumed).
+    pub const ELBOW_CABLE_STIFFNESS_NM_PER_RAD: f64 = 2000.0;
+    /// 5-DoF device: Coulomb and viscous friction per actuated joint, N·m and N·m·s/rad
+    /// (assumed: 001 prints no drive data).
+    pub const OC5_COULOMB_NM: f64 = 0.3;
+    /// See [`OC5_COULOMB_NM`].
+    pub const OC5_VISCOUS_NM_S_PER_RAD: f64 = 0.05;
 }
 
 /// 3RRP actuator (000 Table 4.6, 2nd prototype): 3 × 200 W DC, two-level capstan 1:27.5;

@@ -19,6 +19,7 @@ pub mod characterization;
 pub mod clock;
 pub mod control_law;
 pub mod device;
+pub mod device_gravity;
 pub mod device_kinematics;
 pub mod exercise;
 pub mod hardware;

@@ -106,6 +106,11 @@ pub struct Sample {
     /// `gh_z_m`, `flexion_rad`): the torque the device applies to the limb where no
     /// force sensor measures it. 0 where the drives are off or the DoF is not driven.
     pub effort: [f64; MAX_DOFS],
+    /// The part of `effort` the device compensation spends on the device's own modelled
+    /// dynamics (its friction, inertia, weight and springs, the elbow's backlash;
+    /// `actuation::compensation`), same units: `effort − device_effort` is what the drives
+    /// apply to the limb. 0 without an exercise.
+    pub device_effort: [f64; MAX_DOFS],
     /// Support level of the running exercise, 0 (none) .. 1 (full prescribed impedance):
     /// 1 in passive mode, adapted between repetitions in active-assisted mode, 0 in
     /// active and resistive mode; NaN without an exercise.

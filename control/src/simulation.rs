@@ -169,9 +169,13 @@ mod tests {
         let plan = circle_plan(&d, 3.0);
         let mut n = 0u64;
         let mut max_error = 0.0f64;
+        // Passive mode compensates the nominal relaxed limb (its girdle's pull): a relaxed
+        // healthy patient is in the device.
+        let mut patient = crate::patient::PatientParams::default();
+        patient.voluntary.effort = 0.0;
         let r = run_exercise(
             d.clone(),
-            simulated_hardware(DeviceModel::AssistOnArm, 7),
+            crate::sim::simulated_patient_hardware(&d, patient, 7),
             plan,
             &mut |s| {
                 n += 1;
@@ -192,9 +196,10 @@ mod tests {
         // Three cycles at 0.5 Hz: 6 s, one sample per millisecond.
         assert_relative_eq!(r.sim_time_s, 6.0, epsilon = 0.01);
         assert!((5990..=6010).contains(&n), "{n} samples");
-        // 20 N/mm against the assembled 3RRP's Coulomb friction (≈ 11 N, 000 Table 4.8):
-        // about 0.55 mm.
-        assert!(max_error < 8e-4, "max |error| {max_error} m");
+        // 20 N/mm, the assembled 3RRP's Coulomb friction (≈ 11 N, 000 Table 4.8) and the
+        // girdle compensated: measured 0.39 mm at worst, ramps included (0.55 mm before the
+        // device compensation).
+        assert!(max_error < 5e-4, "max |error| {max_error} m");
         assert!(r.events.is_empty(), "{:?}", r.events);
     }
 

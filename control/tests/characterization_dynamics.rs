@@ -462,7 +462,7 @@ fn friction_rows_are_the_joint_and_slider_rates() {
     use exoarm_control::kinematics::rrp3::{self, Rrp3Geometry, TaskPose};
     let g = Rrp3Geometry::default();
     let x = Vector3::new(0.03, -0.05, 0.4);
-    let rows = rig::rrp3_friction_rows(&g, &x).expect("reachable");
+    let (rows, _) = rig::rrp3_friction_rows(&g, &x).expect("reachable");
     let at = |v: &Vector3<f64>| rrp3::inverse_reachable(&g, &TaskPose::from_vector(v)).unwrap();
     let h = 1e-6;
     for k in 0..3 {

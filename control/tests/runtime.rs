@@ -159,9 +159,17 @@ fn idle_holds_home_and_reports_the_pose() {
 /// 10 s circle of 20 mm at 0.5 Hz, passive (20 000 N/m): RMS tracking of gh_x / gh_z.
 #[test]
 fn circle_tracking_rms() {
-    let mut b = arm_bench();
-    let plan = circle(5.0);
+    // Passive mode carries the nominal relaxed limb (its girdle's pull): a relaxed healthy
+    // patient is strapped in, with the springs set for the arm.
     let d = DeviceDescription::for_model(DeviceModel::AssistOnArm);
+    let mut patient = exoarm_control::patient::PatientParams::default();
+    patient.voluntary.effort = 0.0;
+    let mut device = exoarm_control::sim::AssistOnArmParams::default();
+    device.gravity.preload_arm_mass_kg = patient.segments.arm_mass_kg();
+    let body = exoarm_control::patient::Patient::new(&d, patient, 42);
+    let mut b =
+        arm_bench_with(AssistOnArmSim::with_device_params(device, 42).with_body(Box::new(body)));
+    let plan = circle(5.0);
     let mut metrics = MetricsAccumulator::new(&d, &plan);
     assert_eq!(b.command(1, Command::Start { token: 11, plan }), Ok(()));
     let samples = b.run_s(10.5);
@@ -178,10 +186,11 @@ fn circle_tracking_rms() {
         m.max_abs_error["gh_z_m"] * 1e3,
         m.rms_error["flexion_rad"].to_degrees()
     );
-    // Measured 0.38 mm RMS / 0.58 mm max in both axes (seed 42): mostly the 3RRP's Coulomb
-    // friction (≈ 11 N, calibrated to 000 Table 4.8) against 20 N/mm; bound with ~1.5× margin.
-    assert!(rx < 0.6e-3 && rz < 0.6e-3, "RMS {rx} {rz}");
-    assert!(m.max_abs_error["gh_x_m"] < 0.9e-3 && m.max_abs_error["gh_z_m"] < 0.9e-3);
+    // Measured 0.19 / 0.20 mm RMS, 0.41 / 0.45 mm max (seed 42) with the device compensation
+    // (0.38 mm RMS without a patient before it: the 3RRP's Coulomb friction, ≈ 11 N, against
+    // 20 N/mm); bound with ~1.5× margin.
+    assert!(rx < 0.3e-3 && rz < 0.3e-3, "RMS {rx} {rz}");
+    assert!(m.max_abs_error["gh_x_m"] < 0.7e-3 && m.max_abs_error["gh_z_m"] < 0.7e-3);
     assert_eq!(m.repetitions, 5);
     // The GH centre really went round: range of motion ≈ 2 A in both axes.
     assert!((m.range_of_motion["gh_x_m"] - 0.04).abs() < 0.002);

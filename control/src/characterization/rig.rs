@@ -24,10 +24,14 @@ use nalgebra::{Matrix3, Vector3};
 
 use super::{ExperimentData, ExperimentError, ExperimentParams, Plot, Row, Series};
 use crate::actuation::{Actuation, Demand};
+// The runtime's own friction model: the rig's improved controllers and the patient's share it.
+pub use crate::actuation::compensation::{
+    rrp3_friction_feedforward, rrp3_friction_rows, smooth_sign,
+};
 use crate::control_law;
 use crate::device::{DeviceDescription, DeviceModel, assiston};
 use crate::hardware::{ActuatorCommand, Hardware, MAX_CHANNELS, SensorFrame};
-use crate::kinematics::rrp3::{self, Rrp3Geometry, TaskPose};
+use crate::kinematics::rrp3::TaskPose;
 use crate::runtime::estimator::VelocityEstimator;
 use crate::sample::{MAX_DOFS, MAX_FORCES};
 use crate::sim::{AssistOnArmSim, Body, BodyState};
@@ -393,16 +397,6 @@ impl Sine {
     }
 }
 
-/// A smooth sign `tanh(v / width)` (friction and backlash feed-forward switch over `width`
-/// instead of chattering at reversals).
-pub fn smooth_sign(v: f64, width: f64) -> f64 {
-    if width > 0.0 {
-        (v / width).tanh()
-    } else {
-        v.signum()
-    }
-}
-
 /// Root mean square of `values` (0 for none).
 pub fn rms(values: &[f64]) -> f64 {
     if values.is_empty() {
@@ -665,60 +659,6 @@ pub fn task_impedance(
         &s.task(),
         &s.task_velocity(),
     )
-}
-
-/// Friction elements of the 3RRP at `pose` as rows `g_k` (element velocity `u_k = g_k · Ẋ`):
-/// the three arm joints (rows of `J⁻¹`, rad/s) and the three sliders (`∂s_i/∂X`, m/s) — the
-/// model the plant's Coulomb friction acts through (kinematics.md §1). `None` off the
-/// reachable set.
-pub fn rrp3_friction_rows(
-    geometry: &Rrp3Geometry,
-    pose: &Vector3<f64>,
-) -> Option<[Vector3<f64>; 6]> {
-    let p = pose_of(pose);
-    let joints = rrp3::inverse_reachable(geometry, &p).ok()?;
-    let j_inv = rrp3::inverse_jacobian_at(geometry, &p, &joints).ok()?;
-    let mut rows = [Vector3::zeros(); 6];
-    for i in 0..3 {
-        rows[i] = j_inv.row(i).transpose();
-        let l = geometry.arm_lengths_m[i];
-        let a = pose[2] + rrp3::PRONG_ANGLES_RAD[i];
-        let (sin_a, cos_a) = a.sin_cos();
-        let (nx, nz, dx, dz) = (sin_a, -cos_a, cos_a, sin_a);
-        let k = pose[0] * nx + pose[1] * nz;
-        let along = (l * l - k * k).max(1e-12).sqrt();
-        let sd = pose[0] * dx + pose[1] * dz;
-        let r = k / along;
-        rows[3 + i] = Vector3::new(-r * nx - dx, -r * nz - dz, -r * sd + k);
-    }
-    Some(rows)
-}
-
-/// Coulomb friction feed-forward of the 3RRP for the reference velocity `velocity` at
-/// `pose`: `Σ_k g_k c_k sgn_w(g_k · Ẋ_r)` with the arm level `arm_nm` (N·m), the slider
-/// level `slider_n` (N), and smooth signs of width `width_rad_per_s` on the arms (the sliders
-/// use it times the arm length, ≈ the same task speed).
-pub fn rrp3_friction_feedforward(
-    geometry: &Rrp3Geometry,
-    pose: &Vector3<f64>,
-    velocity: &Vector3<f64>,
-    arm_nm: f64,
-    slider_n: f64,
-    width_rad_per_s: f64,
-) -> Vector3<f64> {
-    let Some(rows) = rrp3_friction_rows(geometry, pose) else {
-        return Vector3::zeros();
-    };
-    let mut f = Vector3::zeros();
-    for (k, g) in rows.iter().enumerate() {
-        let (level, width) = if k < 3 {
-            (arm_nm, width_rad_per_s)
-        } else {
-            (slider_n, width_rad_per_s * geometry.arm_lengths_m[k - 3])
-        };
-        f += g * level * smooth_sign(g.dot(velocity), width);
-    }
-    f
 }
 
 /// The reference velocity as the velocity estimator would see it: the same backward

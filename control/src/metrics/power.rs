@@ -91,7 +91,7 @@ impl WorkAccumulator {
         for &(dof, source) in &self.dofs[..self.count] {
             force[dof] = match source {
                 ForceSource::Sensor(channel) => sample.force[channel] - self.tare[channel],
-                ForceSource::Effort => -sample.effort[dof],
+                ForceSource::Effort => sample.device_effort[dof] - sample.effort[dof],
             };
             let f = force[dof];
             if f.is_finite() {

@@ -31,6 +31,7 @@ fn blank(token: u64, t_s: f64) -> Sample {
         position: [0.0; MAX_DOFS],
         force: [0.0; MAX_FORCES],
         effort: [0.0; MAX_DOFS],
+        device_effort: [0.0; MAX_DOFS],
         assistance: f64::NAN,
     }
 }

@@ -43,8 +43,7 @@ impl VelocityEstimator {
             return &self.velocity;
         }
         if dt_s > 0.0 {
-            let tau = 1.0 / (2.0 * core::f64::consts::PI * VELOCITY_FILTER_HZ);
-            let alpha = dt_s / (dt_s + tau);
+            let alpha = Self::smoothing(dt_s);
             for i in 0..self.count {
                 let mut d = position[i] - self.previous[i];
                 if self.angular[i] {
@@ -56,6 +55,12 @@ impl VelocityEstimator {
             self.previous = *position;
         }
         &self.velocity
+    }
+
+    /// The low-pass's smoothing factor for a step of `dt_s` (> 0): `dt / (dt + τ)`.
+    pub fn smoothing(dt_s: f64) -> f64 {
+        let tau = 1.0 / (2.0 * core::f64::consts::PI * VELOCITY_FILTER_HZ);
+        dt_s / (dt_s + tau)
     }
 
     /// Last estimate.

@@ -7,7 +7,7 @@ pub mod assiston_plant;
 pub use crate::body;
 pub mod drive;
 pub mod faults;
-pub mod gravity;
+pub use crate::device_gravity as gravity;
 pub mod joint_plant;
 /// The deterministic generator the simulator and the kinematics' sampling share.
 pub use exoarm_kinematics::rng;

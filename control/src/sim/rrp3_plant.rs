@@ -116,11 +116,10 @@ impl Default for Rrp3PlantParams {
             rotor_inertia_kgm2,
             gear_ratio,
             link_inertia_kgm2,
-            viscous_nm_s_per_rad: 0.05,
-            // Fitted to 000 Table 4.8 (see the field docs): rotation 2.56 N·m = 3 c.
-            coulomb_nm: 2.56 / 3.0,
-            // Fitted to 000 Table 4.8: horizontal 10.67 N = (√3/l) c + 2 f.
-            slider_coulomb_n: 1.64,
+            viscous_nm_s_per_rad: nominal::RRP3_ARM_VISCOUS_NM_S_PER_RAD,
+            // Fitted to 000 Table 4.8 (see the field docs).
+            coulomb_nm: nominal::RRP3_ARM_COULOMB_NM,
+            slider_coulomb_n: nominal::RRP3_SLIDER_COULOMB_N,
             gravity_mass_kg: nominal::RRP3_GRAVITY_MASS_KG,
             peak_torque_nm: 638.0 / 3.0,
             counts_per_rev: 4.0 * 2000.0 * gear_ratio,

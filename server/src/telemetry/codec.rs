@@ -291,6 +291,7 @@ mod tests {
             position,
             force,
             effort: [0.0; MAX_DOFS],
+            device_effort: [0.0; MAX_DOFS],
             assistance: f64::NAN,
         }
     }

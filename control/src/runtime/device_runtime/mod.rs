@@ -21,13 +21,25 @@ use super::motion::QuinticMove;
 use super::protective::ProtectiveStop;
 use super::supervisor::{Supervisor, Violation};
 use super::watchdog::{Supervision, TickView, Verdict, Watchdog};
-use crate::actuation::{Actuation, Demand};
+use crate::actuation::{Actuation, Along, Compensation, CompensationInput};
+use crate::body::BodyState;
+use crate::control_law::mode_law::ModeLaw;
 use crate::control_law::{self, ImpedanceGains, presets};
 use crate::device::DeviceDescription;
 use crate::hardware::{ActuatorCommand, Hardware, MAX_CHANNELS, SensorFrame};
-use crate::patient::{SegmentParams, arm_weight_force};
+use crate::patient::{
+    ForceComponents, Patient, PatientParams, SegmentParams, arm_added_inertia, arm_weight_force,
+};
 use crate::safety::{ProtectiveStopStatus, SafetyKind};
 use crate::sample::{DeviceState, MAX_DOFS, MAX_FORCES, Phase, Sample};
+
+/// What the compensation carries of the limb: the share of the arm's weight per DoF and the
+/// DoFs whose nominal tissue load it carries.
+#[derive(Debug, Clone, Copy)]
+struct LimbLoad {
+    share: [f64; MAX_DOFS],
+    tissue: &'static [usize],
+}
 
 /// What the reference does.
 #[derive(Debug, Clone, Copy)]
@@ -52,6 +64,11 @@ pub struct DeviceRuntime<H: Hardware> {
     idle_gains: ImpedanceGains,
     /// Nominal arm (000 Table 4.3) for gravity compensation.
     nominal_arm: SegmentParams,
+    /// What the compensation carried of the limb when the last protective stop came.
+    held_load: Option<LimbLoad>,
+    /// Nominal relaxed limb (the healthy preset, no effort) whose passive tissue and girdle
+    /// load the passive mode's compensation carries.
+    nominal_limb: Patient,
 
     state: DeviceState,
     motion: Motion,
@@ -92,6 +109,16 @@ pub struct DeviceRuntime<H: Hardware> {
     reference: Reference,
     /// Generalized force commanded this tick (see [`Sample::effort`]).
     effort: [f64; MAX_DOFS],
+    /// Its part spent on the device's own dynamics (see [`Sample::device_effort`]).
+    device_effort: [f64; MAX_DOFS],
+    /// The command reference's velocity of the previous tick (its difference is the
+    /// reference acceleration of the compensation).
+    previous_command_velocity: [f64; MAX_DOFS],
+    /// The command reference's velocity through the velocity estimator's low-pass: the
+    /// damping acts on `ṙ_f − q̇_f`, so the estimator's lag (≈ 3 ms) cancels instead of
+    /// acting as a spurious torque `D τ q̈` on fast motions (as the twin's improved
+    /// controllers do, `characterization::rig::MatchedVelocity`).
+    matched_command_velocity: [f64; MAX_DOFS],
 }
 
 impl<H: Hardware> core::fmt::Debug for DeviceRuntime<H> {
@@ -127,6 +154,8 @@ impl<H: Hardware> DeviceRuntime<H> {
             home,
             idle_gains: presets::idle(&description),
             nominal_arm: SegmentParams::default(),
+            held_load: None,
+            nominal_limb: Patient::new(&description, relaxed_nominal_limb(), 0),
             description,
             hardware,
             state: DeviceState::Idle,
@@ -153,6 +182,9 @@ impl<H: Hardware> DeviceRuntime<H> {
             derived,
             reference: Reference::NONE,
             effort: [0.0; MAX_DOFS],
+            device_effort: [0.0; MAX_DOFS],
+            previous_command_velocity: [0.0; MAX_DOFS],
+            matched_command_velocity: [0.0; MAX_DOFS],
         }
     }
 
@@ -249,7 +281,7 @@ impl<H: Hardware> DeviceRuntime<H> {
         self.update_reference(now_s, dt_s, events);
         self.update_protective(now_s, events);
         self.report_stop(events);
-        self.control(now_s, events);
+        self.control(now_s, dt_s, events);
         self.hardware.write(now_s, &self.out);
         self.watchdog.wrote();
         let sample = self.sample(now_s);
@@ -306,13 +338,150 @@ impl<H: Hardware> DeviceRuntime<H> {
         weight
     }
 
-    /// Feed-forward per DoF: the running exercise's arm-weight compensation on its moved
-    /// joints and force perturbation on the task; after a protective stop, what held the limb.
+    /// What the running exercise's device compensation follows: the reference where the
+    /// device leads (passive, assist-as-needed), the measured motion where the patient does.
+    fn compensation_along(law: &ModeLaw) -> Along {
+        match law {
+            ModeLaw::Impedance | ModeLaw::AssistAsNeeded(_) => Along::Reference,
+            ModeLaw::Transparent | ModeLaw::Resistive { .. } => Along::Measured,
+        }
+    }
+
+    /// What the running exercise's compensation carries of the limb.
+    fn limb_load(&self, ex: &ActiveExercise) -> LimbLoad {
+        let spec = ex.plan.control();
+        // Passive: the device carries the whole arm on the exercised joints, and their
+        // nominal tissue load; otherwise the prescribed share (`gravity_compensation`).
+        let (carried, tissue): (f64, &'static [usize]) = match spec.law {
+            ModeLaw::Impedance => (1.0, ex.plan.primary_dofs()),
+            _ => (spec.gravity_compensation, &[]),
+        };
+        let mut share = [0.0; MAX_DOFS];
+        for &i in ex.plan.primary_dofs() {
+            if self.limits().is_angle(i) {
+                share[i] = carried;
+            }
+        }
+        LimbLoad { share, tissue }
+    }
+
+    /// The device compensation ([`crate::actuation::compensation`]) of the running exercise,
+    /// faded with the exercise clock's rate so a pause or a stop takes it out as the reference
+    /// comes to rest; once a protective stop holds the limb (after the catch, which it would
+    /// slow: 213 ms to rest instead of 184 ms after a shove), its static part on the task
+    /// mechanism at the hold's reference with the stopped exercise's share of the limb, so
+    /// lowering starts from a supported limb (the joint-held DoFs keep what held them,
+    /// [`Self::feedforward`]). None otherwise (homing, idle: the device may be empty).
+    fn compensation(&mut self, now_s: f64, dt_s: f64, gains: &ImpedanceGains) -> Compensation {
+        let holding = self.protective.is_some_and(|p| p.status().held);
+        let (along, load, fade) = match (&self.exercise, &self.motion) {
+            // Assist-as-needed is left as it was until its adaptation follows the literature
+            // (issue 16): today's per-repetition rule cannot tell a patient who tracks from a
+            // device that tracks for them, so any compensation withdraws support from
+            // everyone alike.
+            (Some(ex), Motion::Exercise)
+                if matches!(ex.plan.control().law, ModeLaw::AssistAsNeeded(_)) =>
+            {
+                return Compensation::NONE;
+            }
+            (Some(ex), Motion::Exercise) => (
+                Self::compensation_along(&ex.plan.control().law),
+                self.limb_load(ex),
+                ex.rate.rate(now_s).clamp(0.0, 1.0),
+            ),
+            _ => match self.held_load {
+                Some(load) if holding => (Along::Reference, load, 1.0),
+                _ => return Compensation::NONE,
+            },
+        };
+        let r = &self.reference;
+        let mut acceleration = [0.0; MAX_DOFS];
+        let mut reference_velocity = [0.0; MAX_DOFS];
+        if !holding {
+            reference_velocity = r.command_velocity;
+            if dt_s > 0.0 {
+                for &i in self.actuation.controlled() {
+                    acceleration[i] =
+                        (r.command_velocity[i] - self.previous_command_velocity[i]) / dt_s;
+                }
+            }
+        }
+        // The arm model at the pose compensated: the reference on the driven DoFs.
+        let mut pose = self.position;
+        if along == Along::Reference {
+            for &i in self.actuation.controlled() {
+                if r.command[i].is_finite() {
+                    pose[i] = r.command[i];
+                }
+            }
+        }
+        let (mut arm_weight, mut arm_inertia) = ([0.0; MAX_DOFS], [0.0; MAX_DOFS]);
+        arm_weight_force(
+            self.description.model,
+            &self.nominal_arm,
+            &pose,
+            &mut arm_weight,
+        );
+        arm_added_inertia(
+            self.description.model,
+            &self.nominal_arm,
+            &pose,
+            &mut arm_inertia,
+        );
+        let mut limb = ForceComponents::default();
+        if !load.tissue.is_empty() {
+            let mut velocity = self.velocity;
+            for &i in self.actuation.controlled() {
+                velocity[i] = reference_velocity[i];
+            }
+            let state = BodyState {
+                t_s: now_s,
+                position: pose,
+                velocity,
+            };
+            self.nominal_limb.components(&state, &mut limb);
+            // On the moved DoFs only: a held DoF's tissue load is the hold's.
+            for (i, p) in limb.passive.iter_mut().enumerate() {
+                if !load.tissue.contains(&i) {
+                    *p = 0.0;
+                }
+            }
+        }
+        let r = &self.reference;
+        let input = CompensationInput {
+            limb_passive: &limb.passive,
+            along,
+            position: &self.position,
+            velocity: &self.velocity,
+            reference: &r.command,
+            reference_velocity: &reference_velocity,
+            reference_acceleration: &acceleration,
+            arm_inertia: &arm_inertia,
+            arm_weight: &arm_weight,
+            arm_weight_share: &load.share,
+            joint_stiffness_nm_per_rad: &gains.joint_stiffness_nm_per_rad,
+        };
+        let Ok(mut c) = self.actuation.compensation(&input) else {
+            return Compensation::NONE;
+        };
+        if holding {
+            for &i in self.actuation.joint_held() {
+                c.demand.joint_nm[i] = 0.0;
+                c.device_effort[i] = 0.0;
+            }
+        }
+        c.scaled(fade)
+    }
+
+    /// Feed-forward per DoF: the running exercise's arm-weight support on its moved joints
+    /// where the patient leads (where the device leads it is part of the compensation) and
+    /// force perturbation on the task; after a protective stop, what held the limb.
     fn feedforward(&self) -> [f64; MAX_DOFS] {
         let mut feedforward = [0.0; MAX_DOFS];
         if let (Some(ex), Motion::Exercise) = (&self.exercise, &self.motion) {
             let spec = ex.plan.control();
-            if spec.gravity_compensation > 0.0 {
+            let patient_leads = Self::compensation_along(&spec.law) == Along::Measured;
+            if patient_leads && spec.gravity_compensation > 0.0 {
                 let weight = self.arm_weight();
                 // Joint torques only: on AssistOn-Arm the springs carry the arm's weight on
                 // the GH translations.
@@ -345,30 +514,57 @@ impl<H: Hardware> DeviceRuntime<H> {
 
     /// The impedance controller: the task wrench and joint torques towards the command
     /// reference, through the actuation step into the motor command.
-    fn control(&mut self, now_s: f64, events: &mut dyn FnMut(Event)) {
+    fn control(&mut self, now_s: f64, dt_s: f64, events: &mut dyn FnMut(Event)) {
+        let compensation_velocity = self.reference.command_velocity;
+        let compensation = self.control_with_compensation(now_s, dt_s, events);
+        self.device_effort = compensation.device_effort;
+        self.previous_command_velocity = compensation_velocity;
+    }
+
+    /// Updates [`Self::matched_command_velocity`]: filtered while the exercise runs (its
+    /// reference is smooth), equal to the command velocity otherwise (a hold or a move starts
+    /// from the reference as it is).
+    fn match_command_velocity(&mut self, dt_s: f64) {
+        let v = &self.reference.command_velocity;
+        if !matches!(self.motion, Motion::Exercise) || dt_s <= 0.0 {
+            self.matched_command_velocity = *v;
+            return;
+        }
+        let alpha = VelocityEstimator::smoothing(dt_s);
+        for (m, v) in self.matched_command_velocity.iter_mut().zip(v) {
+            *m += alpha * (v - *m);
+        }
+    }
+
+    /// [`Self::control`]'s work; returns the compensation it applied.
+    fn control_with_compensation(
+        &mut self,
+        now_s: f64,
+        dt_s: f64,
+        events: &mut dyn FnMut(Event),
+    ) -> Compensation {
         if matches!(self.state, DeviceState::Estop | DeviceState::Fault)
             || matches!(self.motion, Motion::Limp)
         {
             self.out = ActuatorCommand::DISABLED;
             self.effort = [0.0; MAX_DOFS];
-            return;
+            return Compensation::NONE;
         }
         let gains = self.gains.current(now_s);
         let feedforward = self.feedforward();
+        let compensation = self.compensation(now_s, dt_s, &gains);
+        self.match_command_velocity(dt_s);
         let force_feedback_gain = match (&self.exercise, &self.motion) {
             (Some(ex), Motion::Exercise) => ex.plan.control().force_feedback_gain,
             _ => 0.0,
         };
         let r = &self.reference;
-        let mut demand = Demand {
-            wrench: nalgebra::Vector3::zeros(),
-            joint_nm: [0.0; MAX_DOFS],
-        };
+        let mut demand = compensation.demand;
         if let Some(task) = self.actuation.task() {
-            demand.wrench = control_law::task_impedance_wrench(
+            demand.wrench += control_law::task_impedance_wrench(
                 &gains.task,
                 &task.of(&r.command),
-                &task.of(&r.command_velocity),
+                &task.of(&self.matched_command_velocity),
                 &task.of(&self.position),
                 &task.of(&self.velocity),
             ) + task.of(&feedforward);
@@ -376,20 +572,21 @@ impl<H: Hardware> DeviceRuntime<H> {
                 // Closed-loop impedance (000 Fig. 5.7): the sensor reads the limb's force on
                 // the device relative to its resting load, so the force delivered to the limb
                 // is its negative; the inner loop drives that towards the desired interaction
-                // (the wrench less the end effector's own weight compensation).
+                // (the wrench less the end effector's own weight compensation and less what the
+                // compensation spends on the device itself: the sensor does not see that).
                 let change = self.watchdog.force_change(&self.force);
                 let sensed = nalgebra::Vector3::from(task.sensor.map(|c| change[c]));
-                let mut desired = demand.wrench;
+                let mut desired = demand.wrench - task.of(&compensation.device_effort);
                 desired[1] -= gains.task.gravity_feedforward_n;
                 demand.wrench += force_feedback_gain * (desired + sensed);
             }
         }
         for &i in self.actuation.joint_held() {
-            demand.joint_nm[i] = control_law::joint_impedance_torque(
+            demand.joint_nm[i] += control_law::joint_impedance_torque(
                 gains.joint_stiffness_nm_per_rad[i],
                 gains.joint_damping_nm_s_per_rad[i],
                 r.command[i],
-                r.command_velocity[i],
+                self.matched_command_velocity[i],
                 self.position[i],
                 self.velocity[i],
             ) + feedforward[i];
@@ -414,7 +611,7 @@ impl<H: Hardware> DeviceRuntime<H> {
                     )),
                     events,
                 );
-                return;
+                return Compensation::NONE;
             }
         };
         if saturated && !self.torque_saturated {
@@ -426,6 +623,7 @@ impl<H: Hardware> DeviceRuntime<H> {
         }
         self.torque_saturated = saturated;
         self.out = out;
+        compensation
     }
 
     fn phase(&self) -> Phase {
@@ -478,7 +676,15 @@ impl<H: Hardware> DeviceRuntime<H> {
             position,
             force,
             effort: self.effort,
+            device_effort: self.device_effort,
             assistance: self.exercise.map_or(f64::NAN, |e| e.level),
         }
     }
+}
+
+/// The runtime's nominal limb: the healthy preset, relaxed.
+fn relaxed_nominal_limb() -> PatientParams {
+    let mut p = PatientParams::default();
+    p.voluntary.effort = 0.0;
+    p
 }

@@ -84,6 +84,7 @@ impl<H: Hardware> DeviceRuntime<H> {
         });
         // A deadman stop says nothing about the limb: the exercise is kept, held, for the
         // therapist to resume. Every other protective stop ends it.
+        self.held_load = self.exercise.map(|ex| self.limb_load(&ex));
         let resumable = violation.kind == SafetyKind::Deadman && self.exercise.is_some();
         if resumable {
             self.watchdog.disarm_deadman();

@@ -8,7 +8,12 @@
 //! its [`TaskFrame`]; only this module (with `device.rs`, `sim/` and the exercises' DoF tables)
 //! names a device model.
 
+pub mod compensation;
+
 use nalgebra::{Matrix3, Vector3};
+
+use compensation::DeviceModelFigures;
+pub use compensation::{Along, Compensation, CompensationInput};
 
 use crate::control_law;
 use crate::device::{DeviceDescription, DeviceModel, assiston};
@@ -94,6 +99,8 @@ pub struct Actuation {
     joint_held: &'static [usize],
     /// Continuous torque limit per hardware channel, N·m (0 = no motor).
     torque_limit_nm: [f64; MAX_CHANNELS],
+    /// The nominal friction, inertia and gravity the compensation models.
+    figures: DeviceModelFigures,
 }
 
 impl Actuation {
@@ -128,6 +135,7 @@ impl Actuation {
             controlled,
             joint_held,
             torque_limit_nm,
+            figures: DeviceModelFigures::for_model(d.model),
         }
     }
 

@@ -34,9 +34,12 @@
 //! arm's share on flexion and its weight upward on `gh_z`, so device + body see
 //! `(1 − share) × gravity` of device + arm.
 //!
+//! The device's own mechanics (a device fact, not a simulation): the simulator's plant and the
+//! controllers' compensation (`actuation::compensation`) both read it; `sim::gravity` re-exports it.
+//!
 //! [`Body`]: crate::body::Body
 
-use super::rrp3_plant::GRAVITY_M_PER_S2;
+use crate::device::nominal::G_M_PER_S2 as GRAVITY_M_PER_S2;
 
 /// Mass distribution of device and nominal arm in the sagittal plane.
 #[derive(Debug, Clone, Copy, PartialEq)]
