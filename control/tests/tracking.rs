@@ -48,13 +48,16 @@ fn steady_rms(model: DeviceModel, ty: ExerciseType, params: &[(&str, ParamValue)
     (sum / n as f64).sqrt()
 }
 
-/// Every passive exercise of both devices at a therapy speed: (device, type, parameters, unit
-/// scale for the table, unit).
-fn cases() -> Vec<(
+/// One tracking case: device, exercise type, parameters.
+type Case = (
     DeviceModel,
     ExerciseType,
     Vec<(&'static str, ParamValue<'static>)>,
-)> {
+);
+
+/// Every passive exercise of both devices at a therapy speed: (device, type, parameters, unit
+/// scale for the table, unit).
+fn cases() -> Vec<Case> {
     use DeviceModel::{AssistOnArm as A, Overconstrained5Dof as O};
     use ExerciseType as E;
     let sine = |c: f64, a: f64, f: f64| {
