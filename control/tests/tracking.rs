@@ -133,8 +133,8 @@ fn the_patient_gets_the_device_compensation_the_twin_proved() {
             ty.as_str(),
             before / after
         ));
-        // Issue 16: at least twice lower on AssistOn-Arm. The 5-DoF device is not
-        // compensated yet (its relaxed patient cannot start at home; see
+        // Issue 16: at least twice lower on AssistOn-Arm (measured 10–18×). The 5-DoF device
+        // is not compensated yet (its relaxed patient cannot start at home; see
         // `actuation::compensation`): it must not get worse.
         let ok = if model == DeviceModel::AssistOnArm {
             after <= 0.5 * before

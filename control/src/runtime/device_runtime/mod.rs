@@ -352,9 +352,13 @@ impl<H: Hardware> DeviceRuntime<H> {
         let spec = ex.plan.control();
         // Passive: the device carries the whole arm on the exercised joints, and their
         // nominal tissue load; otherwise the prescribed share (`gravity_compensation`).
-        let (carried, tissue): (f64, &'static [usize]) = match spec.law {
-            ModeLaw::Impedance => (1.0, ex.plan.primary_dofs()),
-            _ => (spec.gravity_compensation, &[]),
+        let tissue: &'static [usize] = match spec.law {
+            ModeLaw::Impedance => ex.plan.primary_dofs(),
+            _ => &[],
+        };
+        let carried = match spec.law {
+            ModeLaw::Impedance => 1.0,
+            _ => spec.gravity_compensation,
         };
         let mut share = [0.0; MAX_DOFS];
         for &i in ex.plan.primary_dofs() {
@@ -367,13 +371,16 @@ impl<H: Hardware> DeviceRuntime<H> {
 
     /// The device compensation ([`crate::actuation::compensation`]) of the running exercise,
     /// faded with the exercise clock's rate so a pause or a stop takes it out as the reference
-    /// comes to rest; once a protective stop holds the limb (after the catch, which it would
-    /// slow: 213 ms to rest instead of 184 ms after a shove), its static part on the task
-    /// mechanism at the hold's reference with the stopped exercise's share of the limb, so
-    /// lowering starts from a supported limb (the joint-held DoFs keep what held them,
-    /// [`Self::feedforward`]). None otherwise (homing, idle: the device may be empty).
+    /// comes to rest. From a protective stop on (the catch, the hold, lowering to rest,
+    /// rejoining the path) its static part on the task mechanism at the hold's reference,
+    /// with the stopped exercise's share of the arm's weight — not the tissue, which would
+    /// slow the catch (213 ms to rest after a shove instead of 184 ms) —, so the limb is held
+    /// as it was carried, without a step; the moves after it start from the hold's reference
+    /// (`start_at_hold`), so nothing it carried is let go either (the joint-held DoFs keep
+    /// what held them, [`Self::feedforward`]). None otherwise (homing, idle: the device may be
+    /// empty).
     fn compensation(&mut self, now_s: f64, dt_s: f64, gains: &ImpedanceGains) -> Compensation {
-        let holding = self.protective.is_some_and(|p| p.status().held);
+        let holding = self.protective.is_some() || self.lowering || self.rejoining;
         let (along, load, fade) = match (&self.exercise, &self.motion) {
             // Assist-as-needed is left as it was until its adaptation follows the literature
             // (issue 16): today's per-repetition rule cannot tell a patient who tracks from a
@@ -389,21 +396,31 @@ impl<H: Hardware> DeviceRuntime<H> {
                 self.limb_load(ex),
                 ex.rate.rate(now_s).clamp(0.0, 1.0),
             ),
+            // After a protective stop: the weight it carried, not the tissue (the catch must
+            // stop the limb), at the hold's reference.
             _ => match self.held_load {
-                Some(load) if holding => (Along::Reference, load, 1.0),
+                Some(load) if holding => (
+                    Along::Reference,
+                    LimbLoad {
+                        tissue: &[],
+                        ..load
+                    },
+                    1.0,
+                ),
                 _ => return Compensation::NONE,
             },
         };
         let r = &self.reference;
         let mut acceleration = [0.0; MAX_DOFS];
-        let mut reference_velocity = [0.0; MAX_DOFS];
-        if !holding {
-            reference_velocity = r.command_velocity;
-            if dt_s > 0.0 {
-                for &i in self.actuation.controlled() {
-                    acceleration[i] =
-                        (r.command_velocity[i] - self.previous_command_velocity[i]) / dt_s;
-                }
+        let reference_velocity = if holding {
+            [0.0; MAX_DOFS]
+        } else {
+            r.command_velocity
+        };
+        if dt_s > 0.0 && !holding {
+            for &i in self.actuation.controlled() {
+                acceleration[i] =
+                    (r.command_velocity[i] - self.previous_command_velocity[i]) / dt_s;
             }
         }
         // The arm model at the pose compensated: the reference on the driven DoFs.
@@ -465,6 +482,7 @@ impl<H: Hardware> DeviceRuntime<H> {
             return Compensation::NONE;
         };
         if holding {
+            // The joint-held DoFs keep what held them ([`Self::feedforward`]).
             for &i in self.actuation.joint_held() {
                 c.demand.joint_nm[i] = 0.0;
                 c.device_effort[i] = 0.0;

@@ -298,7 +298,7 @@ impl<H: Hardware> DeviceRuntime<H> {
         self.end_exercise(ExerciseOutcome::Aborted, events);
         self.protective = None;
         self.lowering = true;
-        let from = self.start_at_limb(&self.home);
+        let from = self.start_at_hold(&self.home);
         self.motion = Motion::Move(self.quintic_move(
             now_s,
             from,
@@ -327,7 +327,7 @@ impl<H: Hardware> DeviceRuntime<H> {
         let mut to = self.home;
         let mut velocity = [0.0; MAX_DOFS];
         ex.plan.target(ex.tau_s, &self.home, &mut to, &mut velocity);
-        let from = self.start_at_limb(&to);
+        let from = self.start_at_hold(&to);
         ex.rate = RateRamp::constant(0.0);
         self.exercise = Some(ex);
         self.motion = Motion::Move(self.quintic_move(
@@ -367,6 +367,20 @@ impl<H: Hardware> DeviceRuntime<H> {
         let mut from = *target;
         for &i in self.actuation.controlled() {
             from[i] = self.position[i];
+        }
+        from
+    }
+
+    /// `target` with the controlled DoFs where the hold holds them (a move's start after a
+    /// protective stop): the hold's reference, not the limb's position — the impedance goes on
+    /// pulling where it pulled, so no load it carried is let go as the move begins (the limb
+    /// where the reference is unknown).
+    fn start_at_hold(&self, target: &[f64; MAX_DOFS]) -> [f64; MAX_DOFS] {
+        let mut from = self.start_at_limb(target);
+        for &i in self.actuation.controlled() {
+            if self.reference.command[i].is_finite() {
+                from[i] = self.reference.command[i];
+            }
         }
         from
     }
