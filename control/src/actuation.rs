@@ -136,6 +136,17 @@ impl Actuation {
         self.controlled
     }
 
+    /// The effort with the drives off: 0 on every DoF the device drives, NaN on the others
+    /// ([`Sample::effort`](crate::sample::Sample::effort); [`Actuation::actuate`] writes
+    /// the driven ones only).
+    pub fn no_effort(&self) -> [f64; MAX_DOFS] {
+        let mut effort = [f64::NAN; MAX_DOFS];
+        for &i in self.controlled {
+            effort[i] = 0.0;
+        }
+        effort
+    }
+
     /// The controlled DoFs driven in joint space (the rest belong to the [`TaskFrame`]).
     pub fn joint_held(&self) -> &'static [usize] {
         self.joint_held

@@ -104,12 +104,27 @@ pub struct Sample {
     /// Generalized force the controller commanded on each DoF this tick, before the
     /// actuators (N on `_m` DoFs, N·m on `_rad` DoFs; the 3RRP's task wrench on `gh_x_m`,
     /// `gh_z_m`, `flexion_rad`): the torque the device applies to the limb where no
-    /// force sensor measures it. 0 where the drives are off or the DoF is not driven.
+    /// force sensor measures it. 0 on a driven DoF while the drives are off; NaN on a DoF the
+    /// device does not drive (measured-only DoFs, and the 3RRP's arm angles, whose torques
+    /// are the task wrench's). Telemetry shows [`Sample::commanded_effort`].
     pub effort: [f64; MAX_DOFS],
     /// Support level of the running exercise, 0 (none) .. 1 (full prescribed impedance):
     /// 1 in passive mode, adapted between repetitions in active-assisted mode, 0 in
     /// active and resistive mode; NaN without an exercise.
     pub assistance: f64,
+}
+
+impl Sample {
+    /// The effort on DoF `dof` where the device drives it towards a reference: `effort[dof]`
+    /// where `reference[dof]` is finite, NaN elsewhere (no reference: drives off, or a DoF
+    /// the device only measures; `effort` is NaN on a DoF it does not drive). What the
+    /// telemetry WebSocket sends and the stored telemetry keeps.
+    pub fn commanded_effort(&self, dof: usize) -> f64 {
+        match (self.reference.get(dof), self.effort.get(dof)) {
+            (Some(r), Some(&e)) if r.is_finite() => e,
+            _ => f64::NAN,
+        }
+    }
 }
 
 /// How an exercise ended.

@@ -226,6 +226,20 @@ async fn report_metrics_equal_those_recomputed_from_the_stored_telemetry() {
                 );
                 compared += 1;
             }
+            if let Some(dof) = column.strip_prefix("peak_interaction.") {
+                // The telemetry's interaction column maps force and effort as the metrics do
+                // (`metrics::power::interaction_of`); the effort is stored to 1 mN·m.
+                let recomputed = samples
+                    .iter()
+                    .filter_map(|s| number(s.get(&format!("interaction.{dof}"))?))
+                    .fold(0.0f64, |m, f| m.max(f.abs()));
+                assert!(
+                    (recomputed - reported).abs() <= 1e-3,
+                    "{} peak interaction of {dof}: report {reported}, telemetry {recomputed}",
+                    row["type"]
+                );
+                compared += 1;
+            }
         }
     }
     assert!(compared >= 12, "{compared} metrics compared");

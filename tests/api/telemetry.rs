@@ -156,6 +156,32 @@ async fn a_stopped_exercise_has_about_1000_csv_rows_per_second() {
     // The stored metrics agree with the samples.
     let metrics: &Value = &ended["metrics"];
     assert_eq!(metrics["samples"].as_u64().unwrap() as usize, rows.len());
+    // Each sample carries the GH effort (newtons, the 3RRP's task wrench), none on the arm
+    // angles the wrench is made of, and full support while the passive circle runs.
+    let (effort, arm, support, phase) = (
+        column(&header, "effort.gh_x_m"),
+        column(&header, "effort.rrp_q1_rad"),
+        column(&header, "support"),
+        column(&header, "phase"),
+    );
+    let gh: Vec<f64> = rows
+        .iter()
+        .filter_map(|r| r[effort].parse::<f64>().ok())
+        .collect();
+    assert!(
+        gh.len() as f64 > 0.99 * rows.len() as f64,
+        "{} GH efforts",
+        gh.len()
+    );
+    let peak = gh.iter().fold(0.0f64, |m, e| m.max(e.abs()));
+    assert!(peak > 1.0 && peak < 200.0, "peak GH effort {peak} N");
+    assert!(rows.iter().all(|r| r[arm].is_empty()));
+    let steady: Vec<&Vec<&str>> = rows.iter().filter(|r| r[phase] == "steady").collect();
+    assert!(!steady.is_empty());
+    assert!(
+        steady.iter().all(|r| r[support] == "1"),
+        "support in steady phase"
+    );
 }
 
 #[tokio::test]
@@ -234,4 +260,128 @@ async fn a_plain_get_of_the_telemetry_websocket_is_426_upgrade_required() {
         )
         .await;
     problem(r, StatusCode::BAD_REQUEST).await;
+}
+
+/// The parsed CSV: header and rows of fields.
+fn parse_csv(text: &str) -> (Vec<String>, Vec<Vec<String>>) {
+    let mut lines = text.lines();
+    let header = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_owned)
+        .collect();
+    let rows = lines
+        .map(|l| l.split(',').map(str::to_owned).collect())
+        .collect();
+    (header, rows)
+}
+
+/// The numbers of column `name` (`None` for an empty field).
+fn numbers(header: &[String], rows: &[Vec<String>], name: &str) -> Vec<Option<f64>> {
+    let h: Vec<&str> = header.iter().map(String::as_str).collect();
+    let c = column(&h, name);
+    rows.iter()
+        .map(|r| {
+            (!r[c].is_empty()).then(|| {
+                r[c].parse()
+                    .unwrap_or_else(|e| panic!("{name}: {:?}: {e}", r[c]))
+            })
+        })
+        .collect()
+}
+
+/// Issue 16: the stored telemetry carries, per sample, the effort the device commands and the
+/// limb's interaction on each DoF it exercises, and the support level — from the same mapping
+/// as the exercise's metrics.
+#[tokio::test]
+async fn a_passive_elbow_run_stores_effort_interaction_and_full_support_per_sample() {
+    use exoarm_control::device::{DeviceDescription, DeviceModel};
+
+    let app = spawn_app().await;
+    let client = app.therapist().await;
+    let request = serde_json::json!({
+        "device_model": "assiston_arm",
+        "patient": {"preset": "healthy"},
+        "seed": 1,
+        "exercise": {"type": "elbow_flexion_extension", "mode": "passive",
+                     "params": {"center_rad": 1.3, "amplitude_rad": 0.3,
+                                "frequency_hz": 0.25, "repetitions": 1}},
+    });
+    let r = client.post("/api/v1/simulations", &request).await;
+    assert_eq!(r.status(), StatusCode::OK);
+    let v = body(r).await;
+    assert_eq!(v["outcome"], "completed", "{v}");
+    let id = v["id"].as_str().unwrap();
+    let r = client
+        .get(&format!("/api/v1/simulations/{id}/telemetry.csv"))
+        .await;
+    assert_eq!(r.status(), StatusCode::OK);
+    let (header, rows) = parse_csv(&r.text().await.unwrap());
+    assert!(rows.len() > 3000, "{} rows", rows.len());
+    assert!(rows.iter().all(|r| r.len() == header.len()));
+    // The contract's columns are where they were: the new ones come after `rep`.
+    let h: Vec<&str> = header.iter().map(String::as_str).collect();
+    assert_eq!(h[..3], ["t_s", "ref.elbow_rad", "pos.elbow_rad"]);
+    assert!(column(&h, "rep") < column(&h, "effort.elbow_rad"));
+    assert_eq!(h.last(), Some(&"support"));
+
+    let d = DeviceDescription::for_model(DeviceModel::AssistOnArm);
+    let limit_nm = d
+        .limits
+        .actuators
+        .iter()
+        .find(|a| a.dof == "elbow_rad")
+        .unwrap()
+        .continuous_torque_nm;
+    let effort = numbers(&header, &rows, "effort.elbow_rad");
+    let interaction = numbers(&header, &rows, "interaction.elbow_rad");
+    let reference = numbers(&header, &rows, "ref.elbow_rad");
+    let mut peak: f64 = 0.0;
+    let mut sq_sum = 0.0;
+    for (i, ((e, f), r)) in effort.iter().zip(&interaction).zip(&reference).enumerate() {
+        // Every sample with a reference has both; the elbow has no torque sensor, so the
+        // interaction is minus the commanded torque.
+        assert_eq!(e.is_some(), r.is_some(), "row {i}");
+        let (Some(e), Some(f)) = (e, f) else {
+            assert!(f.is_none(), "row {i}");
+            continue;
+        };
+        assert!(e.abs() < limit_nm, "row {i}: {e} N·m beyond {limit_nm}");
+        assert!((f + e).abs() < 1e-6, "row {i}: interaction {f}, effort {e}");
+        peak = peak.max(f.abs());
+        sq_sum += f * f;
+    }
+    let finite = effort.iter().flatten().count();
+    let rms = (sq_sum / finite as f64).sqrt();
+    eprintln!("elbow interaction: peak {peak:.3} N·m, RMS {rms:.3} N·m (limit {limit_nm} N·m)");
+    assert!(finite as f64 > 0.99 * rows.len() as f64, "{finite} efforts");
+    // Carrying a healthy forearm through 1.0..1.6 rad against its weight and tissue takes
+    // newton-metres, within the continuous limit (measured: peak 6.0, RMS 3.5 N·m).
+    assert!(
+        peak > 1.0 && peak < limit_nm,
+        "peak elbow torque {peak} N·m"
+    );
+    assert!(rms > 0.5 && rms < peak, "RMS elbow torque {rms} N·m");
+    // The metrics map the same samples the same way: to the stored 1 mN·m and f32.
+    let metrics = &v["metrics"];
+    let stored_peak = metrics["peak_interaction"]["elbow_rad"].as_f64().unwrap();
+    let stored_rms = metrics["rms_interaction"]["elbow_rad"].as_f64().unwrap();
+    assert!((peak - stored_peak).abs() < 1e-3, "{peak} vs {stored_peak}");
+    assert!((rms - stored_rms).abs() < 1e-3, "{rms} vs {stored_rms}");
+
+    // The flexion DoF is held on the 3RRP, its interaction read by the end effector's
+    // torque sensor from the exercise's first reading (so 0 there).
+    let flexion = numbers(&header, &rows, "interaction.flexion_rad");
+    assert_eq!(flexion[0], Some(0.0));
+    assert!(numbers(&header, &rows, "effort.flexion_rad")[0].is_some());
+    // A DoF the device only measures has neither.
+    for name in ["effort.elbow_y_m", "interaction.elbow_y_m"] {
+        let values = numbers(&header, &rows, name);
+        assert!(values.iter().all(Option::is_none), "{name} has values");
+    }
+    // Passive mode: full support on every sample of the exercise but the one that ends it.
+    let support = numbers(&header, &rows, "support");
+    assert!(support.iter().flatten().all(|s| *s == 1.0));
+    assert!(support.iter().flatten().count() >= rows.len() - 1);
 }

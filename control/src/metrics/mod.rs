@@ -30,17 +30,6 @@ pub const RESAMPLED_CAPACITY_S: f64 = 2400.0;
 /// Shortest window SPARC is computed over, s.
 pub const MIN_SPARC_WINDOW_S: f64 = 0.1;
 
-/// DoF and its force/torque channel: the AssistOn-Arm 3RRP sensor reads the limb's load on
-/// the device in these coordinates (see `sim::assiston_plant`, `AssistOnArmSim::read`).
-const INTERFACE_SENSORS: [(&str, &str); 6] = [
-    ("gh_x_m", "ee_fx_n"),
-    ("gh_z_m", "ee_fz_n"),
-    ("flexion_rad", "ee_ty_nm"),
-    ("pronation_rad", "handle_pronation_nm"),
-    ("wrist_flexion_rad", "handle_wrist_flexion_nm"),
-    ("wrist_deviation_rad", "handle_wrist_deviation_nm"),
-];
-
 /// Every [`SafetyKind`], in the order of [`safety_index`].
 const SAFETY_KINDS: [SafetyKind; 11] = [
     SafetyKind::PositionLimit,
@@ -264,11 +253,11 @@ impl MetricsAccumulator {
         let mut sources = [(0, ForceSource::Effort); MAX_DOFS];
         let controlled = &controlled[..controlled.len().min(MAX_DOFS)];
         for (s, &dof) in sources.iter_mut().zip(controlled) {
-            let sensor = INTERFACE_SENSORS
-                .iter()
-                .find(|(name, _)| description.dofs.get(dof).is_some_and(|d| d.name == *name))
-                .and_then(|(_, channel)| description.force_index(channel));
-            *s = (dof, sensor.map_or(ForceSource::Effort, ForceSource::Sensor));
+            let name = description.dofs.get(dof).map_or("", |d| d.name);
+            *s = (
+                dof,
+                ForceSource::of_dof(name, |c| description.force_index(c)),
+            );
         }
         let resampled_capacity = (RESAMPLED_CAPACITY_S * RESAMPLE_HZ) as usize;
         Self {

@@ -16,10 +16,11 @@
 //!
 //! `F_i` is the generalized force the limb exerts on the device along DoF `i`: a force/torque
 //! sensor reading relative to the first sample of the exercise, or minus the commanded effort
-//! (`ForceSource`). `v_i = Δq_i / Δt` is the finite difference of the measured position
-//! between consecutive samples on their own time stamps, with the force taken at the
-//! interval's midpoint (mean of its two samples), so each step adds `F̄ · Δq`. Terms with a
-//! non-finite value are left out.
+//! ([`ForceSource`], [`interaction_of`]: the one mapping the metrics and the stored telemetry's
+//! `interaction.<dof>` column share). `v_i = Δq_i / Δt` is the finite difference of the
+//! measured position between consecutive samples on their own time stamps, with the force
+//! taken at the interval's midpoint (mean of its two samples), so each step adds `F̄ · Δq`.
+//! Terms with a non-finite value are left out.
 //!
 //! Work is not effort: energy the limb gives back — stretched tissue and spasticity springing
 //! back, the arm's weight as it is lowered (only its resting load at the start is tared) —
@@ -32,9 +33,21 @@ use crate::sample::{MAX_DOFS, MAX_FORCES, Sample};
 /// Below this much total work, J, no share is reported (nothing moved).
 pub const MIN_WORK_J: f64 = 1e-3;
 
+/// DoF and its force/torque channel: the AssistOn-Arm 3RRP sensor reads the limb's load on
+/// the device in these coordinates (see `sim::assiston_plant`, `AssistOnArmSim::read`), the
+/// handle its torques about the forearm and wrist axes.
+const INTERFACE_SENSORS: [(&str, &str); 6] = [
+    ("gh_x_m", "ee_fx_n"),
+    ("gh_z_m", "ee_fz_n"),
+    ("flexion_rad", "ee_ty_nm"),
+    ("pronation_rad", "handle_pronation_nm"),
+    ("wrist_flexion_rad", "handle_wrist_flexion_nm"),
+    ("wrist_deviation_rad", "handle_wrist_deviation_nm"),
+];
+
 /// Where the force the limb exerts on the device along one DoF comes from.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) enum ForceSource {
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ForceSource {
     /// A force/torque sensor channel that reads the limb's load on the device, relative to its
     /// reading at the first sample of the exercise (the limb at rest: its resting weight is
     /// not work).
@@ -45,13 +58,64 @@ pub(crate) enum ForceSource {
     Effort,
 }
 
+impl ForceSource {
+    /// The source for the DoF named `dof`: its interface sensor channel where the device has
+    /// one (`channel` finds a force channel's index by name), else [`ForceSource::Effort`].
+    pub fn of_dof(dof: &str, channel: impl Fn(&str) -> Option<usize>) -> Self {
+        INTERFACE_SENSORS
+            .iter()
+            .find(|(name, _)| *name == dof)
+            .and_then(|(_, c)| channel(c))
+            .map_or(ForceSource::Effort, ForceSource::Sensor)
+    }
+}
+
+/// The force/torque readings at the start of an exercise: per channel, its first finite
+/// reading (the limb at rest in the cuffs; its resting load is not interaction).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tare([f64; MAX_FORCES]);
+
+impl Default for Tare {
+    fn default() -> Self {
+        Self([f64::NAN; MAX_FORCES])
+    }
+}
+
+impl Tare {
+    /// Takes each channel's reading in `force` (index = force channel) as its tare if it has
+    /// none yet. Call once per sample, in order, from the exercise's first.
+    pub fn observe(&mut self, force: &[f64]) {
+        for (tare, &reading) in self.0.iter_mut().zip(force) {
+            if tare.is_nan() && reading.is_finite() {
+                *tare = reading;
+            }
+        }
+    }
+
+    /// The tare of channel `channel` (NaN before its first finite reading).
+    pub fn of(&self, channel: usize) -> f64 {
+        self.0.get(channel).copied().unwrap_or(f64::NAN)
+    }
+}
+
+/// The generalized force the limb exerts on the device along one DoF (N on `_m`, N·m on
+/// `_rad` DoFs): `force[c] − tare[c]` for [`ForceSource::Sensor`]`(c)`, `−effort` for
+/// [`ForceSource::Effort`] (`effort`: the DoF's commanded effort, [`Sample::effort`]). NaN
+/// where an input is (a channel beyond `force`, an effort the device does not command).
+pub fn interaction_of(source: ForceSource, effort: f64, force: &[f64], tare: &Tare) -> f64 {
+    match source {
+        ForceSource::Sensor(c) => force.get(c).map_or(f64::NAN, |f| f - tare.of(c)),
+        ForceSource::Effort => -effort,
+    }
+}
+
 /// Running interaction work (fixed size; `push` does not allocate).
 #[derive(Debug, Clone)]
 pub(crate) struct WorkAccumulator {
     dofs: [(usize, ForceSource); MAX_DOFS],
     count: usize,
     /// Sensor readings at the first sample (the first finite one per channel).
-    tare: [f64; MAX_FORCES],
+    tare: Tare,
     previous: Option<(f64, [f64; MAX_DOFS], [f64; MAX_DOFS])>,
     patient_j: f64,
     device_j: f64,
@@ -70,7 +134,7 @@ impl WorkAccumulator {
         Self {
             dofs: table,
             count,
-            tare: [f64::NAN; MAX_FORCES],
+            tare: Tare::default(),
             previous: None,
             patient_j: 0.0,
             device_j: 0.0,
@@ -82,17 +146,10 @@ impl WorkAccumulator {
 
     /// Adds one exercise sample.
     pub(crate) fn push(&mut self, sample: &Sample) {
-        for (tare, reading) in self.tare.iter_mut().zip(sample.force) {
-            if tare.is_nan() && reading.is_finite() {
-                *tare = reading;
-            }
-        }
+        self.tare.observe(&sample.force);
         let mut force = [f64::NAN; MAX_DOFS];
         for &(dof, source) in &self.dofs[..self.count] {
-            force[dof] = match source {
-                ForceSource::Sensor(channel) => sample.force[channel] - self.tare[channel],
-                ForceSource::Effort => -sample.effort[dof],
-            };
+            force[dof] = interaction_of(source, sample.effort[dof], &sample.force, &self.tare);
             let f = force[dof];
             if f.is_finite() {
                 self.peak[dof] = self.peak[dof].max(f.abs());
@@ -151,5 +208,42 @@ impl WorkAccumulator {
     pub(crate) fn active_contribution(&self) -> Option<f64> {
         let total = self.patient_j + self.device_j;
         (total >= MIN_WORK_J).then(|| self.patient_j / total)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_sensed_dof_reads_its_channel_from_the_tare_and_the_others_minus_the_effort() {
+        let channels = ["ee_fx_n", "ee_fz_n", "ee_ty_nm"];
+        let index = |c: &str| channels.iter().position(|n| *n == c);
+        let ty = ForceSource::of_dof("flexion_rad", index);
+        assert_eq!(ty, ForceSource::Sensor(2));
+        assert_eq!(ForceSource::of_dof("elbow_rad", index), ForceSource::Effort);
+        // A sensor the device lacks: the effort stands in.
+        assert_eq!(
+            ForceSource::of_dof("pronation_rad", index),
+            ForceSource::Effort
+        );
+
+        let mut tare = Tare::default();
+        tare.observe(&[f64::NAN, 4.0, 1.5]);
+        tare.observe(&[2.0, 9.0, 7.0]); // only the channel without a tare takes one
+        assert_eq!((tare.of(0), tare.of(1), tare.of(2)), (2.0, 4.0, 1.5));
+        assert!(tare.of(MAX_FORCES).is_nan());
+        let force = [2.5, 3.0, 1.0];
+        assert_eq!(interaction_of(ty, 8.0, &force, &tare), -0.5);
+        assert_eq!(
+            interaction_of(ForceSource::Sensor(0), 8.0, &force, &tare),
+            0.5
+        );
+        assert_eq!(
+            interaction_of(ForceSource::Effort, 8.0, &force, &tare),
+            -8.0
+        );
+        assert!(interaction_of(ForceSource::Effort, f64::NAN, &force, &tare).is_nan());
+        assert!(interaction_of(ForceSource::Sensor(5), 8.0, &force, &tare).is_nan());
     }
 }

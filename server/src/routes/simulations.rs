@@ -399,7 +399,7 @@ pub(super) async fn get_one(
 /// Every simulated control-loop sample (same columns as a session's telemetry)
 #[utoipa::path(get, path = "/simulations/{id}/telemetry.csv", params(("id" = String, Path)),
     responses(
-        (status = 200, description = "CSV", content_type = "text/csv", body = String),
+        (status = 200, description = "CSV: the columns of a session exercise's telemetry.csv", content_type = "text/csv", body = String),
         (status = 401),
         (status = 404, description = "Unknown simulation"),
     ))]

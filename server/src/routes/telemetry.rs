@@ -30,7 +30,7 @@ pub fn router() -> Router<AppState> {
 #[utoipa::path(get, path = "/sessions/{id}/exercises/{eid}/telemetry.csv",
     params(("id" = String, Path), ("eid" = String, Path)),
     responses(
-        (status = 200, description = "CSV: t_s, ref.<dof>, pos.<dof>, force.<name>, phase, rep", content_type = "text/csv", body = String),
+        (status = 200, description = "CSV: t_s, ref.<dof>, pos.<dof>, force.<name>, phase, rep, then effort.<dof> and interaction.<dof> (N on _m, N·m on _rad DoFs; empty where the DoF has none) and support (0..1)", content_type = "text/csv", body = String),
         (status = 401),
         (status = 404, description = "Unknown session, or no such exercise in it"),
         (status = 410, description = "The samples were removed under the retention policy (the exercise and its metrics remain)"),

@@ -1,8 +1,28 @@
 //! Telemetry CSV: `t_s`, then `ref.<dof>` and `pos.<dof>` for each recorded DoF,
-//! `force.<name>` per force channel, then `phase` and `rep` (contract + two extras).
+//! `force.<name>` per force channel, then `phase` and `rep` (contract + two extras), then
+//! `effort.<dof>` and `interaction.<dof>` for each recorded DoF and `support`.
+//!
+//! The unit of a column is that of its name's last part, as in the rest of the API: a
+//! DoF's `ref`/`pos` in its own unit (`_m`, `_rad`), a channel's force in its (`_n`, `_nm`),
+//! and `effort`/`interaction` in the generalized force of the DoF — N on `_m`, N·m on `_rad`
+//! DoFs (as the report's `peak_interaction.<dof>`). An empty field is a value there is not.
+//!
+//! - `effort.<dof>`: the generalized force the device commands on the DoF
+//!   (`Sample::commanded_effort`: where the DoF has a reference and the device drives it;
+//!   empty elsewhere, and in exercises recorded before codec version 3), to 1 mN / 1 mN·m.
+//! - `interaction.<dof>`: the limb's generalized force on the device along the DoF, where it
+//!   has a reference — the one mapping the exercise metrics use
+//!   (`exoarm_control::metrics::power::interaction_of`): the DoF's interface F/T channel
+//!   relative to its first reading of the exercise where the device has one (`ee_fx_n`,
+//!   `ee_fz_n`, `ee_ty_nm` on `gh_x_m`, `gh_z_m`, `flexion_rad`; the handle's torques), else
+//!   minus the effort.
+//! - `support`: the assist-as-needed support level, 0..1 (`Sample::assistance`: 1 in passive
+//!   mode; empty before codec version 3).
 
 use std::fmt::Write;
 
+use exoarm_control::metrics::power::{ForceSource, Tare, interaction_of};
+use exoarm_control::runtime::MAX_FORCES;
 use serde::{Deserialize, Serialize};
 
 use super::codec::{DecodeError, DecodedChunk, phase_name};
@@ -43,8 +63,20 @@ impl ChannelLayout {
         for f in &self.forces {
             let _ = write!(h, ",force.{f}");
         }
-        h.push_str(",phase,rep\n");
+        h.push_str(",phase,rep");
+        for d in &self.dofs {
+            let _ = write!(h, ",effort.{d},interaction.{d}");
+        }
+        h.push_str(",support\n");
         h
+    }
+
+    /// Where each DoF column's interaction comes from (force channel = column of `forces`).
+    fn force_sources(&self) -> Vec<ForceSource> {
+        self.dofs
+            .iter()
+            .map(|d| ForceSource::of_dof(d, |c| self.forces.iter().position(|f| f == c)))
+            .collect()
     }
 }
 
@@ -55,60 +87,69 @@ fn push_value(out: &mut String, v: f32) {
     }
 }
 
-/// Appends the rows of one chunk.
-pub fn write_rows(out: &mut String, chunk: &DecodedChunk) {
-    for i in 0..chunk.len() {
-        let _ = write!(out, "{:.6}", chunk.t_s[i]);
-        for d in 0..chunk.reference.len() {
-            push_value(out, chunk.reference[d][i]);
-            push_value(out, chunk.position[d][i]);
+/// Writes the rows of an exercise's chunks, in order: the interaction's tare is the first
+/// reading of the exercise, so one writer sees all of them.
+#[derive(Debug)]
+pub struct RowWriter {
+    sources: Vec<ForceSource>,
+    tare: Tare,
+}
+
+impl RowWriter {
+    pub fn new(layout: &ChannelLayout) -> Self {
+        Self {
+            sources: layout.force_sources(),
+            tare: Tare::default(),
         }
-        for f in &chunk.force {
-            push_value(out, f[i]);
+    }
+
+    /// Appends the rows of the exercise's next chunk.
+    pub fn write_rows(&mut self, out: &mut String, chunk: &DecodedChunk) {
+        let mut force = [f64::NAN; MAX_FORCES];
+        for i in 0..chunk.len() {
+            let _ = write!(out, "{:.6}", chunk.t_s[i]);
+            for d in 0..chunk.reference.len() {
+                push_value(out, chunk.reference[d][i]);
+                push_value(out, chunk.position[d][i]);
+            }
+            for (f, column) in chunk.force.iter().enumerate() {
+                if let Some(f) = force.get_mut(f) {
+                    *f = f64::from(column[i]);
+                }
+                push_value(out, column[i]);
+            }
+            self.tare
+                .observe(&force[..chunk.force.len().min(MAX_FORCES)]);
+            let _ = write!(out, ",{},{}", phase_name(chunk.phase[i]), chunk.rep[i]);
+            for d in 0..chunk.reference.len() {
+                let effort = chunk.effort.get(d).map_or(f32::NAN, |e| e[i]);
+                let interaction = match self.sources.get(d) {
+                    Some(&source) if chunk.reference[d][i].is_finite() => {
+                        interaction_of(source, f64::from(effort), &force, &self.tare) as f32
+                    }
+                    _ => f32::NAN,
+                };
+                push_value(out, effort);
+                push_value(out, interaction);
+            }
+            push_value(out, chunk.assistance.get(i).copied().unwrap_or(f32::NAN));
+            out.push('\n');
         }
-        let _ = writeln!(out, ",{},{}", phase_name(chunk.phase[i]), chunk.rep[i]);
     }
 }
 
-/// The whole CSV document from stored chunk blobs.
+/// The whole CSV document from an exercise's stored chunk blobs, in order.
 pub fn render<'a>(
     layout: &ChannelLayout,
     chunks: impl IntoIterator<Item = &'a [u8]>,
 ) -> Result<String, DecodeError> {
     let mut out = layout.header();
+    let mut rows = RowWriter::new(layout);
     for bytes in chunks {
-        write_rows(&mut out, &super::codec::decode(bytes)?);
+        rows.write_rows(&mut out, &super::codec::decode(bytes)?);
     }
     Ok(out)
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_header_follows_the_contract_and_empty_references_stay_empty() {
-        let layout = ChannelLayout {
-            dofs: vec!["gh_x_m".into()],
-            forces: vec!["ee_fx_n".into()],
-        };
-        assert_eq!(
-            layout.header(),
-            "t_s,ref.gh_x_m,pos.gh_x_m,force.ee_fx_n,phase,rep\n"
-        );
-        let chunk = DecodedChunk {
-            t_s: vec![0.0, 0.001],
-            reference: vec![vec![f32::NAN, 0.5]],
-            position: vec![vec![0.25, 0.5]],
-            force: vec![vec![1.5, -2.0]],
-            phase: vec![1, 2],
-            rep: vec![0, 1],
-        };
-        let mut out = String::new();
-        write_rows(&mut out, &chunk);
-        assert_eq!(
-            out,
-            "0.000000,,0.25,1.5,ramp_in,0\n0.001000,0.5,0.5,-2,steady,1\n"
-        );
-    }
-}
+mod tests;

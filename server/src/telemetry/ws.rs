@@ -98,12 +98,7 @@ fn write_sample(out: &mut String, device: &DeviceHandle, s: &Sample) {
     );
     // The generalized force the device commands on each DoF it drives towards a reference
     // (N or N·m; the 3RRP's task wrench on `gh_x_m`, `gh_z_m`, `flexion_rad`).
-    let mut effort = [f64::NAN; MAX_DOFS];
-    for (e, (v, r)) in effort.iter_mut().zip(s.effort.iter().zip(&s.reference)) {
-        if r.is_finite() {
-            *e = *v;
-        }
-    }
+    let effort: [f64; MAX_DOFS] = std::array::from_fn(|i| s.commanded_effort(i));
     out.push(',');
     write_named_values(out, "effort", d.dofs.iter().map(|x| x.name), &effort);
     let _ = write!(

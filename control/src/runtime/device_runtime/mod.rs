@@ -120,10 +120,11 @@ impl<H: Hardware> DeviceRuntime<H> {
         for (i, d) in derived.iter_mut().enumerate().take(description.dofs.len()) {
             *d = description.is_derived(i);
         }
+        let actuation = Actuation::for_device(&description);
         Self {
             estimator: VelocityEstimator::new(description.dofs.len(), angular),
             watchdog: Watchdog::new(supervisor, description.force_channels.len()),
-            actuation: Actuation::for_device(&description),
+            actuation,
             home,
             idle_gains: presets::idle(&description),
             nominal_arm: SegmentParams::default(),
@@ -152,7 +153,7 @@ impl<H: Hardware> DeviceRuntime<H> {
             force: [f64::NAN; MAX_FORCES],
             derived,
             reference: Reference::NONE,
-            effort: [0.0; MAX_DOFS],
+            effort: actuation.no_effort(),
         }
     }
 
@@ -350,7 +351,7 @@ impl<H: Hardware> DeviceRuntime<H> {
             || matches!(self.motion, Motion::Limp)
         {
             self.out = ActuatorCommand::DISABLED;
-            self.effort = [0.0; MAX_DOFS];
+            self.effort = self.actuation.no_effort();
             return;
         }
         let gains = self.gains.current(now_s);

@@ -1,6 +1,7 @@
-//! Codec version 2: per column, a transform chosen by estimated cost turns the stored values
-//! (f32 or f64 bit patterns, small integers) into integer streams that [`super::range`] codes.
-//! The layout is in the module documentation of [`super`].
+//! Codec versions 2 and 3: per column, a transform chosen by estimated cost turns the stored
+//! values (f32 or f64 bit patterns, small integers) into integer streams that [`super::range`]
+//! codes. Version 3 is version 2 with more columns after the same ones (`v3.rs`, which builds
+//! on this module). The layout is in the module documentation of [`super`].
 
 use exoarm_control::runtime::{MAX_DOFS, MAX_FORCES, Sample};
 
@@ -97,15 +98,26 @@ pub(super) struct Column {
     kind: Kind,
     x: Vec<i64>,
     v: Vec<f64>,
+    /// The step the values were quantised to, if the writer knows it (tried as a lattice).
+    lsb: Option<f64>,
 }
 
 impl Column {
-    fn f32s(values: impl Iterator<Item = f32>) -> Self {
+    pub(super) fn f32s(values: impl Iterator<Item = f32>) -> Self {
         let (x, v) = values.map(|f| (ord32(f), f64::from(f))).unzip();
         Self {
             kind: Kind::F32,
             x,
             v,
+            lsb: None,
+        }
+    }
+
+    /// f32 values quantised to whole steps of `lsb`: each `(k · lsb) as f32` (or NaN).
+    pub(super) fn quantised(values: impl Iterator<Item = f32>, lsb: f64) -> Self {
+        Self {
+            lsb: Some(lsb),
+            ..Self::f32s(values)
         }
     }
 
@@ -115,6 +127,7 @@ impl Column {
             kind: Kind::F64,
             x,
             v,
+            lsb: None,
         }
     }
 
@@ -123,6 +136,7 @@ impl Column {
             kind: Kind::Int,
             x: values.collect(),
             v: Vec::new(),
+            lsb: None,
         }
     }
 }
@@ -538,6 +552,10 @@ fn choose(col: &Column, time: &[f64], is_time: bool) -> Choice {
         consider(Transform::Timed { order: 1 }, &[0], &mut best);
         consider(Transform::Timed { order: 2 }, &[0], &mut best);
     }
+    if let Some(lsb) = col.lsb {
+        let lattice = Transform::Lattice { lsb, exact: false };
+        consider(lattice, &LATTICE_ORDERS, &mut best);
+    }
     if is_time {
         for lsb in TIME_STEPS {
             consider(
@@ -579,10 +597,17 @@ fn varint(out: &mut Vec<u8>, mut v: u64) {
     out.push(v as u8);
 }
 
-/// Appends the version 2 chunk of `cols` (`n` samples; the layout of [`columns_of_samples`]).
-pub(super) fn encode(n: usize, n_dofs: usize, n_forces: usize, cols: &[Column]) -> Vec<u8> {
+/// The version `version` chunk of `cols` (`n` samples; the layout of [`columns_of_samples`],
+/// then for a later version its extra columns).
+pub(super) fn encode(
+    version: u8,
+    n: usize,
+    n_dofs: usize,
+    n_forces: usize,
+    cols: &[Column],
+) -> Vec<u8> {
     let mut out = Vec::with_capacity(64 + 2 * n * cols.len());
-    out.push(VERSION);
+    out.push(version);
     varint(&mut out, n as u64);
     varint(&mut out, n_dofs as u64);
     varint(&mut out, n_forces as u64);
@@ -779,11 +804,24 @@ fn decode_column(
     Ok(x)
 }
 
-/// Decodes a version 2 chunk (`bytes` from its version byte on).
+/// Decodes a version 2 chunk (`bytes` from its version byte on; no effort nor support level:
+/// NaN).
 pub(super) fn decode(bytes: &[u8]) -> Result<DecodedChunk, DecodeError> {
+    Ok(decode_columns(bytes, VERSION, |_| 0)?.0)
+}
+
+/// Decodes a chunk of version `version`: version 2's columns, then `extra(n_dofs)` more f32
+/// columns (a later version's), returned beside the chunk (whose effort and support level
+/// are NaN).
+pub(super) fn decode_columns(
+    bytes: &[u8],
+    version: u8,
+    extra: impl Fn(usize) -> usize,
+) -> Result<(DecodedChunk, Vec<Vec<f32>>), DecodeError> {
     let mut r = Reader { bytes };
-    if r.u8()? != VERSION {
-        return Err(DecodeError::Version(bytes[0]));
+    let found = r.u8()?;
+    if found != version {
+        return Err(DecodeError::Version(found));
     }
     let n = r.varint()?;
     let n_dofs = r.varint()?;
@@ -793,7 +831,8 @@ pub(super) fn decode(bytes: &[u8]) -> Result<DecodedChunk, DecodeError> {
     }
     let (n, n_dofs, n_forces) = (n as usize, n_dofs as usize, n_forces as usize);
     let n_floats = 2 * n_dofs + n_forces;
-    let choices = (0..n_floats + 3)
+    let n_extra = extra(n_dofs);
+    let choices = (0..n_floats + 3 + n_extra)
         .map(|_| descriptor(&mut r))
         .collect::<Result<Vec<_>, _>>()?;
     let mut dec = Decoder::new(r.bytes)?;
@@ -807,6 +846,11 @@ pub(super) fn decode(bytes: &[u8]) -> Result<DecodedChunk, DecodeError> {
     }
     let phase = decode_column(choices[n_floats + 1], Kind::Int, n, &t_s, &mut dec)?;
     let rep = decode_column(choices[n_floats + 2], Kind::Int, n, &t_s, &mut dec)?;
+    let mut extra = Vec::with_capacity(n_extra);
+    for &ch in &choices[n_floats + 3..] {
+        let x = decode_column(ch, Kind::F32, n, &t_s, &mut dec)?;
+        extra.push(x.into_iter().map(from_ord32).collect::<Vec<f32>>());
+    }
 
     let mut floats = floats.into_iter();
     let mut reference = Vec::with_capacity(n_dofs);
@@ -815,14 +859,17 @@ pub(super) fn decode(bytes: &[u8]) -> Result<DecodedChunk, DecodeError> {
         reference.extend(floats.next());
         position.extend(floats.next());
     }
-    Ok(DecodedChunk {
+    let chunk = DecodedChunk {
         t_s,
         reference,
         position,
         force: floats.collect(),
         phase: phase.into_iter().map(|p| p as u8).collect(),
         rep: rep.into_iter().map(|p| p as u32).collect(),
-    })
+        effort: vec![vec![f32::NAN; n]; n_dofs],
+        assistance: vec![f32::NAN; n],
+    };
+    Ok((chunk, extra))
 }
 
 #[cfg(test)]
