@@ -265,7 +265,7 @@ pub fn session_exercises() -> Vec<(ExerciseType, Mode, Map<String, Value>)> {
             ExerciseType::ShoulderFlexionExtension,
             Mode::Active,
             object(
-                json!({"center_rad": 0.6, "amplitude_rad": 0.4, "frequency_hz": 0.4, "repetitions": 2}),
+                json!({"center_rad": 0.6, "amplitude_rad": 0.4, "frequency_hz": 0.4, "repetitions": 3}),
             ),
         ),
         (

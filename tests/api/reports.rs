@@ -193,10 +193,14 @@ async fn report_metrics_equal_those_recomputed_from_the_stored_telemetry() {
                 continue;
             };
             if let Some(dof) = column.strip_prefix("range_of_motion.") {
+                // Over the steady phase (every demo exercise has one): not the approach from
+                // home nor the return.
                 let positions: Vec<f64> = samples
                     .iter()
+                    .filter(|s| s["phase"] == "steady")
                     .filter_map(|s| s.get(&format!("pos.{dof}")).and_then(|v| number(v)))
                     .collect();
+                assert!(!positions.is_empty(), "{} has a steady phase", row["type"]);
                 let max = positions.iter().copied().fold(f64::NEG_INFINITY, f64::max);
                 let min = positions.iter().copied().fold(f64::INFINITY, f64::min);
                 let recomputed = max - min;

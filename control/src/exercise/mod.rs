@@ -372,7 +372,8 @@ impl ExercisePlan {
         }
     }
 
-    fn timing(&self) -> Timing {
+    /// Cycle frequency and length (the amplitude envelope's ramps, the phases).
+    pub fn timing(&self) -> Timing {
         match &self.detail {
             PlanDetail::GhMobilisation(p, _) => p.timing(),
             PlanDetail::ScapularStabilisation(p) => p.timing,

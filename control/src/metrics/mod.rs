@@ -7,9 +7,10 @@
 //! spectral (SPARC) happens in [`MetricsAccumulator::finish`], which may allocate.
 //!
 //! Modules: [`sparc`] (smoothness), [`power`] (interaction work), [`sh_rhythm`] (model-based
-//! GH:scapulothoracic ratio).
+//! GH:scapulothoracic ratio), [`range`] (range of motion over the exercise's movement).
 
 pub mod power;
+pub mod range;
 pub mod sh_rhythm;
 pub mod sparc;
 
@@ -21,6 +22,7 @@ use crate::safety::SafetyKind;
 use crate::sample::{MAX_DOFS, Sample};
 
 use power::{ForceSource, WorkAccumulator};
+use range::RangeAccumulator;
 use sh_rhythm::ShRhythmEstimator;
 use sparc::{Binner, RESAMPLE_HZ};
 
@@ -104,7 +106,9 @@ pub struct ExerciseMetrics {
     pub rms_error: BTreeMap<String, f64>,
     /// Largest |reference − position| per controlled DoF.
     pub max_abs_error: BTreeMap<String, f64>,
-    /// max − min of the measured position per recorded DoF.
+    /// max − min of the measured position per recorded DoF over the exercise's movement at
+    /// full amplitude: its steady phase, not the approach from home nor the return (for an
+    /// exercise without a steady phase, see [`range`]).
     pub range_of_motion: BTreeMap<String, f64>,
     /// Largest change of the interaction force at the shoulder F/T sensor from its reading at
     /// the start of the exercise (the limb at rest in the cuffs), N (`null` without a sensor).
@@ -161,7 +165,6 @@ pub struct ExerciseMetrics {
 pub struct MetricsAccumulator {
     names: [&'static str; MAX_DOFS],
     controlled: &'static [usize],
-    recorded: &'static [usize],
     interaction: Option<(usize, usize)>,
     token: Option<u64>,
     samples: u64,
@@ -171,8 +174,7 @@ pub struct MetricsAccumulator {
     error_sq_sum: [f64; MAX_DOFS],
     error_count: [u64; MAX_DOFS],
     error_max: [f64; MAX_DOFS],
-    min: [f64; MAX_DOFS],
-    max: [f64; MAX_DOFS],
+    range: RangeAccumulator,
     peak_force_n: f64,
     force_at_start: [f64; 2],
     /// At-rest speed per DoF, in its unit per second (SPARC windows below it are left out).
@@ -203,12 +205,14 @@ impl MetricsAccumulator {
     /// it sees (use [`MetricsAccumulator::for_token`] to name it). Allocates the resampling
     /// buffers (4 bytes per 10 ms per controlled DoF, [`RESAMPLED_CAPACITY_S`]).
     pub fn new(description: &DeviceDescription, plan: &ExercisePlan) -> Self {
-        Self::build(
+        let mut m = Self::build(
             description,
             plan.exercise_type(),
             plan.controlled_dofs(),
             plan.recorded_dofs(),
-        )
+        );
+        m.range = RangeAccumulator::for_plan(plan.recorded_dofs(), plan);
+        m
     }
 
     /// Accumulator that only counts samples of exercise `token`.
@@ -274,7 +278,6 @@ impl MetricsAccumulator {
         Self {
             names,
             controlled,
-            recorded,
             interaction,
             token: None,
             samples: 0,
@@ -284,8 +287,7 @@ impl MetricsAccumulator {
             error_sq_sum: [0.0; MAX_DOFS],
             error_count: [0; MAX_DOFS],
             error_max: [0.0; MAX_DOFS],
-            min: [f64::INFINITY; MAX_DOFS],
-            max: [f64::NEG_INFINITY; MAX_DOFS],
+            range: RangeAccumulator::new(recorded, None),
             peak_force_n: 0.0,
             force_at_start: [0.0; 2],
             rest_speed,
@@ -333,13 +335,7 @@ impl MetricsAccumulator {
                 self.error_max[i] = self.error_max[i].max(e.abs());
             }
         }
-        for &i in self.recorded {
-            let p = sample.position[i];
-            if p.is_finite() {
-                self.min[i] = self.min[i].min(p);
-                self.max[i] = self.max[i].max(p);
-            }
-        }
+        self.range.push(sample);
         if let Some((x, z)) = self.interaction {
             if self.samples == 1 {
                 // The exercise starts at rest: its first reading is the limb's resting load.
@@ -421,12 +417,11 @@ impl MetricsAccumulator {
                 max_abs_error.insert(self.names[i].to_string(), self.error_max[i]);
             }
         }
-        let mut range_of_motion = BTreeMap::new();
-        for &i in self.recorded {
-            if self.max[i] >= self.min[i] {
-                range_of_motion.insert(self.names[i].to_string(), self.max[i] - self.min[i]);
-            }
-        }
+        let range_of_motion = self
+            .range
+            .ranges()
+            .map(|(i, r)| (self.names[i].to_string(), r))
+            .collect();
         let pending = self.binner.pending();
         let gh_translation_range_m = self.gh.map(|(x, z)| {
             let mut path = self.gh_path_m;

@@ -14,7 +14,8 @@
 //!   joint movement (`patients.prescription`, anatomical angles, see
 //!   `exoarm_control::exercise::prescription`), read as it is now ([`ReportData::prescription`]);
 //! * the **exercise reference range** — what one exercise's reference (the patient's visual
-//!   target) asked for on a moved DoF, re-planned from its stored parameters
+//!   target) asked for on a moved DoF over the samples its range of motion counts (the steady
+//!   phase, `exoarm_control::metrics::range`), re-planned from its stored parameters
 //!   ([`ExerciseRecord::prescribed_range`]; `prescribed` in the progress JSON, kept for
 //!   compatibility, alias `exercise_reference_range`).
 
@@ -32,6 +33,7 @@ use exoarm_control::MAX_DOFS;
 use exoarm_control::device::{DeviceDescription, DeviceModel};
 use exoarm_control::exercise::prescription::Prescription;
 use exoarm_control::exercise::{ExerciseType, Mode, PlanDetail, joint, plan_exercise};
+use exoarm_control::metrics::range::reference_range;
 use serde_json::{Map, Value};
 use sqlx::SqlitePool;
 use time::OffsetDateTime;
@@ -377,23 +379,8 @@ fn plan_facts(model: Option<DeviceModel>, row: &ExerciseRow) -> PlanFacts {
     for (h, v) in home.iter_mut().zip(description.home) {
         *h = *v;
     }
-    let mut lo = [f64::INFINITY; MAX_DOFS];
-    let mut hi = [f64::NEG_INFINITY; MAX_DOFS];
-    let n = (plan.expected_duration_s() * REFERENCE_RATE_HZ).ceil() as usize;
-    for k in 0..=n.min(200_000) {
-        let mut position = home;
-        let mut velocity = [0.0; MAX_DOFS];
-        plan.target(
-            k as f64 / REFERENCE_RATE_HZ,
-            &home,
-            &mut position,
-            &mut velocity,
-        );
-        for &i in primary {
-            lo[i] = lo[i].min(position[i]);
-            hi[i] = hi[i].max(position[i]);
-        }
-    }
+    // Over the same samples as the measured range of motion (the steady phase).
+    let reference = reference_range(&plan, &home, REFERENCE_RATE_HZ);
     // The movement a patient prescription limits, on the DoF that measures it.
     let movement = plan.movement_range().and_then(|(movement, _, _)| {
         let dof = match plan.detail() {
@@ -412,8 +399,7 @@ fn plan_facts(model: Option<DeviceModel>, row: &ExerciseRow) -> PlanFacts {
         primary: primary.iter().map(|&i| description.dofs[i].name).collect(),
         prescribed: primary
             .iter()
-            .filter(|&&i| hi[i] >= lo[i])
-            .map(|&i| (description.dofs[i].name, hi[i] - lo[i]))
+            .filter_map(|&i| Some((description.dofs[i].name, reference[i]?)))
             .collect(),
     }
 }

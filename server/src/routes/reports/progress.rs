@@ -178,7 +178,7 @@ pub struct ProgressSeries {
 pub struct SeriesPoint {
     pub at: String,
     pub exercise_id: String,
-    /// range_of_motion only: the range of the exercise's reference (the patient's target) on that DoF
+    /// range_of_motion only: the range of the exercise's reference (the patient's target) on that DoF, over the same samples as the range of motion (the steady phase)
     #[serde(skip_serializing_if = "Option::is_none")]
     #[schema(value_type = f64)]
     pub exercise_reference_range: Option<f64>,

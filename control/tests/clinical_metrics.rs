@@ -1,0 +1,69 @@
+//! What a clinician reads after an exercise is what the exercise did (issue 16): the range of
+//! motion of its movement, not of the approach from home.
+
+use exoarm_control::device::{DeviceDescription, DeviceModel};
+use exoarm_control::exercise::ParamValue::Number as N;
+use exoarm_control::exercise::{ExerciseType, Mode, ParamList, plan_exercise};
+use exoarm_control::metrics::ExerciseMetrics;
+use exoarm_control::patient::PatientParams;
+use exoarm_control::runtime::ExerciseOutcome;
+use exoarm_control::sim::simulated_patient_hardware;
+use exoarm_control::simulation::run_exercise;
+
+/// Passive elbow flexion/extension on AssistOn-Arm, `amplitude_rad` about `center_rad` at
+/// 0.25 Hz, `repetitions` times, on the healthy preset.
+fn passive_elbow(center_rad: f64, amplitude_rad: f64, repetitions: f64) -> ExerciseMetrics {
+    let d = DeviceDescription::for_model(DeviceModel::AssistOnArm);
+    let params = [
+        ("center_rad", N(center_rad)),
+        ("amplitude_rad", N(amplitude_rad)),
+        ("frequency_hz", N(0.25)),
+        ("repetitions", N(repetitions)),
+    ];
+    let plan = plan_exercise(
+        &d,
+        ExerciseType::ElbowFlexionExtension,
+        Mode::Passive,
+        &ParamList(&params),
+    )
+    .unwrap();
+    let patient = PatientParams::preset("healthy").unwrap();
+    let r = run_exercise(
+        d.clone(),
+        simulated_patient_hardware(&d, patient, 7),
+        plan,
+        &mut |_| {},
+    )
+    .unwrap();
+    assert_eq!(
+        r.outcome,
+        Some(ExerciseOutcome::Completed),
+        "{:?}",
+        r.events
+    );
+    r.metrics
+}
+
+#[test]
+fn range_of_motion_is_the_movement_not_the_approach_from_home() {
+    // 0.1 rad peak to peak centred at 57°: the clinician must read ≈ 5.7°, not the 57° the
+    // elbow travelled from home to get there (issue 16: 64.9°).
+    let amplitude = 0.05;
+    for repetitions in [5.0, 2.0] {
+        let m = passive_elbow(1.0, amplitude, repetitions);
+        let rom = m.range_of_motion["elbow_rad"];
+        println!(
+            "{repetitions} reps: elbow ROM {rom:.4} rad = {:.2}°",
+            rom.to_degrees()
+        );
+        // Within 2 × amplitude of the prescribed 0.1 rad: the approach from home alone is
+        // 0.52 rad (measured before: 0.570 rad = 32.7° with 5 and with 2 repetitions). The
+        // elbow moves less than its reference (measured 0.052 rad with 5 repetitions, 0.075
+        // rad with 2: the runtime does not compensate the device's friction yet, RMS error
+        // 0.027 rad); with 2 repetitions the window also keeps ≤ 10 % of the approach.
+        assert!(
+            (rom - 2.0 * amplitude).abs() < 2.0 * amplitude,
+            "{repetitions} reps: ROM {rom} rad"
+        );
+    }
+}
