@@ -149,6 +149,7 @@ const METRICS = {
   smoothness_sparc: ['Smoothness (SPARC, nearer 0 is smoother)', 'plain'],
   gh_translation_range_m: ['Shoulder-joint (GH) centre travel', 'si'],
   sh_ratio: ['Scapulohumeral rhythm (GH : scapula, healthy ≈ 2)', 'plain'],
+  sh_ratio_note: ['Scapulohumeral rhythm (GH : scapula)', 'plain'], // why it has no value
   active_contribution: ["Patient's own share of the work", 'pct'],
   patient_work_j: 'Work done by the patient',
   device_work_j: 'Work done by the device',

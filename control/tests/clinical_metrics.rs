@@ -2,7 +2,7 @@
 //! motion of its movement, not of the approach from home.
 
 use exoarm_control::device::{DeviceDescription, DeviceModel};
-use exoarm_control::exercise::ParamValue::Number as N;
+use exoarm_control::exercise::ParamValue::{Number as N, Text as T};
 use exoarm_control::exercise::{ExerciseType, Mode, ParamList, plan_exercise};
 use exoarm_control::metrics::ExerciseMetrics;
 use exoarm_control::patient::PatientParams;
@@ -66,4 +66,77 @@ fn range_of_motion_is_the_movement_not_the_approach_from_home() {
             "{repetitions} reps: ROM {rom} rad"
         );
     }
+}
+
+/// The demo's SH-rhythm diagnostic (flexion to 1.6 rad at 0.18 Hz, the device imposing the
+/// elevation, the GH centre compliant) on `preset`, `repetitions` times.
+fn sh_diagnostic(preset: &str, repetitions: f64) -> ExerciseMetrics {
+    let d = DeviceDescription::for_model(DeviceModel::AssistOnArm);
+    let params = [
+        ("movement", T("flexion")),
+        ("form", T("diagnostic")),
+        ("amplitude_rad", N(1.6)),
+        ("frequency_hz", N(0.18)),
+        ("repetitions", N(repetitions)),
+    ];
+    let plan = plan_exercise(
+        &d,
+        ExerciseType::ShRhythm,
+        Mode::Passive,
+        &ParamList(&params),
+    )
+    .unwrap();
+    let patient = PatientParams::preset(preset).unwrap();
+    let r = run_exercise(
+        d.clone(),
+        simulated_patient_hardware(&d, patient, 7),
+        plan,
+        &mut |_| {},
+    )
+    .unwrap();
+    assert_eq!(
+        r.outcome,
+        Some(ExerciseOutcome::Completed),
+        "{preset}: {:?}",
+        r.events
+    );
+    r.metrics
+}
+
+#[test]
+fn sh_ratio_reads_each_patients_rhythm_from_steady_cycles_only() {
+    // 6 repetitions: 4 steady cycles. Measured: healthy 1.96, mild 1.67, severe 1.19,
+    // spastic 1.37 against their presets' 2.0, 1.7, 1.2, 1.4 (before: 2.38, 2.10, 1.63, 1.85
+    // over every sample; 2.66, 2.42, 1.99, 2.20 over the steady cycles without the force
+    // compensation; 6.1 … 7.6 with 2 repetitions).
+    let presets = [
+        "healthy",
+        "mild_hemiparesis",
+        "severe_hemiparesis",
+        "spastic",
+    ];
+    let mut read = Vec::new();
+    for preset in presets {
+        let m = sh_diagnostic(preset, 6.0);
+        let ratio = m.sh_ratio.expect("four steady cycles give a ratio");
+        let expected = PatientParams::preset(preset).unwrap().girdle.sh_ratio;
+        println!("{preset}: sh_ratio {ratio:.3} (preset {expected})");
+        assert!(
+            (ratio - expected).abs() < 0.4,
+            "{preset}: {ratio} vs {expected}"
+        );
+        assert_eq!(m.sh_ratio_note, None);
+        read.push(ratio);
+    }
+    // A clinician reads the presets in their order: healthy > mild > spastic > severe.
+    assert!(
+        read[0] > read[1] && read[1] > read[3] && read[3] > read[2],
+        "{read:?}"
+    );
+    // 3 repetitions: ramp-in, one steady cycle, ramp-out. Too few, and the metrics say so.
+    let m = sh_diagnostic("healthy", 3.0);
+    assert_eq!(m.sh_ratio, None);
+    let note = m.sh_ratio_note.expect("the reason");
+    println!("3 repetitions: {note}");
+    assert!(note.contains("1 complete cycle"), "{note}");
 }

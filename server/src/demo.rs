@@ -23,8 +23,10 @@
 //!
 //! Every session runs the same three short exercises on the AssistOn-Arm: the SH-rhythm
 //! diagnostic (the device imposes shoulder flexion, the GH centre follows the patient's
-//! rhythm: SH ratio, GH translation), active shoulder flexion (the device transparent: active
-//! range of motion) and assist-as-needed shoulder flexion (support level).
+//! rhythm: SH ratio, GH translation; 6 repetitions, since the ratio is read over complete
+//! steady cycles and needs two: the first and last repetitions ramp the amplitude), active
+//! shoulder flexion (the device transparent: active range of motion, over its steady cycle)
+//! and assist-as-needed shoulder flexion (support level).
 //!
 //! **Assist-as-needed.** Like a therapist with a real device, the demo starts each session's
 //! assist-as-needed exercise at the support level the previous session ended with
@@ -258,7 +260,7 @@ pub fn session_exercises() -> Vec<(ExerciseType, Mode, Map<String, Value>)> {
             Mode::Passive,
             object(
                 json!({"movement": "flexion", "form": "diagnostic", "amplitude_rad": 1.6,
-                "frequency_hz": 0.18, "repetitions": 3}),
+                "frequency_hz": 0.18, "repetitions": 6}),
             ),
         ),
         (

@@ -92,7 +92,8 @@ pub struct GhTranslationRange {
 ///   "max_abs_error":{...},"range_of_motion":{"gh_x_m":0.04,...},"peak_interaction_force_n":0.4,
 ///   "smoothness_sparc":{"gh_x_m":-1.9,...},
 ///   "gh_translation_range_m":{"x":0.03,"z":0.03,"path":0.19},
-///   "sh_ratio":null,"active_contribution":0.04,"patient_work_j":0.13,"device_work_j":3.0,
+///   "sh_ratio":null,"sh_ratio_note":null,
+///   "active_contribution":0.04,"patient_work_j":0.13,"device_work_j":3.0,
 ///   "mean_assistance":1.0,"final_assistance":1.0,"safety_events":0,"safety_event_kinds":{}}`.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct ExerciseMetrics {
@@ -137,10 +138,17 @@ pub struct ExerciseMetrics {
     /// GH-centre excursion from the measured positions (`null` on devices without the
     /// `gh_x_m` and `gh_z_m` DoFs), m.
     pub gh_translation_range_m: Option<GhTranslationRange>,
-    /// GH:scapulothoracic ratio, dimensionless, for `sh_rhythm` exercises only (`null`
-    /// otherwise, or with too few samples above the setting phase): a model-based estimate
-    /// from humeral elevation and GH-centre elevation ([`sh_rhythm`]). Healthy ≈ 2.
+    /// GH:scapulothoracic ratio, dimensionless, for `sh_rhythm` exercises only: a model-based
+    /// estimate from humeral elevation and GH-centre elevation over the complete cycles of
+    /// the steady phase ([`sh_rhythm`]). Healthy ≈ 2. `null` for other exercises, and for an
+    /// sh_rhythm exercise with fewer than [`sh_rhythm::MIN_STEADY_CYCLES`] steady cycles (an
+    /// exercise of 3 repetitions has one), too little elevation or no girdle movement: then
+    /// [`ExerciseMetrics::sh_ratio_note`] says which.
     pub sh_ratio: Option<f64>,
+    /// Why an sh_rhythm exercise has no `sh_ratio`, for the clinician (e.g. "not measured: 1
+    /// complete cycle(s) at full amplitude, at least 2 needed …"); `null` when it has one and
+    /// for other exercises.
+    pub sh_ratio_note: Option<String>,
     /// Share of the mechanical work at the human–device interface done by the patient, 0..1
     /// ([`power`]): 0 = the device moved a passive limb, 1 = the limb moved the device;
     /// `null` below 1 mJ of total work. Energy the limb gives back (tissue springs, its weight
@@ -372,7 +380,15 @@ impl MetricsAccumulator {
             }
         }
         if let Some((theta, z, sh)) = self.sh.as_mut() {
-            sh.push(sample.position[*theta], sample.position[*z]);
+            // The limb's vertical load on the device (the interface sensor, on the 3RRP).
+            let force_n = self.interaction.map_or(0.0, |(_, fz)| sample.force[fz]);
+            sh.push(
+                sample.phase,
+                sample.rep,
+                sample.position[*theta],
+                sample.position[*z],
+                force_n,
+            );
         }
         self.work.push(sample);
         if sample.assistance.is_finite() {
@@ -447,6 +463,7 @@ impl MetricsAccumulator {
                 safety_event_kinds.insert(kind.as_str().to_string(), n);
             }
         }
+        let sh_ratio = self.sh.as_ref().map(|(_, _, sh)| sh.ratio());
         ExerciseMetrics {
             duration_s: if self.samples > 0 {
                 self.last_t_s - self.first_t_s
@@ -471,7 +488,8 @@ impl MetricsAccumulator {
                 .collect(),
             smoothness_sparc: self.smoothness(pending),
             gh_translation_range_m,
-            sh_ratio: self.sh.as_ref().and_then(|(_, _, sh)| sh.ratio()),
+            sh_ratio: sh_ratio.and_then(Result::ok),
+            sh_ratio_note: sh_ratio.and_then(Result::err).map(|why| why.explain()),
             active_contribution: self.work.active_contribution(),
             patient_work_j: self.work.patient_j(),
             device_work_j: self.work.device_j(),

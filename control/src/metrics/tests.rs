@@ -128,6 +128,7 @@ fn only_the_exercise_counts_and_json_is_flat() {
     assert_eq!(json["gh_translation_range_m"]["z"], 0.0);
     assert!(json["gh_translation_range_m"]["path"].is_number());
     assert!(json["sh_ratio"].is_null());
+    assert!(json["sh_ratio_note"].is_null());
     // The last step moved gh_x 10 mm under the mean of 3 N and 0 N above the resting load.
     assert_eq!(json["active_contribution"], 1.0);
     assert_abs_diff_eq!(r.patient_work_j, 0.015, epsilon = 1e-15);
@@ -259,9 +260,24 @@ fn movements_split_at_reversals_and_dwells_and_drop_cut_ones() {
     assert_eq!(m, vec![(0, 120), (120, 195), (195, 285)]);
 }
 
-/// Samples of an sh_rhythm exercise: humeral elevation swept 0.2 → 2.4 → 0.2 rad in 10 s, the
-/// GH centre at the girdle set-point of a patient with GH:ST ratio `ratio`, sagging 5 mm.
-fn sh_ratio_of(ratio: f64) -> Option<f64> {
+/// An sh_rhythm exercise of `cycles` cycles of 10 s (the first ramp-in, the last ramp-out,
+/// the others steady): humeral elevation swept 0.2 → `peak` → 0.2 rad, the GH centre at the
+/// girdle set-point of a patient with GH:ST ratio `ratio`, sagging 5 mm, pushed through an
+/// accumulator.
+fn sh_rhythm_of(ratio: f64, peak: f64, cycles: u32) -> ExerciseMetrics {
+    sh_rhythm_loaded(ratio, peak, cycles, |_, _| 0.0, true)
+}
+
+/// [`sh_rhythm_of`] with the limb's vertical load on the device `load(θ, θ̇)` (N, on top of
+/// its 30 N resting weight) displacing the GH centre through a girdle of 1000 N/m, the load
+/// read by the interface sensor if `sensed` (else the channel reads the resting weight).
+fn sh_rhythm_loaded(
+    ratio: f64,
+    peak: f64,
+    cycles: u32,
+    load: impl Fn(f64, f64) -> f64,
+    sensed: bool,
+) -> ExerciseMetrics {
     let d = arm();
     let mut params = PatientParams::default();
     params.girdle.sh_ratio = ratio;
@@ -269,48 +285,120 @@ fn sh_ratio_of(ratio: f64) -> Option<f64> {
     static CONTROLLED: [usize; 1] = [assiston::FLEXION];
     static RECORDED: [usize; 3] = [assiston::FLEXION, assiston::GH_X, assiston::GH_Z];
     let mut m = MetricsAccumulator::build(&d, ExerciseType::ShRhythm, &CONTROLLED, &RECORDED);
-    for k in 0..=10_000 {
+    for k in 0..=10_000 * cycles {
         let t = k as f64 * DT_S;
-        let theta = 0.2 + 2.2 * 0.5 * (1.0 - (2.0 * core::f64::consts::PI * t / 10.0).cos());
+        let w = 2.0 * core::f64::consts::PI / 10.0;
+        let theta = 0.2 + (peak - 0.2) * 0.5 * (1.0 - (w * t).cos());
+        let theta_dot = (peak - 0.2) * 0.5 * w * (w * t).sin();
         let gh = patient.girdle_target_m(theta);
+        let f = load(theta, theta_dot);
         let mut s = blank(1, t);
+        s.rep = (k / 10_000).min(cycles);
+        s.phase = if k < 10_000 {
+            Phase::RampIn
+        } else if k <= 10_000 * (cycles - 1) {
+            Phase::Steady
+        } else {
+            Phase::RampOut
+        };
         s.position[assiston::FLEXION] = theta;
         s.position[assiston::GH_X] = gh[0];
-        s.position[assiston::GH_Z] = gh[1] - 0.005;
+        // The limb presses down on the device: the load is negative on `ee_fz_n`, and a
+        // harder press (more negative) lets the GH centre sink.
+        s.position[assiston::GH_Z] = gh[1] - 0.005 + f / 1000.0;
+        s.force[assiston::EE_FZ] = -30.0 + if sensed { f } else { 0.0 };
         m.push(&s);
     }
-    m.finish().sh_ratio
+    m.finish()
+}
+
+#[test]
+fn sh_ratio_is_compensated_for_the_devices_force_on_the_gh_centre() {
+    // Friction that flips with the direction of elevation (3 N) and a cuff that carries
+    // less of the arm as it rises (1.5 N/rad): the GH centre sits off the rhythm by the
+    // load over the girdle's stiffness, and by an amount that grows with the elevation.
+    let load = |theta: f64, theta_dot: f64| -3.0 * theta_dot.signum() - 1.5 * theta;
+    let compensated = sh_rhythm_loaded(2.0, 2.4, 4, load, true).sh_ratio.unwrap();
+    let uncompensated = sh_rhythm_loaded(2.0, 2.4, 4, load, false).sh_ratio.unwrap();
+    println!("sh_ratio with the load sensed {compensated:.4}, not sensed {uncompensated:.4}");
+    assert_abs_diff_eq!(compensated, 2.0, epsilon = 0.05);
+    assert!((uncompensated - 2.0).abs() > 0.3, "{uncompensated}");
 }
 
 #[test]
 fn sh_ratio_recovers_the_girdle_model_ratio() {
-    let healthy = sh_ratio_of(2.0).unwrap();
-    let dyskinetic = sh_ratio_of(1.2).unwrap();
+    let healthy = sh_rhythm_of(2.0, 2.4, 4).sh_ratio.unwrap();
+    let dyskinetic = sh_rhythm_of(1.2, 2.4, 4).sh_ratio.unwrap();
     println!("sh_ratio: 2.0 → {healthy:.4}, 1.2 → {dyskinetic:.4}");
     assert_abs_diff_eq!(healthy, 2.0, epsilon = 0.1);
     assert_abs_diff_eq!(dyskinetic, 1.2, epsilon = 0.1);
 }
 
 #[test]
-fn sh_ratio_is_only_for_sh_rhythm_exercises_with_enough_elevation() {
+fn sh_ratio_needs_two_steady_cycles_and_says_why_not() {
+    // 3 cycles: one steady. No ratio, and the note says so.
+    let m = sh_rhythm_of(2.0, 2.4, 3);
+    assert_eq!(m.sh_ratio, None);
+    let note = m.sh_ratio_note.clone().unwrap();
+    assert!(
+        note.contains("1 complete cycle") && note.contains("4 repetitions"),
+        "{note}"
+    );
+    let json = serde_json::to_value(&m).unwrap();
+    assert!(json["sh_ratio"].is_null());
+    assert_eq!(json["sh_ratio_note"], note.as_str());
+    // With the two: a ratio and no note.
+    let m = sh_rhythm_of(2.0, 2.4, 4);
+    assert!(m.sh_ratio.is_some() && m.sh_ratio_note.is_none());
+    // Below the setting phase (+0.1 rad) nothing is counted.
+    let low = sh_rhythm_of(2.0, 0.5, 4);
+    assert_eq!(low.sh_ratio, None);
+    assert!(low.sh_ratio_note.unwrap().contains("too little elevation"));
+}
+
+#[test]
+fn a_pause_drops_the_cycle_it_interrupts() {
+    // Four steady cycles, the second paused in its middle: three count (ratio still read),
+    // and with only three steady cycles, one paused, one is too few.
     let d = arm();
-    // A GH mobilisation never has one.
+    static CONTROLLED: [usize; 1] = [assiston::FLEXION];
+    let run = |cycles: u32| {
+        let mut m = MetricsAccumulator::build(&d, ExerciseType::ShRhythm, &CONTROLLED, &CONTROLLED);
+        for k in 0..=1000 * cycles {
+            let mut s = blank(1, k as f64 * DT_S);
+            s.rep = (k / 1000).min(cycles);
+            s.phase = match k {
+                _ if k < 1000 => Phase::RampIn,
+                1500..=1600 => Phase::Paused,
+                _ if k <= 1000 * (cycles - 1) => Phase::Steady,
+                _ => Phase::RampOut,
+            };
+            let theta = 1.0 + 0.5 * (k as f64 * 2.0 * core::f64::consts::PI / 1000.0).sin();
+            s.position[assiston::FLEXION] = theta;
+            s.position[assiston::GH_Z] = 0.01 * theta;
+            m.push(&s);
+        }
+        m.finish()
+    };
+    assert!(run(6).sh_ratio.is_some());
+    let three = run(4);
+    assert_eq!(three.sh_ratio, None);
+    assert!(three.sh_ratio_note.unwrap().contains("1 complete cycle"));
+}
+
+#[test]
+fn sh_ratio_is_only_for_sh_rhythm_exercises() {
+    let d = arm();
+    // A GH mobilisation never has one, nor a note.
     let mut m = MetricsAccumulator::new(&d, &gh_plan(&d));
     for k in 0..1000 {
         let mut s = blank(1, k as f64 * DT_S);
         s.position[assiston::FLEXION] = 1.5;
         m.push(&s);
     }
-    assert_eq!(m.finish().sh_ratio, None);
-    // Below the setting phase (+0.1 rad) nothing is counted.
-    static CONTROLLED: [usize; 1] = [assiston::FLEXION];
-    let mut m = MetricsAccumulator::build(&d, ExerciseType::ShRhythm, &CONTROLLED, &CONTROLLED);
-    for k in 0..1000 {
-        let mut s = blank(1, k as f64 * DT_S);
-        s.position[assiston::FLEXION] = 0.5 * k as f64 / 1000.0;
-        m.push(&s);
-    }
-    assert_eq!(m.finish().sh_ratio, None);
+    let r = m.finish();
+    assert_eq!(r.sh_ratio, None);
+    assert_eq!(r.sh_ratio_note, None);
 }
 
 /// One 2 s stroke out and back from rest, `gh_x_m = 10 mm (1 − cos πt)`, with the sensor
