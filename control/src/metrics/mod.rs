@@ -7,9 +7,10 @@
 //! spectral (SPARC) happens in [`MetricsAccumulator::finish`], which may allocate.
 //!
 //! Modules: [`sparc`] (smoothness), [`power`] (interaction work), [`sh_rhythm`] (model-based
-//! GH:scapulothoracic ratio).
+//! GH:scapulothoracic ratio), [`range`] (range of motion over the exercise's movement).
 
 pub mod power;
+pub mod range;
 pub mod sh_rhythm;
 pub mod sparc;
 
@@ -21,6 +22,7 @@ use crate::safety::SafetyKind;
 use crate::sample::{MAX_DOFS, Sample};
 
 use power::{ForceSource, WorkAccumulator};
+use range::RangeAccumulator;
 use sh_rhythm::ShRhythmEstimator;
 use sparc::{Binner, RESAMPLE_HZ};
 
@@ -79,7 +81,8 @@ pub struct GhTranslationRange {
 ///   "max_abs_error":{...},"range_of_motion":{"gh_x_m":0.04,...},"peak_interaction_force_n":0.4,
 ///   "smoothness_sparc":{"gh_x_m":-1.9,...},
 ///   "gh_translation_range_m":{"x":0.03,"z":0.03,"path":0.19},
-///   "sh_ratio":null,"active_contribution":0.04,"patient_work_j":0.13,"device_work_j":3.0,
+///   "sh_ratio":null,"sh_ratio_note":null,
+///   "active_contribution":0.04,"patient_work_j":0.13,"device_work_j":3.0,
 ///   "mean_assistance":1.0,"final_assistance":1.0,"safety_events":0,"safety_event_kinds":{}}`.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct ExerciseMetrics {
@@ -93,7 +96,9 @@ pub struct ExerciseMetrics {
     pub rms_error: BTreeMap<String, f64>,
     /// Largest |reference − position| per controlled DoF.
     pub max_abs_error: BTreeMap<String, f64>,
-    /// max − min of the measured position per recorded DoF.
+    /// max − min of the measured position per recorded DoF over the exercise's movement at
+    /// full amplitude: its steady phase, not the approach from home nor the return (for an
+    /// exercise without a steady phase, see [`range`]).
     pub range_of_motion: BTreeMap<String, f64>,
     /// Largest change of the interaction force at the shoulder F/T sensor from its reading at
     /// the start of the exercise (the limb at rest in the cuffs), N (`null` without a sensor).
@@ -122,10 +127,17 @@ pub struct ExerciseMetrics {
     /// GH-centre excursion from the measured positions (`null` on devices without the
     /// `gh_x_m` and `gh_z_m` DoFs), m.
     pub gh_translation_range_m: Option<GhTranslationRange>,
-    /// GH:scapulothoracic ratio, dimensionless, for `sh_rhythm` exercises only (`null`
-    /// otherwise, or with too few samples above the setting phase): a model-based estimate
-    /// from humeral elevation and GH-centre elevation ([`sh_rhythm`]). Healthy ≈ 2.
+    /// GH:scapulothoracic ratio, dimensionless, for `sh_rhythm` exercises only: a model-based
+    /// estimate from humeral elevation and GH-centre elevation over the complete cycles of
+    /// the steady phase ([`sh_rhythm`]). Healthy ≈ 2. `null` for other exercises, and for an
+    /// sh_rhythm exercise with fewer than [`sh_rhythm::MIN_STEADY_CYCLES`] steady cycles (an
+    /// exercise of 3 repetitions has one), too little elevation or no girdle movement: then
+    /// [`ExerciseMetrics::sh_ratio_note`] says which.
     pub sh_ratio: Option<f64>,
+    /// Why an sh_rhythm exercise has no `sh_ratio`, for the clinician (e.g. "not measured: 1
+    /// complete cycle(s) at full amplitude, at least 2 needed …"); `null` when it has one and
+    /// for other exercises.
+    pub sh_ratio_note: Option<String>,
     /// Share of the mechanical work at the human–device interface done by the patient, 0..1
     /// ([`power`]): 0 = the device moved a passive limb, 1 = the limb moved the device;
     /// `null` below 1 mJ of total work. Energy the limb gives back (tissue springs, its weight
@@ -150,7 +162,6 @@ pub struct ExerciseMetrics {
 pub struct MetricsAccumulator {
     names: [&'static str; MAX_DOFS],
     controlled: &'static [usize],
-    recorded: &'static [usize],
     interaction: Option<(usize, usize)>,
     token: Option<u64>,
     samples: u64,
@@ -160,8 +171,7 @@ pub struct MetricsAccumulator {
     error_sq_sum: [f64; MAX_DOFS],
     error_count: [u64; MAX_DOFS],
     error_max: [f64; MAX_DOFS],
-    min: [f64; MAX_DOFS],
-    max: [f64; MAX_DOFS],
+    range: RangeAccumulator,
     peak_force_n: f64,
     force_at_start: [f64; 2],
     /// At-rest speed per DoF, in its unit per second (SPARC windows below it are left out).
@@ -192,12 +202,14 @@ impl MetricsAccumulator {
     /// it sees (use [`MetricsAccumulator::for_token`] to name it). Allocates the resampling
     /// buffers (4 bytes per 10 ms per controlled DoF, [`RESAMPLED_CAPACITY_S`]).
     pub fn new(description: &DeviceDescription, plan: &ExercisePlan) -> Self {
-        Self::build(
+        let mut m = Self::build(
             description,
             plan.exercise_type(),
             plan.controlled_dofs(),
             plan.recorded_dofs(),
-        )
+        );
+        m.range = RangeAccumulator::for_plan(plan.recorded_dofs(), plan);
+        m
     }
 
     /// Accumulator that only counts samples of exercise `token`.
@@ -263,7 +275,6 @@ impl MetricsAccumulator {
         Self {
             names,
             controlled,
-            recorded,
             interaction,
             token: None,
             samples: 0,
@@ -273,8 +284,7 @@ impl MetricsAccumulator {
             error_sq_sum: [0.0; MAX_DOFS],
             error_count: [0; MAX_DOFS],
             error_max: [0.0; MAX_DOFS],
-            min: [f64::INFINITY; MAX_DOFS],
-            max: [f64::NEG_INFINITY; MAX_DOFS],
+            range: RangeAccumulator::new(recorded, None),
             peak_force_n: 0.0,
             force_at_start: [0.0; 2],
             rest_speed,
@@ -322,13 +332,7 @@ impl MetricsAccumulator {
                 self.error_max[i] = self.error_max[i].max(e.abs());
             }
         }
-        for &i in self.recorded {
-            let p = sample.position[i];
-            if p.is_finite() {
-                self.min[i] = self.min[i].min(p);
-                self.max[i] = self.max[i].max(p);
-            }
-        }
+        self.range.push(sample);
         if let Some((x, z)) = self.interaction {
             if self.samples == 1 {
                 // The exercise starts at rest: its first reading is the limb's resting load.
@@ -365,7 +369,15 @@ impl MetricsAccumulator {
             }
         }
         if let Some((theta, z, sh)) = self.sh.as_mut() {
-            sh.push(sample.position[*theta], sample.position[*z]);
+            // The limb's vertical load on the device (the interface sensor, on the 3RRP).
+            let force_n = self.interaction.map_or(0.0, |(_, fz)| sample.force[fz]);
+            sh.push(
+                sample.phase,
+                sample.rep,
+                sample.position[*theta],
+                sample.position[*z],
+                force_n,
+            );
         }
         self.work.push(sample);
         if sample.assistance.is_finite() {
@@ -410,12 +422,11 @@ impl MetricsAccumulator {
                 max_abs_error.insert(self.names[i].to_string(), self.error_max[i]);
             }
         }
-        let mut range_of_motion = BTreeMap::new();
-        for &i in self.recorded {
-            if self.max[i] >= self.min[i] {
-                range_of_motion.insert(self.names[i].to_string(), self.max[i] - self.min[i]);
-            }
-        }
+        let range_of_motion = self
+            .range
+            .ranges()
+            .map(|(i, r)| (self.names[i].to_string(), r))
+            .collect();
         let pending = self.binner.pending();
         let gh_translation_range_m = self.gh.map(|(x, z)| {
             let mut path = self.gh_path_m;
@@ -441,6 +452,7 @@ impl MetricsAccumulator {
                 safety_event_kinds.insert(kind.as_str().to_string(), n);
             }
         }
+        let sh_ratio = self.sh.as_ref().map(|(_, _, sh)| sh.ratio());
         ExerciseMetrics {
             duration_s: if self.samples > 0 {
                 self.last_t_s - self.first_t_s
@@ -465,7 +477,8 @@ impl MetricsAccumulator {
                 .collect(),
             smoothness_sparc: self.smoothness(pending),
             gh_translation_range_m,
-            sh_ratio: self.sh.as_ref().and_then(|(_, _, sh)| sh.ratio()),
+            sh_ratio: sh_ratio.and_then(Result::ok),
+            sh_ratio_note: sh_ratio.and_then(Result::err).map(|why| why.explain()),
             active_contribution: self.work.active_contribution(),
             patient_work_j: self.work.patient_j(),
             device_work_j: self.work.device_j(),
