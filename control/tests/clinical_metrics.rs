@@ -68,14 +68,14 @@ fn range_of_motion_is_the_movement_not_the_approach_from_home() {
     }
 }
 
-/// The demo's SH-rhythm diagnostic (flexion to 1.6 rad at 0.18 Hz, the device imposing the
+/// An SH-rhythm diagnostic (flexion to 1.4 rad at 0.18 Hz, the device imposing the
 /// elevation, the GH centre compliant) on `preset`, `repetitions` times.
 fn sh_diagnostic(preset: &str, repetitions: f64) -> ExerciseMetrics {
     let d = DeviceDescription::for_model(DeviceModel::AssistOnArm);
     let params = [
         ("movement", T("flexion")),
         ("form", T("diagnostic")),
-        ("amplitude_rad", N(1.6)),
+        ("amplitude_rad", N(1.4)),
         ("frequency_hz", N(0.18)),
         ("repetitions", N(repetitions)),
     ];
@@ -105,8 +105,10 @@ fn sh_diagnostic(preset: &str, repetitions: f64) -> ExerciseMetrics {
 
 #[test]
 fn sh_ratio_reads_each_patients_rhythm_from_steady_cycles_only() {
-    // 6 repetitions: 4 steady cycles. Measured: healthy 1.96, mild 1.67, severe 1.19,
-    // spastic 1.37 against their presets' 2.0, 1.7, 1.2, 1.4 (before: 2.38, 2.10, 1.63, 1.85
+    // 6 repetitions: 4 steady cycles. Measured: healthy 1.99, mild 1.64, severe 1.12,
+    // spastic 1.29 against their presets' 2.0, 1.7, 1.2, 1.4 (to 1.4 rad: at 1.6 rad the
+    // severe arm's shoulder torque trips the interaction limit since the device carries the
+    // arm in passive mode) (before: 2.38, 2.10, 1.63, 1.85
     // over every sample; 2.66, 2.42, 1.99, 2.20 over the steady cycles without the force
     // compensation; 6.1 … 7.6 with 2 repetitions).
     let presets = [

@@ -259,7 +259,7 @@ pub fn session_exercises() -> Vec<(ExerciseType, Mode, Map<String, Value>)> {
             ExerciseType::ShRhythm,
             Mode::Passive,
             object(
-                json!({"movement": "flexion", "form": "diagnostic", "amplitude_rad": 1.6,
+                json!({"movement": "flexion", "form": "diagnostic", "amplitude_rad": 1.4,
                 "frequency_hz": 0.18, "repetitions": 6}),
             ),
         ),

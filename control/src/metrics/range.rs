@@ -56,6 +56,7 @@ pub fn reference_range(
         position: [f64::NAN; MAX_DOFS],
         force: [f64::NAN; MAX_FORCES],
         effort: [0.0; MAX_DOFS],
+        device_effort: [0.0; MAX_DOFS],
         assistance: f64::NAN,
     };
     let n = (plan.expected_duration_s() * rate_hz).ceil() as usize;
@@ -258,6 +259,7 @@ mod tests {
             position: [f64::NAN; MAX_DOFS],
             force: [f64::NAN; MAX_FORCES],
             effort: [0.0; MAX_DOFS],
+            device_effort: [0.0; MAX_DOFS],
             assistance: f64::NAN,
         };
         for (t, p, phase) in [
