@@ -9,11 +9,12 @@
 //! names a device model.
 
 pub mod compensation;
+mod figures;
 
 use nalgebra::{Matrix3, Vector3};
 
-use compensation::DeviceModelFigures;
 pub use compensation::{Along, Compensation, CompensationInput};
+use figures::DeviceModelFigures;
 
 use crate::control_law;
 use crate::device::{DeviceDescription, DeviceModel, assiston};

@@ -385,7 +385,9 @@ async fn login_flood(api: &Api, sizes: Sizes) -> anyhow::Result<Logins> {
     tokio::time::sleep(Duration::from_secs(2)).await;
     let peak = peak_kb.load(Ordering::Relaxed) as f64 / 1024.0;
     Ok(Logins {
-        rss_mb: (before, round3(peak), rss_mb()),
+        // The peak is over the flood including its start (the sampler's KiB floor must not put
+        // it below the reading it started from).
+        rss_mb: (round3(before), round3(peak.max(before)), round3(rss_mb())),
         good,
         wrong,
     })
