@@ -127,6 +127,7 @@ const PARAM_LABELS = {
   max_interaction_force_n: 'Force limit', min_assistance: 'Least assistance', max_assistance: 'Most assistance',
   initial_assistance: 'First-repetition assistance', adaptation_gain: 'Adaptation gain',
   forgetting_factor: 'Forgetting factor', error_tolerance: 'Error tolerance',
+  torque_share_gain: 'Torque-share gain', torque_share_tolerance: 'Torque-share tolerance',
   resistance_stiffness_n_per_m: 'Resistance spring', resistance_damping_n_s_per_m: 'Resistance damping',
   resistance_stiffness_nm_per_rad: 'Resistance spring', resistance_damping_nm_s_per_rad: 'Resistance damping',
 };

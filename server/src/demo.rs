@@ -32,17 +32,10 @@
 //! assist-as-needed exercise at the support level the previous session ended with
 //! (`initial_assistance`, two decimals; 1 at the first session), so the support adapts across
 //! sessions, not only over one session's few repetitions. The exercise is slow (0.2 Hz,
-//! 4 repetitions) and its tolerance (`error_tolerance` 0.3 of the amplitude) sits just above
-//! the tracking error a recovered simulated patient keeps by their own effort (RMS ≈ 0.29 of
-//! the amplitude at 40 % support, 0.35 at 20 %; the severe patient before recovery: 0.49 and
-//! 0.80, and 0.23 at full support). With the former 3 repetitions at 0.4 Hz, tolerance 0.2
-//! and every session restarting at full support, the level only moved twice per session and
-//! even the healthy simulated patient's error (≈ 0.30 of the amplitude at full support: the
-//! 180 ms reaction delay and the device's inertia, not strength) exceeded the tolerance, so the
-//! support stayed near 0.9 however far the patient recovered. In this patient model the error at
-//! a given support level stops improving beyond recovery ≈ 0.3 (the lag of the delayed
-//! voluntary intent dominates), so the support falls while the patient recovers and then levels
-//! off near 0.25–0.3; the same severe patient without recovery levels off near 0.65.
+//! 4 repetitions) with the default assist-as-needed law (`exoarm_control::control_law::
+//! mode_law`: the first repetition ramps in, the second calibrates the device's torque share
+//! at the carried-over level, the support then follows the timing-tolerant error and the
+//! torque share), so the support moves twice per session.
 
 use std::time::Instant;
 
@@ -274,8 +267,7 @@ pub fn session_exercises() -> Vec<(ExerciseType, Mode, Map<String, Value>)> {
             ExerciseType::ShoulderFlexionExtension,
             Mode::ActiveAssisted,
             object(
-                json!({"center_rad": 0.6, "amplitude_rad": 0.4, "frequency_hz": 0.2, "repetitions": 4,
-                "forgetting_factor": 0.9, "adaptation_gain": 2.0, "error_tolerance": 0.3}),
+                json!({"center_rad": 0.6, "amplitude_rad": 0.4, "frequency_hz": 0.2, "repetitions": 4}),
             ),
         ),
     ]

@@ -8,6 +8,7 @@
 //!
 //! All functions are allocation-free and work on fixed-size values.
 
+pub mod assist_as_needed;
 pub mod mode_law;
 pub mod presets;
 

@@ -3,7 +3,7 @@
 //! | mode | law on the exercised ("primary") DoFs |
 //! | --- | --- |
 //! | `passive` | impedance towards the reference with the prescribed stiffness: the device moves the limb |
-//! | `active_assisted` | assist-as-needed: the same impedance scaled by a support level that adapts after every repetition |
+//! | `active_assisted` | assist-as-needed: the same impedance scaled by a support level that adapts after every repetition (from the timing-tolerant error and the device's torque share, [`crate::control_law::mode_law`]) |
 //! | `active` | transparent: zero stiffness and damping; optional compensation of the arm's weight (`gravity_compensation`, any mode) |
 //! | `resistive` | a spring towards the exercise's start posture plus a damper: the device opposes the motion |
 //!
@@ -70,24 +70,38 @@ pub fn mode_specs(mode: Mode, unit: PrimaryUnit, force_feedback: bool) -> Vec<Pa
             ParamSpec::number(
                 "adaptation_gain",
                 "1",
-                (0.0, 5.0),
-                "support added per unit of RMS tracking error relative to the amplitude",
+                (0.0, 50.0),
+                "support added per unit of RMS tracking error above the tolerance, relative to the amplitude (the error against the target delayed by the patient's reaction lag)",
             )
-            .or(2.0),
+            .or(10.0),
             ParamSpec::number(
                 "forgetting_factor",
                 "1",
                 (0.5, 1.0),
                 "share of the support kept from one repetition to the next",
             )
-            .or(0.9),
+            .or(0.8),
             ParamSpec::number(
                 "error_tolerance",
                 "1",
                 (0.0, 1.0),
-                "RMS tracking error, as a share of the amplitude, that needs no more support",
+                "RMS tracking error, as a share of the amplitude, that needs no more support (the patient's reaction lag forgiven)",
             )
-            .or(0.2),
+            .or(0.07),
+            ParamSpec::number(
+                "torque_share_gain",
+                "1",
+                (0.0, 5.0),
+                "support added per unit of the device's torque share above its tolerance (the torque the device still delivers relative to the first full-amplitude repetition)",
+            )
+            .or(1.0),
+            ParamSpec::number(
+                "torque_share_tolerance",
+                "1",
+                (0.5, 1.0),
+                "torque share at which the patient is taken to carry their part (a limb that leaves the device the same torque as the support falls keeps it)",
+            )
+            .or(0.9),
         ]),
         Mode::Resistive => match unit {
             PrimaryUnit::Rotation => specs.extend([
@@ -167,6 +181,8 @@ pub fn control_spec(
                 adaptation_gain: values.number("adaptation_gain")?,
                 forgetting_factor: values.number("forgetting_factor")?,
                 error_tolerance: values.number("error_tolerance")?,
+                torque_share_gain: values.number("torque_share_gain")?,
+                torque_share_tolerance: values.number("torque_share_tolerance")?,
             })
         }
         Mode::Resistive => {

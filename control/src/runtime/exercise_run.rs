@@ -1,8 +1,9 @@
 //! The running exercise: its clock (which pauses and stops smoothly), the reference it
 //! generates each tick, what the impedance pulls towards in each mode, and the support level
-//! assist-as-needed adapts between repetitions.
+//! assist-as-needed adapts between repetitions (`control_law::assist_as_needed`).
 
 use super::motion::RateRamp;
+use crate::control_law::assist_as_needed::{Adaptation, MAX_PRIMARY};
 use crate::control_law::mode_law::ModeLaw;
 use crate::control_law::{ImpedanceGains, presets};
 use crate::device::DeviceDescription;
@@ -63,10 +64,8 @@ pub(super) struct ActiveExercise {
     pub phase: Phase,
     /// Support level of the mode law (1 passive, adapted for assist-as-needed).
     pub level: f64,
-    /// Σ (normalised tracking error)² on the primary DoFs over the current repetition.
-    error_sq_sum: f64,
-    /// Samples in `error_sq_sum`.
-    error_count: u32,
+    /// Assist-as-needed's error record and calibration (`None` in the other modes).
+    adaptation: Option<Adaptation>,
 }
 
 impl ActiveExercise {
@@ -81,8 +80,14 @@ impl ActiveExercise {
             rep: 0,
             phase: Phase::RampIn,
             level: plan.control().initial_level(),
-            error_sq_sum: 0.0,
-            error_count: 0,
+            adaptation: match plan.control().law {
+                ModeLaw::AssistAsNeeded(law) => Some(Adaptation::new(
+                    law,
+                    plan.timing().frequency_hz,
+                    plan.amplitude(),
+                )),
+                _ => None,
+            },
         }
     }
 
@@ -138,21 +143,22 @@ impl ActiveExercise {
             }
         }
         let mut level_changed = false;
-        if let ModeLaw::AssistAsNeeded(aan) = law {
-            let scale = self.plan.amplitude().max(1e-6);
-            for &i in self.plan.primary_dofs() {
-                let e = (r.position[i] - position[i]) / scale;
-                if e.is_finite() {
-                    self.error_sq_sum += e * e;
-                    self.error_count += 1;
-                }
+        if let Some(adaptation) = self.adaptation.as_mut() {
+            // The primary DoFs' target and limb position, into fixed arrays.
+            let primary = self.plan.primary_dofs();
+            let n = primary.len().min(MAX_PRIMARY);
+            let (mut target, mut limb) = ([0.0; MAX_PRIMARY], [0.0; MAX_PRIMARY]);
+            for (k, &i) in primary.iter().take(n).enumerate() {
+                target[k] = r.position[i];
+                limb[k] = position[i];
             }
-            if progress.rep > self.rep && self.error_count > 0 {
-                let rms = (self.error_sq_sum / self.error_count as f64).sqrt();
-                self.level = aan.next_level(self.level, rms);
-                self.error_sq_sum = 0.0;
-                self.error_count = 0;
-                level_changed = !self.stopping;
+            // Only at full speed: a pause or a stop is no repetition to judge.
+            let judged = !self.stopping && rate_now >= 1.0 - 1e-9;
+            adaptation.push(now_s, &target[..n], &limb[..n], judged);
+            if progress.rep > self.rep {
+                let next = adaptation.end_repetition(self.level);
+                level_changed = next != self.level && !self.stopping;
+                self.level = next;
             }
         }
         self.rep = progress.rep;
