@@ -56,11 +56,10 @@ fn range_of_motion_is_the_movement_not_the_approach_from_home() {
             "{repetitions} reps: elbow ROM {rom:.4} rad = {:.2}°",
             rom.to_degrees()
         );
-        // Within 2 × amplitude of the prescribed 0.1 rad: the approach from home alone is
-        // 0.52 rad (measured before: 0.570 rad = 32.7° with 5 and with 2 repetitions). The
-        // elbow moves less than its reference (measured 0.052 rad with 5 repetitions, 0.075
-        // rad with 2: the runtime does not compensate the device's friction yet, RMS error
-        // 0.027 rad); with 2 repetitions the window also keeps ≤ 10 % of the approach.
+        // Within 2 × amplitude of the prescribed 0.1 rad: the approach from home (90°) alone
+        // is 0.57 rad (measured before: 0.570 rad = 32.7° with 5 and with 2 repetitions).
+        // Measured now 0.077 rad with 5 repetitions (the elbow moves a little less than its
+        // reference) and 0.116 rad with 2 (the window keeps ≤ 10 % of the approach).
         assert!(
             (rom - 2.0 * amplitude).abs() < 2.0 * amplitude,
             "{repetitions} reps: ROM {rom} rad"
@@ -68,7 +67,7 @@ fn range_of_motion_is_the_movement_not_the_approach_from_home() {
     }
 }
 
-/// An SH-rhythm diagnostic (flexion to 1.4 rad at 0.18 Hz, the device imposing the
+/// The demo's SH-rhythm diagnostic (flexion to 1.4 rad at 0.18 Hz, the device imposing the
 /// elevation, the GH centre compliant) on `preset`, `repetitions` times.
 fn sh_diagnostic(preset: &str, repetitions: f64) -> ExerciseMetrics {
     let d = DeviceDescription::for_model(DeviceModel::AssistOnArm);
@@ -106,11 +105,9 @@ fn sh_diagnostic(preset: &str, repetitions: f64) -> ExerciseMetrics {
 #[test]
 fn sh_ratio_reads_each_patients_rhythm_from_steady_cycles_only() {
     // 6 repetitions: 4 steady cycles. Measured: healthy 1.99, mild 1.64, severe 1.12,
-    // spastic 1.29 against their presets' 2.0, 1.7, 1.2, 1.4 (to 1.4 rad: at 1.6 rad the
-    // severe arm's shoulder torque trips the interaction limit since the device carries the
-    // arm in passive mode) (before: 2.38, 2.10, 1.63, 1.85
-    // over every sample; 2.66, 2.42, 1.99, 2.20 over the steady cycles without the force
-    // compensation; 6.1 … 7.6 with 2 repetitions).
+    // spastic 1.29 against their presets' 2.0, 1.7, 1.2, 1.4 (before: 2.41, 2.28, 2.03, 2.27
+    // over every sample; 2.74, 2.67, 2.47, 2.73 over the steady cycles without the force
+    // compensation; with 2 repetitions 8.0, 8.4, 10.2, 9.5: severe above healthy).
     let presets = [
         "healthy",
         "mild_hemiparesis",

@@ -24,7 +24,8 @@
 //! Every session runs the same three short exercises on the AssistOn-Arm: the SH-rhythm
 //! diagnostic (the device imposes shoulder flexion, the GH centre follows the patient's
 //! rhythm: SH ratio, GH translation; 6 repetitions, since the ratio is read over complete
-//! steady cycles and needs two: the first and last repetitions ramp the amplitude), active
+//! steady cycles and needs two: the first and last repetitions ramp the amplitude; to 1.4 rad,
+//! since at 1.6 rad the severe and spastic shoulders trip the interaction-torque limit), active
 //! shoulder flexion (the device transparent: active range of motion, over its steady cycle)
 //! and assist-as-needed shoulder flexion (support level).
 //!

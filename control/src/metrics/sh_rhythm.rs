@@ -20,23 +20,23 @@
 //! moves it off the rhythm by that force over the girdle's stiffness: the 3RRP's Coulomb
 //! friction (it sticks the GH centre at each reversal of the elevation and makes it lag
 //! behind on each stroke), the compliant hold, the share of the arm's weight the cuff carries.
-//! The simple slope reads the sticking as a stiffer girdle (simulated ratio-2 patient: 2.66,
-//! ratio 1.2: 1.99). The slope is therefore fitted jointly with the limb's vertical load on
-//! the device measured at the interface sensor `F` (`ee_fz_n`),
+//! The simple slope reads the sticking as a stiffer girdle (simulated diagnostic to 1.4 rad,
+//! ratio-2 patient: 2.74, ratio 1.2: 2.47). The slope is therefore fitted jointly with the
+//! limb's vertical load on the device measured at the interface sensor `F` (`ee_fz_n`),
 //!
 //! ```text
 //! β = a + k θ + c F        (least squares; c ≈ the girdle's compliance, identified too),
 //! ```
 //!
-//! which reads 1.96 and 1.19 for those patients. Without a usable force (no channel, or one
+//! which reads 1.99 and 1.12 for those patients. Without a usable force (no channel, or one
 //! that does not vary independently of `θ`) it falls back to the simple slope
 //! `k = Σ (θ − θ̄)(β − β̄) / Σ (θ − θ̄)²`.
 //!
 //! **Complete steady cycles only, at least [`MIN_STEADY_CYCLES`].** During the ramps the
 //! elevation's amplitude changes, so the girdle, which lags the arm (tissue, and the device's
 //! friction on the compliant GH translations), is swept unevenly and the slope is biased (two
-//! cycles — ramp-in and ramp-out only — read 6.1 for a ratio-2 patient, and every preset
-//! above 6). A cycle counts from the repetition boundary at which it starts in the steady
+//! cycles — ramp-in and ramp-out only — read 8.0 for a ratio-2 patient and 10.2 for a
+//! ratio-1.2 one). A cycle counts from the repetition boundary at which it starts in the steady
 //! phase to the next one; a pause or the end of the steady phase drops the cycle in progress.
 //! Whole cycles weigh raising and lowering alike. With fewer cycles there is no ratio, and
 //! [`ShRhythmEstimator::ratio`] says why ([`NoRatio`]).
