@@ -64,10 +64,10 @@ impl<H: Hardware> DeviceRuntime<H> {
     ) -> Compensation {
         let holding = self.protective.is_some() || self.lowering || self.rejoining;
         let (along, load, fade) = match (&self.exercise, &self.motion) {
-            // Assist-as-needed is left as it was until its adaptation follows the literature
-            // (issue 16): today's per-repetition rule cannot tell a patient who tracks from a
-            // device that tracks for them, so any compensation withdraws support from
-            // everyone alike.
+            // Assist-as-needed is not compensated: its adaptation reads the patient's share
+            // from the impedance's torque, and a feed-forward that carries a limp arm reads as
+            // the patient's own work (the limp arm's support then falls to 0.70 in 20
+            // repetitions instead of staying at 1.0).
             (Some(ex), Motion::Exercise)
                 if matches!(ex.plan.control().law, ModeLaw::AssistAsNeeded(_)) =>
             {
