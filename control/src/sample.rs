@@ -120,6 +120,26 @@ pub struct Sample {
 }
 
 impl Sample {
+    /// A sample of the running exercise `token` at time 0 in its first repetition, with
+    /// nothing referenced, measured or sensed (NaN), no effort and no support level: what a
+    /// reconstruction or a test starts from and fills in.
+    pub const fn running(token: u64) -> Self {
+        Self {
+            t_s: 0.0,
+            exercise_t_s: 0.0,
+            exercise_token: token,
+            state: DeviceState::Running,
+            phase: Phase::RampIn,
+            rep: 0,
+            reference: [f64::NAN; MAX_DOFS],
+            position: [f64::NAN; MAX_DOFS],
+            force: [f64::NAN; MAX_FORCES],
+            effort: [0.0; MAX_DOFS],
+            device_effort: [0.0; MAX_DOFS],
+            assistance: f64::NAN,
+        }
+    }
+
     /// The effort on DoF `dof` where the device drives it towards a reference: `effort[dof]`
     /// where `reference[dof]` is finite, NaN elsewhere (no reference: drives off, or a DoF
     /// the device only measures; `effort` is NaN on a DoF it does not drive). What the

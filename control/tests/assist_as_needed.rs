@@ -10,9 +10,9 @@ use exoarm_control::device::{DeviceDescription, DeviceModel};
 use exoarm_control::exercise::ParamValue::Number as N;
 use exoarm_control::exercise::{ExerciseType, Mode, ParamList, plan_exercise};
 use exoarm_control::patient::PatientParams;
-use exoarm_control::runtime::ExerciseOutcome;
-use exoarm_control::sim::simulated_patient_hardware;
-use exoarm_control::simulation::run_exercise;
+
+mod common;
+use common::run::run_to_completion;
 
 const REPETITIONS: usize = 20;
 
@@ -37,25 +37,13 @@ fn support(preset: &str, effort: Option<f64>) -> (Vec<f64>, f64) {
         patient.voluntary.effort = e;
     }
     let mut levels = vec![f64::NAN; REPETITIONS];
-    let r = run_exercise(
-        d.clone(),
-        simulated_patient_hardware(&d, patient, 7),
-        plan,
-        &mut |s| {
-            if let Some(l) = levels.get_mut(s.rep as usize)
-                && s.assistance.is_finite()
-            {
-                *l = s.assistance;
-            }
-        },
-    )
-    .unwrap();
-    assert_eq!(
-        r.outcome,
-        Some(ExerciseOutcome::Completed),
-        "{:?}",
-        r.events
-    );
+    let r = run_to_completion(&d, plan, patient, 7, preset, &mut |s| {
+        if let Some(l) = levels.get_mut(s.rep as usize)
+            && s.assistance.is_finite()
+        {
+            *l = s.assistance;
+        }
+    });
     let fmt: Vec<String> = levels.iter().map(|l| format!("{l:.2}")).collect();
     println!("{preset} (effort {effort:?}): {}", fmt.join(" "));
     (levels, r.metrics.final_assistance.unwrap())

@@ -6,9 +6,9 @@ use exoarm_control::exercise::ParamValue::{Number as N, Text as T};
 use exoarm_control::exercise::{ExerciseType, Mode, ParamList, plan_exercise};
 use exoarm_control::metrics::ExerciseMetrics;
 use exoarm_control::patient::PatientParams;
-use exoarm_control::runtime::ExerciseOutcome;
-use exoarm_control::sim::simulated_patient_hardware;
-use exoarm_control::simulation::run_exercise;
+
+mod common;
+use common::run::run_to_completion;
 
 /// Passive elbow flexion/extension on AssistOn-Arm, `amplitude_rad` about `center_rad` at
 /// 0.25 Hz, `repetitions` times, on the healthy preset.
@@ -28,20 +28,7 @@ fn passive_elbow(center_rad: f64, amplitude_rad: f64, repetitions: f64) -> Exerc
     )
     .unwrap();
     let patient = PatientParams::preset("healthy").unwrap();
-    let r = run_exercise(
-        d.clone(),
-        simulated_patient_hardware(&d, patient, 7),
-        plan,
-        &mut |_| {},
-    )
-    .unwrap();
-    assert_eq!(
-        r.outcome,
-        Some(ExerciseOutcome::Completed),
-        "{:?}",
-        r.events
-    );
-    r.metrics
+    run_to_completion(&d, plan, patient, 7, "passive elbow", &mut |_| {}).metrics
 }
 
 #[test]
@@ -86,20 +73,7 @@ fn sh_diagnostic(preset: &str, repetitions: f64) -> ExerciseMetrics {
     )
     .unwrap();
     let patient = PatientParams::preset(preset).unwrap();
-    let r = run_exercise(
-        d.clone(),
-        simulated_patient_hardware(&d, patient, 7),
-        plan,
-        &mut |_| {},
-    )
-    .unwrap();
-    assert_eq!(
-        r.outcome,
-        Some(ExerciseOutcome::Completed),
-        "{preset}: {:?}",
-        r.events
-    );
-    r.metrics
+    run_to_completion(&d, plan, patient, 7, preset, &mut |_| {}).metrics
 }
 
 #[test]

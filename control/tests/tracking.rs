@@ -6,9 +6,10 @@ use exoarm_control::device::{DeviceDescription, DeviceModel};
 use exoarm_control::exercise::ParamValue::{Number as N, Text as T};
 use exoarm_control::exercise::{ExerciseType, Mode, ParamList, ParamValue, plan_exercise};
 use exoarm_control::patient::PatientParams;
-use exoarm_control::runtime::{ExerciseOutcome, Phase};
-use exoarm_control::sim::simulated_patient_hardware;
-use exoarm_control::simulation::run_exercise;
+use exoarm_control::runtime::Phase;
+
+mod common;
+use common::run::run_to_completion;
 
 /// Steady-phase RMS tracking error over the exercise's primary DoFs (rad or m).
 fn steady_rms(model: DeviceModel, ty: ExerciseType, params: &[(&str, ParamValue)]) -> f64 {
@@ -24,9 +25,9 @@ fn steady_rms(model: DeviceModel, ty: ExerciseType, params: &[(&str, ParamValue)
     let primary = plan.primary_dofs();
     let mut patient = PatientParams::preset("healthy").unwrap();
     patient.voluntary.effort = effort;
-    let hardware = simulated_patient_hardware(&d, patient, 3);
     let (mut sum, mut n) = (0.0, 0u64);
-    let r = run_exercise(d, hardware, plan, &mut |s| {
+    let what = format!("{ty:?}");
+    run_to_completion(&d, plan, patient, 3, &what, &mut |s| {
         if s.phase == Phase::Steady {
             for &i in primary {
                 let e = s.reference[i] - s.position[i];
@@ -36,14 +37,7 @@ fn steady_rms(model: DeviceModel, ty: ExerciseType, params: &[(&str, ParamValue)
                 }
             }
         }
-    })
-    .unwrap();
-    assert_eq!(
-        r.outcome,
-        Some(ExerciseOutcome::Completed),
-        "{ty:?} {:?}",
-        r.events
-    );
+    });
     assert!(n > 1000, "{ty:?}: {n} steady samples");
     (sum / n as f64).sqrt()
 }

@@ -26,7 +26,7 @@
 //! Fixed arrays; [`RangeAccumulator::push`] does not allocate.
 
 use crate::exercise::ExercisePlan;
-use crate::sample::{DeviceState, MAX_DOFS, MAX_FORCES, Phase, Sample};
+use crate::sample::{MAX_DOFS, Phase, Sample};
 
 /// Shortest steady phase that counts alone, in cycles (a little under 1: the first and last
 /// steady samples of a whole cycle are one control period inside it).
@@ -45,20 +45,7 @@ pub fn reference_range(
     rate_hz: f64,
 ) -> [Option<f64>; MAX_DOFS] {
     let mut range = RangeAccumulator::for_plan(&ALL_DOFS, plan);
-    let mut sample = Sample {
-        t_s: 0.0,
-        exercise_t_s: 0.0,
-        exercise_token: 1,
-        state: DeviceState::Running,
-        phase: Phase::RampIn,
-        rep: 0,
-        reference: [f64::NAN; MAX_DOFS],
-        position: [f64::NAN; MAX_DOFS],
-        force: [f64::NAN; MAX_FORCES],
-        effort: [0.0; MAX_DOFS],
-        device_effort: [0.0; MAX_DOFS],
-        assistance: f64::NAN,
-    };
+    let mut sample = Sample::running(1);
     let n = (plan.expected_duration_s() * rate_hz).ceil() as usize;
     for k in 0..=n {
         let tau_s = k as f64 / rate_hz;
@@ -248,20 +235,7 @@ mod tests {
     fn stopped_before_the_window_every_sample_counts() {
         let plan = elbow(0.05, 5.0);
         let mut range = RangeAccumulator::for_plan(&ALL_DOFS[..1], &plan);
-        let mut s = Sample {
-            t_s: 0.0,
-            exercise_t_s: 0.0,
-            exercise_token: 1,
-            state: DeviceState::Running,
-            phase: Phase::RampIn,
-            rep: 0,
-            reference: [f64::NAN; MAX_DOFS],
-            position: [f64::NAN; MAX_DOFS],
-            force: [f64::NAN; MAX_FORCES],
-            effort: [0.0; MAX_DOFS],
-            device_effort: [0.0; MAX_DOFS],
-            assistance: f64::NAN,
-        };
+        let mut s = Sample::running(1);
         for (t, p, phase) in [
             (0.0, 0.5, Phase::RampIn),
             (1.0, 0.7, Phase::RampIn),

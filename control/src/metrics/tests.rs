@@ -3,7 +3,7 @@ use crate::device::{DeviceModel, assiston, oc5};
 use crate::exercise::ParamValue::{Number as N, Text as T};
 use crate::exercise::{ExerciseType, Mode, ParamList, plan_exercise};
 use crate::patient::{Patient, PatientParams};
-use crate::sample::{DeviceState, MAX_FORCES, Phase};
+use crate::sample::{MAX_FORCES, Phase};
 use approx::assert_abs_diff_eq;
 
 const DT_S: f64 = 1e-3;
@@ -22,17 +22,10 @@ fn sample(token: u64, t_s: f64, x_ref: f64, x: f64, rep: u32) -> Sample {
 fn blank(token: u64, t_s: f64) -> Sample {
     Sample {
         t_s,
-        exercise_t_s: 0.0,
-        exercise_token: token,
-        state: DeviceState::Running,
         phase: Phase::Steady,
-        rep: 0,
-        reference: [f64::NAN; MAX_DOFS],
         position: [0.0; MAX_DOFS],
         force: [0.0; MAX_FORCES],
-        effort: [0.0; MAX_DOFS],
-        device_effort: [0.0; MAX_DOFS],
-        assistance: f64::NAN,
+        ..Sample::running(token)
     }
 }
 
