@@ -36,6 +36,22 @@ pub trait Body {
     /// The exercise's visual target (the reference the therapist's screen shows), for the
     /// limb's voluntary effort; NaN where there is none.
     fn observe_target(&mut self, t_s: f64, target: &[f64; MAX_DOFS]);
+
+    /// What the patient has been asked to do from `t_s` on (the therapist's instruction at
+    /// the start and end of an exercise). A limb without a will ignores it.
+    fn observe_instruction(&mut self, _t_s: f64, _instruction: Instruction) {}
+}
+
+/// What the patient has been asked to do.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Instruction {
+    /// Hold your arm where it is shown (between exercises, at home).
+    #[default]
+    Hold,
+    /// Relax and let the device move you (passive mode).
+    Relax,
+    /// Move with the on-screen target (active-assisted, active, resistive modes).
+    Follow,
 }
 
 /// No limb in the device (bench tests, characterization of the device alone).

@@ -277,6 +277,10 @@ pub struct DeviceDescription {
     pub dynamics: NominalDynamics,
     /// Home value of every DoF (index = `dofs`), in the DoF's unit.
     pub home: &'static [f64],
+    /// Whether a passive exercise may ask the patient to relax: the device carries a relaxed
+    /// arm's whole weight through the exercise and through a protective stop. False asks the
+    /// patient to keep their arm light (hold it) instead.
+    pub carries_a_relaxed_arm: bool,
 }
 
 const fn deg(d: f64) -> f64 {
@@ -923,6 +927,7 @@ impl DeviceDescription {
                         joint_inertia_kgm2,
                     },
                     home: &ASSISTON_HOME,
+                    carries_a_relaxed_arm: true,
                 }
             }
             DeviceModel::Overconstrained5Dof => {
@@ -958,6 +963,11 @@ impl DeviceDescription {
                         joint_inertia_kgm2,
                     },
                     home: &OC5_HOME,
+                    // Not yet (issue 16's 5-DoF item): with a relaxed healthy arm its drives
+                    // saturate in a protective hold (the elbow snaps at 74 °/s as the catch
+                    // ends; 2 °/s with the patient holding) and a shoulder flexion near its
+                    // lower limit sags out of range.
+                    carries_a_relaxed_arm: false,
                 }
             }
         }

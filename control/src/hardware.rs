@@ -75,6 +75,9 @@ pub trait Hardware {
     /// The reference of this tick (index = DoF, NaN where none). Simulation hook: a simulated
     /// patient's voluntary effort follows the exercise's visual target. Real hardware ignores it.
     fn observe_reference(&mut self, _now_s: f64, _reference: &[f64; crate::sample::MAX_DOFS]) {}
+    /// What the patient has been asked to do from `now_s` on. Simulation hook (a simulated
+    /// patient relaxes in passive mode); real hardware ignores it.
+    fn observe_instruction(&mut self, _now_s: f64, _instruction: crate::body::Instruction) {}
 }
 
 impl<H: Hardware + ?Sized> Hardware for Box<H> {
@@ -88,5 +91,9 @@ impl<H: Hardware + ?Sized> Hardware for Box<H> {
 
     fn observe_reference(&mut self, now_s: f64, reference: &[f64; crate::sample::MAX_DOFS]) {
         (**self).observe_reference(now_s, reference);
+    }
+
+    fn observe_instruction(&mut self, now_s: f64, instruction: crate::body::Instruction) {
+        (**self).observe_instruction(now_s, instruction);
     }
 }

@@ -108,11 +108,20 @@ pub struct Sample {
     /// device does not drive (measured-only DoFs, and the 3RRP's arm angles, whose torques
     /// are the task wrench's). Telemetry shows [`Sample::commanded_effort`].
     pub effort: [f64; MAX_DOFS],
-    /// The part of `effort` the device compensation spends on the device's own modelled
-    /// dynamics (its friction, inertia, weight and springs, the elbow's backlash;
-    /// `actuation::compensation`), same units: `effort − device_effort` is what the drives
-    /// apply to the limb. 0 without an exercise.
-    pub device_effort: [f64; MAX_DOFS],
+    /// The part of `effort` the device compensation spends on modelled loads,
+    /// before its cap and fade (`actuation::compensation`): the device's own dynamics (its friction, inertia, weight
+    /// and springs, the elbow's backlash) and, where it carries the limb, the nominal relaxed
+    /// arm (its weight, inertia and passive tissue). Same units. `effort − modelled_effort`
+    /// is what the impedance adds to move the limb as prescribed: the limb's resistance
+    /// beyond a relaxed healthy arm's, from which the interaction is read where no sensor
+    /// measures it (its weight is not resistance). 0 without an exercise.
+    pub modelled_effort: [f64; MAX_DOFS],
+    /// The part of `modelled_effort` for the nominal relaxed limb the device carries: the
+    /// carried share of the arm model's weight, its inertia, the nominal tissue (same units;
+    /// 0 where none). An interface sensor reads the limb's load on the device, so this is
+    /// what it is expected to show of a relaxed healthy arm beyond its resting load: the
+    /// interaction read from a sensor is net of its change.
+    pub limb_model_effort: [f64; MAX_DOFS],
     /// Support level of the running exercise, 0 (none) .. 1 (full prescribed impedance):
     /// 1 in passive mode, adapted between repetitions in active-assisted mode, 0 in
     /// active and resistive mode; NaN without an exercise.
@@ -135,7 +144,8 @@ impl Sample {
             position: [f64::NAN; MAX_DOFS],
             force: [f64::NAN; MAX_FORCES],
             effort: [0.0; MAX_DOFS],
-            device_effort: [0.0; MAX_DOFS],
+            modelled_effort: [0.0; MAX_DOFS],
+            limb_model_effort: [0.0; MAX_DOFS],
             assistance: f64::NAN,
         }
     }

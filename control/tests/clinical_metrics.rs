@@ -78,8 +78,8 @@ fn sh_diagnostic(preset: &str, repetitions: f64) -> ExerciseMetrics {
 
 #[test]
 fn sh_ratio_reads_each_patients_rhythm_from_steady_cycles_only() {
-    // 6 repetitions: 4 steady cycles. Measured: healthy 1.99, mild 1.64, severe 1.12,
-    // spastic 1.29 against their presets' 2.0, 1.7, 1.2, 1.4 (before: 2.41, 2.28, 2.03, 2.27
+    // 6 repetitions: 4 steady cycles. Measured (relaxed patients): healthy 1.92, mild 1.59,
+    // severe 1.08, spastic 1.23 against their presets' 2.0, 1.7, 1.2, 1.4 (before: 2.41, 2.28, 2.03, 2.27
     // over every sample; 2.74, 2.67, 2.47, 2.73 over the steady cycles without the force
     // compensation; with 2 repetitions 8.0, 8.4, 10.2, 9.5: severe above healthy).
     let presets = [
@@ -112,4 +112,32 @@ fn sh_ratio_reads_each_patients_rhythm_from_steady_cycles_only() {
     let note = m.sh_ratio_note.expect("the reason");
     println!("3 repetitions: {note}");
     assert!(note.contains("1 complete cycle"), "{note}");
+}
+
+#[test]
+fn a_guided_sh_rhythm_followed_by_a_ratio_2_patient_reads_2() {
+    // Issue 16: the patient's voluntary GH force pulled towards its home as well as the
+    // girdle did, so a healthy (2:1) shoulder following a 2:1 guided elevation read 1.14. The
+    // GH intent is now relative to the girdle's own set-point.
+    let d = DeviceDescription::for_model(DeviceModel::AssistOnArm);
+    let params = [
+        ("movement", T("flexion")),
+        ("form", T("guided")),
+        ("ratio", N(2.0)),
+        ("amplitude_rad", N(1.4)),
+        ("frequency_hz", N(0.18)),
+        ("repetitions", N(6.0)),
+    ];
+    let plan = plan_exercise(
+        &d,
+        ExerciseType::ShRhythm,
+        Mode::ActiveAssisted,
+        &ParamList(&params),
+    )
+    .unwrap();
+    let patient = PatientParams::preset("healthy").unwrap();
+    let m = run_to_completion(&d, plan, patient, 7, "guided", &mut |_| {}).metrics;
+    let ratio = m.sh_ratio.expect("four steady cycles give a ratio");
+    println!("guided 2:1, healthy, active-assisted: sh_ratio {ratio:.3}");
+    assert!((ratio - 2.0).abs() < 0.3, "{ratio}");
 }

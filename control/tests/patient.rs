@@ -7,7 +7,7 @@ use exoarm_control::device::{DeviceDescription, DeviceModel, assiston, oc5};
 use exoarm_control::patient::{
     ForceComponents, Patient, PatientParams, girdle_stiffness, subluxation_m,
 };
-use exoarm_control::sim::body::{Body, BodyState};
+use exoarm_control::sim::body::{Body, BodyState, Instruction};
 use proptest::prelude::*;
 
 // ---- helpers ----
@@ -34,6 +34,14 @@ fn state(t_s: f64, position: [f64; MAX_DOFS], velocity: [f64; MAX_DOFS]) -> Body
         position,
         velocity,
     }
+}
+
+/// A patient asked to follow the target (the runtime's instruction in an active exercise):
+/// its voluntary effort is its preset's.
+fn following_patient(d: &DeviceDescription, params: PatientParams, seed: u64) -> Patient {
+    let mut p = Patient::new(d, params, seed);
+    p.observe_instruction(0.0, Instruction::Follow);
+    p
 }
 
 fn components(p: &mut Patient, s: &BodyState) -> ForceComponents {
@@ -86,7 +94,7 @@ fn gravity_torque_of_the_horizontal_straight_arm_assiston() {
     let (m_shoulder, m_elbow) = straight_arm_moment(&params);
     // 1.96 kg × 0.436 × 0.33 + 1.54 kg × 0.33 + 1.12 × 0.43 × 0.262 + 0.42 × 0.338 = 1.0583 kg·m.
     assert_abs_diff_eq!(m_shoulder, 1.058_344, epsilon = 1e-9);
-    let mut patient = Patient::new(&desc(DeviceModel::AssistOnArm), params, 1);
+    let mut patient = following_patient(&desc(DeviceModel::AssistOnArm), params, 1);
 
     // 90° flexion, elbow straight: the arm horizontal in front.
     let q = assiston_at(&[(assiston::FLEXION, 90.0 * DEG), (assiston::ELBOW, 0.0)]);
@@ -133,7 +141,7 @@ fn total_force_is_the_weight_when_everything_else_is_off() {
     params.tissue.stiffness_nm_per_rad = Default::default();
     params.tissue.damping_nm_s_per_rad = Default::default();
     let (m_shoulder, _) = straight_arm_moment(&params);
-    let mut patient = Patient::new(&desc(DeviceModel::AssistOnArm), params, 1);
+    let mut patient = following_patient(&desc(DeviceModel::AssistOnArm), params, 1);
     let gh = patient.girdle_target_m(90.0 * DEG);
     let q = assiston_at(&[
         (assiston::FLEXION, 90.0 * DEG),
@@ -156,7 +164,7 @@ fn gravity_torque_oc5_uses_its_own_zero() {
     // The 5-DoF device measures shoulder flexion from the transverse plane: 0 = horizontal.
     let params = relaxed(preset("healthy"));
     let (m_shoulder, m_elbow) = straight_arm_moment(&params);
-    let mut patient = Patient::new(&desc(DeviceModel::Overconstrained5Dof), params, 1);
+    let mut patient = following_patient(&desc(DeviceModel::Overconstrained5Dof), params, 1);
     let q = oc5_at(&[(oc5::SHOULDER_FLEXION, 0.0), (oc5::ELBOW, 0.0)]);
     let c = components(&mut patient, &state(0.0, q, zeros()));
     assert_abs_diff_eq!(
@@ -183,7 +191,7 @@ fn gravity_torque_oc5_uses_its_own_zero() {
 fn added_inertia_of_the_horizontal_straight_arm() {
     let params = preset("healthy");
     let s = params.segments;
-    let patient = Patient::new(&desc(DeviceModel::AssistOnArm), params, 1);
+    let patient = following_patient(&desc(DeviceModel::AssistOnArm), params, 1);
     let q = assiston_at(&[(assiston::FLEXION, 90.0 * DEG), (assiston::ELBOW, 0.0)]);
     let mut inertia = [f64::NAN; MAX_DOFS];
     patient.added_inertia(&q, &mut inertia);
@@ -219,7 +227,7 @@ fn added_inertia_of_the_horizontal_straight_arm() {
 fn passive_force_is_zero_at_rest() {
     for model in DeviceModel::ALL {
         for name in PatientParams::PRESETS {
-            let mut patient = Patient::new(&desc(model), relaxed(preset(name)), 3);
+            let mut patient = following_patient(&desc(model), relaxed(preset(name)), 3);
             let q = patient.rest_position();
             let c = components(&mut patient, &state(0.0, q, zeros()));
             for (i, f) in c.passive.iter().enumerate() {
@@ -301,7 +309,7 @@ proptest! {
         let d = desc(model);
         let mut params = relaxed(preset(PatientParams::PRESETS[preset_i]));
         params.spasticity.gain_nm_s_per_rad = Default::default();
-        let mut patient = Patient::new(&d, params, 9);
+        let mut patient = following_patient(&d, params, 9);
         let rest = patient.rest_position();
         let n = d.dofs.len();
         let mut centre = rest;
@@ -340,7 +348,7 @@ fn an_active_body_does_positive_work_over_a_loop() {
     params.voluntary.effort = 1.0;
     params.voluntary.motor_noise_fraction = 0.0;
     let delay = params.voluntary.reaction_delay_s;
-    let mut patient = Patient::new(&d, params, 9);
+    let mut patient = following_patient(&d, params, 9);
     let rest = patient.rest_position();
     let w = 2.0 * core::f64::consts::PI; // 1 Hz loop of the elbow
     let (mut force, mut work, dt) = (zeros(), 0.0, 1e-3);
@@ -365,7 +373,7 @@ fn an_active_body_does_positive_work_over_a_loop() {
 
 /// Velocity-dependent resistance to an elbow stretch (extension) at `speed` rad/s, N·m.
 fn elbow_stretch_resistance(name: &str, speed: f64) -> f64 {
-    let mut patient = Patient::new(&desc(DeviceModel::AssistOnArm), relaxed(preset(name)), 1);
+    let mut patient = following_patient(&desc(DeviceModel::AssistOnArm), relaxed(preset(name)), 1);
     let q = assiston_at(&[
         (assiston::FLEXION, 20.0 * DEG),
         (assiston::ELBOW, 80.0 * DEG),
@@ -391,9 +399,16 @@ fn spastic_elbow_catches_a_fast_stretch() {
         elbow_stretch_resistance("healthy", slow),
         elbow_stretch_resistance("healthy", fast),
     );
-    // Spastic: 0.3 N·m·s/rad damping + 4 N·m·s/rad above 0.3 rad/s ⇒ 0.06 vs 11.7 N·m.
+    // Spastic: 0.3 N·m·s/rad damping + 4 N·m·s/rad above the threshold, 0.3 rad/s lowered
+    // by 60 % of the flexors' length across the range (at 80° of 0°..146°: 0.452, so
+    // 0.219 rad/s) ⇒ 0.06 vs 12.03 N·m.
+    let threshold = 0.3 * (1.0 - 0.6 * (146.0 - 80.0) / 146.0);
     assert_abs_diff_eq!(spastic.0, 0.3 * slow, epsilon = 1e-9);
-    assert_abs_diff_eq!(spastic.1, 0.3 * fast + 4.0 * (fast - 0.3), epsilon = 1e-9);
+    assert_abs_diff_eq!(
+        spastic.1,
+        0.3 * fast + 4.0 * (fast - threshold),
+        epsilon = 1e-9
+    );
     assert!(
         spastic.1 / spastic.0 >= 100.0,
         "ratio {}",
@@ -404,7 +419,7 @@ fn spastic_elbow_catches_a_fast_stretch() {
     assert!(healthy.1 < 1.0);
     assert!(spastic.1 > 10.0 * healthy.1);
     // Shortening the flexors (flexion) does not trigger the reflex.
-    let mut patient = Patient::new(
+    let mut patient = following_patient(
         &desc(DeviceModel::AssistOnArm),
         relaxed(preset("spastic")),
         1,
@@ -423,7 +438,7 @@ fn spastic_elbow_catches_a_fast_stretch() {
 /// Runs 1 ms ticks of a hanging, straight arm held still while the target of `dof` steps by
 /// `step` at `t_step`; returns the voluntary force on `dof` at each tick.
 fn step_response(params: PatientParams, dof: usize, step: f64, t_step: f64) -> Vec<(f64, f64)> {
-    let mut patient = Patient::new(&desc(DeviceModel::AssistOnArm), params, 5);
+    let mut patient = following_patient(&desc(DeviceModel::AssistOnArm), params, 5);
     let q = assiston_at(&[(assiston::FLEXION, 0.0), (assiston::ELBOW, 0.0)]);
     let mut out = Vec::new();
     for k in 0..1500 {
@@ -516,12 +531,106 @@ fn voluntary_force_saturates_at_the_strength_fraction_of_table_4_4() {
     assert!(response.iter().all(|(_, f)| *f == 0.0));
 }
 
+#[test]
+fn the_effort_scales_the_intent_below_its_ceiling() {
+    // A 0.05 rad elbow step, far below the strength ceiling, on a hanging straight arm (no
+    // weight on the elbow), no motor noise: the settled intent is (e / 0.5) Kp · 0.05.
+    let settled = |effort: f64| {
+        let mut params = preset("healthy");
+        params.voluntary.effort = effort;
+        params.voluntary.motor_noise_fraction = 0.0;
+        step_response(params, assiston::ELBOW, 0.05, 0.5)
+            .last()
+            .unwrap()
+            .1
+    };
+    let kp = preset("healthy").voluntary.stiffness_nm_per_rad.elbow;
+    let (half, full) = (settled(0.5), settled(1.0));
+    println!("elbow intent at effort 0.5: {half:.3} N·m, at 1.0: {full:.3} N·m");
+    assert_abs_diff_eq!(half, kp * 0.05, epsilon = 1e-9);
+    assert_abs_diff_eq!(full, 2.0 * kp * 0.05, epsilon = 1e-9);
+}
+
+#[test]
+fn asked_to_relax_the_patient_lets_go_and_takes_up_the_effort_again() {
+    let mut params = preset("healthy");
+    params.voluntary.motor_noise_fraction = 0.0;
+    let mut patient = following_patient(&desc(DeviceModel::AssistOnArm), params, 5);
+    let q = assiston_at(&[(assiston::FLEXION, 0.0), (assiston::ELBOW, 0.0)]);
+    let mut target = q;
+    target[assiston::ELBOW] += 3.0; // far: the intent saturates at the strength ceiling
+    let force_at = |patient: &mut Patient, from_s: f64, to_s: f64| {
+        let mut f = 0.0;
+        let mut t = from_s;
+        while t < to_s - 1e-9 {
+            patient.observe_target(t, &target);
+            f = components(patient, &state(t, q, zeros())).voluntary[assiston::ELBOW];
+            t += 1e-3;
+        }
+        f
+    };
+    let holding = force_at(&mut patient, 0.0, 1.0);
+    // The preset's effort (0.5) of the elbow's 72.5 N·m (taken up within the first second).
+    assert_abs_diff_eq!(holding, 0.5 * 72.5, epsilon = 0.01);
+    patient.observe_instruction(1.0, Instruction::Relax);
+    // Relaxation time 50 ms: a third left after 50 ms, next to nothing after 0.5 s.
+    let after_50_ms = force_at(&mut patient, 1.0, 1.051);
+    assert_abs_diff_eq!(after_50_ms / holding, (-1.0f64).exp(), epsilon = 0.03);
+    assert!(force_at(&mut patient, 1.051, 1.6).abs() < 1e-3);
+    patient.observe_instruction(1.6, Instruction::Follow);
+    // Activation time 100 ms.
+    let after_100_ms = force_at(&mut patient, 1.6, 1.701);
+    assert_abs_diff_eq!(
+        after_100_ms / holding,
+        1.0 - (-1.0f64).exp(),
+        epsilon = 0.03
+    );
+    assert_abs_diff_eq!(force_at(&mut patient, 1.701, 3.0), holding, epsilon = 0.01);
+}
+
+#[test]
+fn following_the_target_at_its_own_pace_is_not_resisted() {
+    // The limb moves exactly as the target did one reaction delay ago: the intent is damped
+    // on the velocity error, so it asks for (almost) nothing; damped on the absolute
+    // velocity, as before, it would have braked with Kp · T_d · q̇.
+    let mut params = preset("healthy");
+    params.voluntary.motor_noise_fraction = 0.0;
+    params.voluntary.gravity_compensation = 0.0;
+    params.voluntary.effort = 1.0;
+    let (kp, td, delay) = (
+        params.voluntary.stiffness_nm_per_rad.elbow,
+        params.voluntary.damping_time_s,
+        params.voluntary.reaction_delay_s,
+    );
+    let mut patient = following_patient(&desc(DeviceModel::AssistOnArm), params, 5);
+    let path = |t: f64| (0.8 + 0.4 * t.sin(), 0.4 * t.cos());
+    let (mut largest, mut fastest) = (0.0f64, 0.0f64);
+    for k in 0..4000 {
+        let t = k as f64 * 1e-3;
+        let mut target = assiston_at(&[(assiston::FLEXION, 0.0)]);
+        target[assiston::ELBOW] = path(t).0;
+        patient.observe_target(t, &target);
+        let (q_e, v_e) = path(t - delay);
+        let q = assiston_at(&[(assiston::FLEXION, 0.0), (assiston::ELBOW, q_e)]);
+        let mut v = zeros();
+        v[assiston::ELBOW] = v_e;
+        let f = components(&mut patient, &state(t, q, v)).voluntary[assiston::ELBOW];
+        if t > 1.0 {
+            largest = largest.max(f.abs());
+            fastest = fastest.max(v_e.abs());
+        }
+    }
+    let braking = 2.0 * kp * td * fastest;
+    println!("intent while following: {largest:.4} N·m (absolute damping: {braking:.3} N·m)");
+    assert!(largest < 0.02 * braking, "{largest} vs {braking}");
+}
+
 // ---- SH rhythm and subluxation ----
 
 /// Equilibrium of the GH centre with flexion held at `elevation_rad`, the device applying
 /// `support_n` upwards on `gh_z` and nothing on `gh_x` (Newton on the body's own forces).
 fn gh_equilibrium(params: PatientParams, elevation_rad: f64, support_n: f64) -> [f64; 2] {
-    let mut patient = Patient::new(&desc(DeviceModel::AssistOnArm), relaxed(params), 1);
+    let mut patient = following_patient(&desc(DeviceModel::AssistOnArm), relaxed(params), 1);
     let mut q = patient.rest_position();
     q[assiston::FLEXION] = elevation_rad;
     let residual = |patient: &mut Patient, x: f64, z: f64| {
@@ -617,7 +726,7 @@ fn unsupported_arm_subluxes_more_when_hemiparetic() {
     // Arm hanging, no device force on the GH centre: the sag below the girdle set-point.
     let sag = |name: &str| {
         let p = preset(name);
-        let patient = Patient::new(&desc(DeviceModel::AssistOnArm), p, 1);
+        let patient = following_patient(&desc(DeviceModel::AssistOnArm), p, 1);
         let set_point = patient.girdle_target_m(p.tissue.rest_rad.shoulder_flexion);
         let gh = gh_equilibrium(p, p.tissue.rest_rad.shoulder_flexion, 0.0);
         set_point[1] - gh[1]
@@ -658,7 +767,7 @@ fn run(seed: u64, model: DeviceModel) -> Vec<u64> {
     let d = desc(model);
     let mut params = preset("mild_hemiparesis");
     params.voluntary.effort = 0.8;
-    let mut patient = Patient::new(&d, params, seed);
+    let mut patient = following_patient(&d, params, seed);
     let rest = patient.rest_position();
     let mut bits = Vec::new();
     let mut force = zeros();
@@ -800,7 +909,7 @@ fn presets_round_trip_and_take_json_overrides() {
 
 #[test]
 fn set_effort_clamps() {
-    let mut p = Patient::new(&desc(DeviceModel::AssistOnArm), preset("healthy"), 1);
+    let mut p = following_patient(&desc(DeviceModel::AssistOnArm), preset("healthy"), 1);
     p.set_effort(3.0);
     assert_eq!(p.params().voluntary.effort, 1.0);
     p.set_effort(f64::NAN);
@@ -834,7 +943,7 @@ proptest! {
         let mut params = preset(PatientParams::PRESETS[preset_i]);
         params.voluntary.effort = 1.0;
         params.voluntary.reaction_delay_s = 0.0;
-        let mut patient = Patient::new(&d, params, seed);
+        let mut patient = following_patient(&d, params, seed);
         let mut p = [0.0; MAX_DOFS];
         let mut v = [0.0; MAX_DOFS];
         let mut r = [0.0; MAX_DOFS];
@@ -855,4 +964,49 @@ proptest! {
         patient.generalized_force(&state(0.0, p, v), &mut force);
         prop_assert!(force.iter().all(|f| f.is_finite()));
     }
+}
+
+/// The elbow angle at which a constant-speed extension of the spastic elbow from 140° first
+/// meets a reflex torque above 1 N·m (ticks of 1 ms); NaN if it never does.
+fn catch_angle_deg(speed_rad_per_s: f64) -> f64 {
+    let mut patient = following_patient(
+        &desc(DeviceModel::AssistOnArm),
+        relaxed(preset("spastic")),
+        1,
+    );
+    let mut q = assiston_at(&[(assiston::ELBOW, 140.0 * DEG)]);
+    let mut v = zeros();
+    v[assiston::ELBOW] = -speed_rad_per_s;
+    for k in 0..20_000 {
+        let t = k as f64 * 1e-3;
+        let c = components(&mut patient, &state(t, q, v));
+        if c.spastic[assiston::ELBOW].abs() > 1.0 {
+            return q[assiston::ELBOW] / DEG;
+        }
+        q[assiston::ELBOW] -= speed_rad_per_s * 1e-3;
+        if q[assiston::ELBOW] < 0.0 {
+            break;
+        }
+    }
+    f64::NAN
+}
+
+#[test]
+fn a_faster_stretch_catches_the_spastic_elbow_earlier_in_its_range() {
+    // Tardieu's angle of catch: the faster the stretch, the sooner (the more flexed) it
+    // catches. Threshold 0.3 rad/s × (1 − 0.6 ℓ); the torque passes 1 N·m once 4 N·m·s/rad ×
+    // (v − threshold) does, 40 ms (the reflex latency) after the velocity got there.
+    let (slow, medium, fast) = (
+        catch_angle_deg(0.2),
+        catch_angle_deg(0.5),
+        catch_angle_deg(3.0),
+    );
+    println!("catch at 0.5 rad/s: {medium:.1}°, at 3 rad/s: {fast:.1}°");
+    // Slow (Tardieu V1): no catch through the whole range.
+    assert!(slow.is_nan(), "{slow}");
+    // Fast (V3, 172°/s): at once (the stretch starts at 140°).
+    assert_abs_diff_eq!(fast, 140.0, epsilon = 0.5);
+    // 0.5 rad/s: once the threshold has fallen to 0.25 rad/s (ℓ = 0.278, 105.4°; the latency
+    // delays the velocity the reflex sees, constant here).
+    assert_abs_diff_eq!(medium, 105.4, epsilon = 0.3);
 }

@@ -1,4 +1,4 @@
-//! Tracking on the patient: every exercise type on both devices, passive mode, a relaxed
+//! Tracking on the patient: every exercise type on both devices, passive mode, the
 //! healthy patient, through the headless simulation (the live runtime's code). Issue 16:
 //! the runtime carries the device compensation the digital twin proved.
 
@@ -13,18 +13,13 @@ use common::run::run_to_completion;
 
 /// Steady-phase RMS tracking error over the exercise's primary DoFs (rad or m).
 fn steady_rms(model: DeviceModel, ty: ExerciseType, params: &[(&str, ParamValue)]) -> f64 {
-    // The 5-DoF device's relaxed patient cannot start at its home pose yet (issue 16's 5-DoF
-    // item): its patient tries at half effort.
-    let effort = if model == DeviceModel::AssistOnArm {
-        0.0
-    } else {
-        0.5
-    };
+    // The healthy preset as the runtime instructs it: relaxed on AssistOn-Arm, holding its
+    // arm light (its preset's half effort) on the 5-DoF device, which cannot yet carry a
+    // relaxed arm (`DeviceDescription::carries_a_relaxed_arm`).
     let d = DeviceDescription::for_model(model);
     let plan = plan_exercise(&d, ty, Mode::Passive, &ParamList(params)).unwrap();
     let primary = plan.primary_dofs();
-    let mut patient = PatientParams::preset("healthy").unwrap();
-    patient.voluntary.effort = effort;
+    let patient = PatientParams::preset("healthy").unwrap();
     let (mut sum, mut n) = (0.0, 0u64);
     let what = format!("{ty:?}");
     run_to_completion(&d, plan, patient, 3, &what, &mut |s| {

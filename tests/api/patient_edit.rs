@@ -591,12 +591,19 @@ async fn a_prescription_narrowed_during_an_exercise_holds_it_at_once_and_a_wider
         assert!(t0.elapsed() < Duration::from_secs(2), "{d}");
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
-    let events = therapist.session(&session).await["safety_events"].clone();
-    assert!(
-        events.as_array().unwrap().iter().any(|e| e["detail"]
-            .as_str()
-            .unwrap_or("")
-            .contains("prescription was narrowed")),
-        "{events}"
-    );
+    // The event is stored by the recorder after the tick that raised it.
+    let t0 = std::time::Instant::now();
+    loop {
+        let events = therapist.session(&session).await["safety_events"].clone();
+        if events.as_array().unwrap().iter().any(|e| {
+            e["detail"]
+                .as_str()
+                .unwrap_or("")
+                .contains("prescription was narrowed")
+        }) {
+            break;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(5), "{events}");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
 }

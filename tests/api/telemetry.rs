@@ -297,6 +297,7 @@ fn numbers(header: &[String], rows: &[Vec<String>], name: &str) -> Vec<Option<f6
 #[tokio::test]
 async fn a_passive_elbow_run_stores_effort_interaction_and_full_support_per_sample() {
     use exoarm_control::device::{DeviceDescription, DeviceModel};
+    use exoarm_control::metrics::power::TARE_SETTLE_S;
 
     let app = spawn_app().await;
     let client = app.therapist().await;
@@ -337,45 +338,40 @@ async fn a_passive_elbow_run_stores_effort_interaction_and_full_support_per_samp
     let effort = numbers(&header, &rows, "effort.elbow_rad");
     let interaction = numbers(&header, &rows, "interaction.elbow_rad");
     let reference = numbers(&header, &rows, "ref.elbow_rad");
-    let mut peak: f64 = 0.0;
-    let mut sq_sum = 0.0;
-    let mut largest_device: f64 = 0.0;
+    let (mut peak, mut sq_sum, mut effort_sq_sum): (f64, f64, f64) = (0.0, 0.0, 0.0);
+    let mut largest_model: f64 = 0.0;
     for (i, ((e, f), r)) in effort.iter().zip(&interaction).zip(&reference).enumerate() {
         // Every sample with a reference has both; the elbow has no torque sensor, so the
-        // interaction is minus what the drive applied to the limb: the commanded torque less
-        // the device compensation's part spent on the drive itself (its friction, inertia,
-        // weight, backlash), which is capped at 30 % of the continuous torque.
+        // interaction is minus the commanded torque beyond the modelled loads (the drive's
+        // friction, inertia, backlash, the relaxed nominal forearm's weight and tissue).
         assert_eq!(e.is_some(), r.is_some(), "row {i}");
         let (Some(e), Some(f)) = (e, f) else {
             assert!(f.is_none(), "row {i}");
             continue;
         };
         assert!(e.abs() < limit_nm, "row {i}: {e} N·m beyond {limit_nm}");
-        let device = f + e;
-        assert!(
-            device.abs() <= 0.3 * limit_nm + 1e-3,
-            "row {i}: interaction {f}, effort {e}"
-        );
-        largest_device = largest_device.max(device.abs());
+        largest_model = largest_model.max((f + e).abs());
         peak = peak.max(f.abs());
         sq_sum += f * f;
+        effort_sq_sum += e * e;
     }
     let finite = effort.iter().flatten().count();
     let rms = (sq_sum / finite as f64).sqrt();
-    eprintln!("elbow interaction: peak {peak:.3} N·m, RMS {rms:.3} N·m (limit {limit_nm} N·m)");
+    let effort_rms = (effort_sq_sum / finite as f64).sqrt();
+    eprintln!(
+        "elbow: effort RMS {effort_rms:.3} N·m; interaction peak {peak:.3}, RMS {rms:.3} N·m; \
+         largest modelled load {largest_model:.3} N·m (limit {limit_nm} N·m)"
+    );
     assert!(finite as f64 > 0.99 * rows.len() as f64, "{finite} efforts");
-    // The drive's own friction is compensated (about 2.4 N·m of Coulomb on the elbow).
+    // The model carries the drive's friction (about 2.4 N·m of Coulomb) and the forearm.
+    assert!(largest_model > 2.0, "modelled load {largest_model} N·m");
+    // A relaxed healthy forearm resists little beyond the model: the interaction is a small
+    // share of the torque the drive commands.
     assert!(
-        largest_device > 0.5,
-        "device compensation {largest_device} N·m"
+        rms < 0.3 * effort_rms,
+        "RMS {rms} vs effort {effort_rms} N·m"
     );
-    // Carrying a healthy forearm through 1.0..1.6 rad against its weight and tissue takes
-    // newton-metres, within the continuous limit (measured: peak 6.0, RMS 3.5 N·m).
-    assert!(
-        peak > 1.0 && peak < limit_nm,
-        "peak elbow torque {peak} N·m"
-    );
-    assert!(rms > 0.5 && rms < peak, "RMS elbow torque {rms} N·m");
+    assert!(peak < 0.5 * limit_nm, "peak {peak} N·m");
     // The metrics map the same samples the same way: to the stored 1 mN·m and f32.
     let metrics = &v["metrics"];
     let stored_peak = metrics["peak_interaction"]["elbow_rad"].as_f64().unwrap();
@@ -384,9 +380,15 @@ async fn a_passive_elbow_run_stores_effort_interaction_and_full_support_per_samp
     assert!((rms - stored_rms).abs() < 1e-3, "{rms} vs {stored_rms}");
 
     // The flexion DoF is held on the 3RRP, its interaction read by the end effector's
-    // torque sensor from the exercise's first reading (so 0 there).
+    // torque sensor from its reading once the limb settled in the exercise (none before).
     let flexion = numbers(&header, &rows, "interaction.flexion_rad");
-    assert_eq!(flexion[0], Some(0.0));
+    let time = numbers(&header, &rows, "t_s");
+    let settled = time
+        .iter()
+        .position(|t| t.is_some_and(|t| t >= TARE_SETTLE_S))
+        .unwrap();
+    assert!(flexion[..settled].iter().all(Option::is_none));
+    assert_eq!(flexion[settled], Some(0.0));
     assert!(numbers(&header, &rows, "effort.flexion_rad")[0].is_some());
     // A DoF the device only measures has neither.
     for name in ["effort.elbow_y_m", "interaction.elbow_y_m"] {

@@ -96,9 +96,21 @@ pub struct Compensation {
     /// What to add to the impedance's demand.
     pub demand: Demand,
     /// The part of it the device spends on its own modelled dynamics (friction, inertia,
-    /// weight, springs, backlash) per DoF — the rest (the arm model's inertia and the carried
-    /// share of its weight) reaches the limb. N on `_m` DoFs, N·m on `_rad` DoFs.
+    /// weight, backlash) per DoF, net of what its springs deliver to the limb — the rest, with
+    /// the springs' share, reaches the limb (the arm model's inertia and the carried share of
+    /// its weight, the nominal tissue). N on `_m` DoFs, N·m on `_rad` DoFs. What a force
+    /// sensor at the interface does not see.
     pub device_effort: [f64; MAX_DOFS],
+    /// The whole modelled load per DoF, before the cap and a fade (what the model says it
+    /// takes, whoever delivers it — the feed-forward or the impedance): the device's own
+    /// dynamics and the nominal relaxed limb it carries (`Sample::modelled_effort`). Same
+    /// units.
+    pub modelled_effort: [f64; MAX_DOFS],
+    /// The nominal limb's load on the device: the carried share of the arm model's weight
+    /// (the springs' part of it included: a sensor at the interface reads it though no motor
+    /// delivers it), its inertia and the nominal tissue load (`Sample::limb_model_effort`).
+    /// Same units.
+    pub limb_model_effort: [f64; MAX_DOFS],
 }
 
 impl Compensation {
@@ -109,6 +121,8 @@ impl Compensation {
             joint_nm: [0.0; MAX_DOFS],
         },
         device_effort: [0.0; MAX_DOFS],
+        modelled_effort: [0.0; MAX_DOFS],
+        limb_model_effort: [0.0; MAX_DOFS],
     };
 
     /// Every term scaled by `factor` (a fade).
@@ -117,6 +131,8 @@ impl Compensation {
         for i in 0..MAX_DOFS {
             self.demand.joint_nm[i] *= factor;
             self.device_effort[i] *= factor;
+            self.modelled_effort[i] *= factor;
+            self.limb_model_effort[i] *= factor;
         }
         self
     }
@@ -143,6 +159,9 @@ impl Actuation {
         // Gravity at the pose compensated: device (with its share of the springs) and the
         // carried share of the arm (with the springs' share of it).
         let mut gravity = [0.0; MAX_DOFS];
+        // The springs' share of the carried arm's weight, per DoF: the limb's load all the
+        // same (a sensor at the interface reads it), though no motor delivers it.
+        let mut sprung_arm = [0.0; MAX_DOFS];
         if along_reference {
             for &i in self.controlled {
                 gravity[i] =
@@ -161,6 +180,7 @@ impl Actuation {
                 let carried_springs = input.arm_weight_share[assiston::FLEXION] * springs_arm;
                 gravity[assiston::FLEXION] += device_theta + carried_springs;
                 arm[assiston::FLEXION] -= carried_springs;
+                sprung_arm[assiston::FLEXION] = carried_springs;
                 gravity[assiston::ELBOW] += device_elbow;
             }
         }
@@ -205,7 +225,10 @@ impl Actuation {
                     let scale = self.wrench_cap(input.position, &wrench)?;
                     out.demand.wrench = wrench * scale;
                     for k in 0..3 {
-                        out.device_effort[f.dofs[k]] = (wrench[k] - arm[f.dofs[k]]) * scale;
+                        let limb = arm[f.dofs[k]] + sprung_arm[f.dofs[k]];
+                        out.device_effort[f.dofs[k]] = (wrench[k] - limb) * scale;
+                        out.modelled_effort[f.dofs[k]] = wrench[k];
+                        out.limb_model_effort[f.dofs[k]] = limb;
                     }
                 }
             }
@@ -229,6 +252,9 @@ impl Actuation {
         }
         for &i in self.joint_held {
             let j = m.joints[i];
+            // The backlash and cable lead: an offset of the set-point through the stiffness,
+            // not a load (the motor is ahead of the joint; the torque it takes is the rest).
+            let mut lead_nm = 0.0;
             let v = finite(speed[i]);
             let sgn = smooth_sign(v, SIGN_WIDTH_RAD_PER_S);
             if !matches!(self.mechanism, Mechanism::Oc5(_)) {
@@ -248,7 +274,8 @@ impl Actuation {
                         - gravity[i];
                     let lead = 0.5 * nominal::ELBOW_BACKLASH_RAD * sgn
                         + joint_side / nominal::ELBOW_CABLE_STIFFNESS_NM_PER_RAD;
-                    out.demand.joint_nm[i] += finite(input.joint_stiffness_nm_per_rad[i]) * lead;
+                    lead_nm = finite(input.joint_stiffness_nm_per_rad[i]) * lead;
+                    out.demand.joint_nm[i] += lead_nm;
                 }
             }
             let cap = MAX_SHARE_OF_CONTINUOUS * self.torque_limit_nm[i];
@@ -259,7 +286,9 @@ impl Actuation {
                 1.0
             };
             out.demand.joint_nm[i] = total * scale;
-            out.device_effort[i] = (total - finite(arm[i])) * scale;
+            out.device_effort[i] = (total - finite(arm[i] + sprung_arm[i])) * scale;
+            out.modelled_effort[i] = total - finite(lead_nm);
+            out.limb_model_effort[i] = finite(arm[i] + sprung_arm[i]);
         }
         Ok(out)
     }

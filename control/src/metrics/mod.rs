@@ -9,6 +9,7 @@
 //! Modules: [`sparc`] (smoothness), [`power`] (interaction work), [`sh_rhythm`] (model-based
 //! GH:scapulothoracic ratio), [`range`] (range of motion over the exercise's movement).
 
+pub mod energy_bank;
 pub mod power;
 pub mod range;
 pub mod sh_rhythm;
@@ -300,7 +301,9 @@ impl MetricsAccumulator {
             gh_path_m: 0.0,
             gh_last_bin_mean: None,
             sh,
-            work: WorkAccumulator::new(&sources[..controlled.len()]),
+            work: WorkAccumulator::new(&sources[..controlled.len()], |dof| {
+                description.dofs.get(dof).is_some_and(|d| d.unit != "m")
+            }),
             assistance_sum: 0.0,
             assistance_count: 0,
             assistance_last: f64::NAN,

@@ -18,10 +18,12 @@ fn sample(token: u64, t_s: f64, x_ref: f64, x: f64, rep: u32) -> Sample {
     s
 }
 
-/// A running exercise sample: every position 0, no reference, zero forces and effort.
+/// A running exercise sample at `t_s` (the exercise's time too): every position 0, no
+/// reference, zero forces and effort.
 fn blank(token: u64, t_s: f64) -> Sample {
     Sample {
         t_s,
+        exercise_t_s: t_s,
         phase: Phase::Steady,
         position: [0.0; MAX_DOFS],
         force: [0.0; MAX_FORCES],
@@ -98,8 +100,8 @@ fn only_the_exercise_counts_and_json_is_flat() {
     assert_abs_diff_eq!(r.max_abs_error["gh_x_m"], 0.01, epsilon = 1e-15);
     assert_abs_diff_eq!(r.range_of_motion["gh_x_m"], 0.01, epsilon = 1e-15);
     assert_eq!(r.peak_interaction_force_n, Some(5.0));
-    // Per DoF, from its interface channel relative to the first sample: 0, 3, 0 N along x
-    // and 0, 4, 0 N along z.
+    // Per DoF, from its interface channel relative to the tare (the reading once it settled,
+    // the second sample's here; none before it): 0, 3, 0 N along x and 0, 4, 0 N along z.
     assert_abs_diff_eq!(r.peak_interaction["gh_x_m"], 3.0, epsilon = 1e-12);
     assert_abs_diff_eq!(r.rms_interaction["gh_x_m"], 3.0f64.sqrt(), epsilon = 1e-12);
     assert_abs_diff_eq!(r.peak_interaction["gh_z_m"], 4.0, epsilon = 1e-12);
@@ -394,15 +396,17 @@ fn sh_ratio_is_only_for_sh_rhythm_exercises() {
     assert_eq!(r.sh_ratio_note, None);
 }
 
-/// One 2 s stroke out and back from rest, `gh_x_m = 10 mm (1 − cos πt)`, with the sensor
-/// reading the limb's resting load plus `force(t, v)` on `ee_fx_n`.
+/// One 2 s stroke out and back from rest, `gh_x_m = 10 mm (1 − cos πt)`, after 0.5 s at rest
+/// (the tare settles), with the sensor reading the limb's resting load plus `force(t, v)` on
+/// `ee_fx_n` (`t` from the stroke's start).
 fn gh_work(force: impl Fn(f64, f64) -> f64) -> ExerciseMetrics {
     let d = arm();
     let mut m = MetricsAccumulator::new(&d, &gh_plan(&d));
     let w = core::f64::consts::PI;
-    for k in 0..=2000 {
-        let t = k as f64 * DT_S;
-        let mut s = blank(1, t);
+    let rest = 500;
+    for k in 0..=2000 + rest {
+        let t = (k as f64 - rest as f64).max(0.0) * DT_S;
+        let mut s = blank(1, k as f64 * DT_S);
         s.position[assiston::GH_X] = 0.01 * (1.0 - (w * t).cos());
         // The limb's resting weight on the sensor is no work.
         s.force[assiston::EE_FX] = 2.0;
@@ -439,9 +443,24 @@ fn active_contribution_tells_who_moved_whom() {
         expected_j,
         epsilon = 1e-3 * expected_j
     );
-    // Half the time each (a whole stroke each way).
-    let half = gh_work(|t, v| if t < 1.0 { c * v } else { -c * v });
-    assert_abs_diff_eq!(half.active_contribution.unwrap(), 0.5, epsilon = 1e-3);
+    // The limb drives the stroke out and the device brings it back against the same force:
+    // within one period of a closed path that is what a spring does (stores, gives back), so
+    // neither is credited with work — energy given back is not the patient's.
+    let returned = gh_work(|t, v| if t < 1.0 { c * v } else { -c * v });
+    assert!(
+        returned.patient_work_j < 1e-9,
+        "{}",
+        returned.patient_work_j
+    );
+    // Driving a third more than it takes back: the surplus is the patient's.
+    let surplus = gh_work(|t, v| if t < 1.0 { 1.5 * c * v } else { -c * v });
+    let expected_surplus_j = 0.25 * expected_j;
+    assert_abs_diff_eq!(
+        surplus.patient_work_j,
+        expected_surplus_j,
+        epsilon = 2e-3 * expected_j
+    );
+    assert_abs_diff_eq!(surplus.active_contribution.unwrap(), 1.0, epsilon = 1e-6);
     // No movement, no share.
     let d = arm();
     let mut still = MetricsAccumulator::new(&d, &gh_plan(&d));
@@ -451,6 +470,23 @@ fn active_contribution_tells_who_moved_whom() {
         still.push(&s);
     }
     assert_eq!(still.finish().active_contribution, None);
+}
+
+#[test]
+fn energy_a_passive_limb_gives_back_is_not_the_patients_work() {
+    // A stiff, damped limb moved out 20 mm and back: its spring returns what it took.
+    let (k, c) = (2_000.0, 200.0); // N/m, N·s/m
+    let spring = |t: f64, v: f64| {
+        let x = 0.01 * (1.0 - (core::f64::consts::PI * t).cos());
+        -k * x - c * v
+    };
+    let m = gh_work(spring);
+    assert_abs_diff_eq!(m.active_contribution.unwrap(), 0.0, epsilon = 1e-9);
+    // The device's net work is what the damper dissipated.
+    let dissipated_j = c * 0.01f64.powi(2) * core::f64::consts::PI.powi(2);
+    assert_abs_diff_eq!(m.device_work_j, dissipated_j, epsilon = 2e-3 * dissipated_j);
+    // Without the spring's return the patient would have been credited ½ k (20 mm)² = 0.4 J.
+    assert!(m.patient_work_j < 1e-9, "{}", m.patient_work_j);
 }
 
 #[test]

@@ -58,6 +58,11 @@ impl TargetBuffer {
 
     /// The newest target observed at or before `t_s`; `None` if there is none (yet).
     pub(crate) fn at(&self, t_s: f64) -> Option<&[f64; MAX_DOFS]> {
+        self.entry_at(t_s).map(|(_, value)| value)
+    }
+
+    /// [`Self::at`] with the time it was observed, s.
+    pub(crate) fn entry_at(&self, t_s: f64) -> Option<(f64, &[f64; MAX_DOFS])> {
         if self.len == 0 || t_s.is_nan() || self.time_s[self.slot(0)] > t_s {
             return None;
         }
@@ -71,7 +76,8 @@ impl TargetBuffer {
                 hi = mid - 1;
             }
         }
-        Some(&self.value[self.slot(lo)])
+        let slot = self.slot(lo);
+        Some((self.time_s[slot], &self.value[slot]))
     }
 }
 

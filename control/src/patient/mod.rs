@@ -53,13 +53,13 @@ pub mod params;
 mod pose;
 
 pub use params::{
-    GirdleParams, JOINT_NAMES, JointValues, MAX_REACTION_DELAY_S, PatientParams,
+    GirdleParams, JOINT_NAMES, JointValues, MAX_REACTION_DELAY_S, PatientParams, REFERENCE_EFFORT,
     STANDARD_GRAVITY_M_PER_S2, SegmentParams, SpasticityParams, TissueParams, VoluntaryParams,
 };
 
 use core::cell::Cell;
 
-use crate::body::{Body, BodyState};
+use crate::body::{Body, BodyState, Instruction};
 use crate::device::{DeviceDescription, DeviceModel, assiston, oc5};
 use crate::kinematics::rng::SplitMix64;
 use crate::sample::MAX_DOFS;
@@ -78,6 +78,18 @@ pub const INPUT_POSITION_LIMIT: f64 = 1e3;
 
 /// Velocities are clamped to ± this (m/s or rad/s) before use.
 pub const INPUT_VELOCITY_LIMIT: f64 = 1e4;
+
+/// Window over which the patient reads the on-screen target's velocity, s (it sees motion,
+/// not single frames).
+const TARGET_VELOCITY_WINDOW_S: f64 = 0.01;
+
+/// Time constant with which a patient asked to relax lets go, s (assumed 0.05: muscle
+/// deactivation takes 50–100 ms; a patient told to relax before the start has let go by the
+/// first movement).
+pub const RELAXATION_TIME_S: f64 = 0.05;
+
+/// Time constant with which a patient asked to move takes up the effort, s (assumed 0.1).
+pub const ACTIVATION_TIME_S: f64 = 0.1;
 
 /// Sample period of the motor noise, s.
 pub const NOISE_STEP_S: f64 = 1e-3;
@@ -144,6 +156,14 @@ pub struct Patient {
     offset: [f64; MAX_DOFS],
     home: [f64; MAX_DOFS],
     targets: TargetBuffer,
+    /// Recent velocities (the stretch reflex acts on them after its latency).
+    velocities: TargetBuffer,
+    /// What the patient has been asked to do.
+    instruction: Instruction,
+    /// The effort the patient puts in now, 0..1, and when it was last updated, s: it follows
+    /// the instruction's over [`RELAXATION_TIME_S`] or [`ACTIVATION_TIME_S`].
+    effort_now: f64,
+    effort_t_s: f64,
     rng: SplitMix64,
     noise: [f64; MAX_DOFS],
     noise_bin: Option<f64>,
@@ -219,6 +239,20 @@ impl Patient {
             offset,
             home,
             targets: TargetBuffer::new(),
+            velocities: TargetBuffer::new(),
+            // Strapped in at rest: relaxed where the device carries a relaxed arm (what the
+            // runtime asks between exercises), else holding the arm light.
+            instruction: if description.carries_a_relaxed_arm {
+                Instruction::Relax
+            } else {
+                Instruction::Hold
+            },
+            effort_now: if description.carries_a_relaxed_arm {
+                params.voluntary.relaxed_effort
+            } else {
+                params.voluntary.effort
+            },
+            effort_t_s: f64::NAN,
             rng: SplitMix64::new(seed),
             noise: [0.0; MAX_DOFS],
             noise_bin: None,
@@ -389,6 +423,14 @@ impl Patient {
             t.end_range_stiffness_nm_per_rad.to_array(),
         );
         let gain = p.spasticity.gain_nm_s_per_rad.to_array();
+        // The reflex sees the stretch velocity of one latency ago (the current one until the
+        // history reaches back that far).
+        self.velocities.push(state.t_s, &v);
+        let latency = p
+            .spasticity
+            .reflex_latency_s
+            .clamp(0.0, MAX_REACTION_DELAY_S);
+        let reflex_v = *self.velocities.at(state.t_s - latency).unwrap_or(&v);
         for dof in 0..n {
             if let Role::Joint(j) = self.roles[dof] {
                 let qa = q[dof] + self.offset[dof];
@@ -400,7 +442,18 @@ impl Patient {
                     + damping.clamp(-t.max_torque_nm, t.max_torque_nm);
 
                 let s = STRETCH_DIRECTION[j];
-                let stretch = s * v[dof] - p.spasticity.threshold_rad_per_s;
+                // Muscle length across the range, 0 shortest .. 1 longest: the threshold
+                // falls as the muscle lengthens, so a faster stretch catches earlier.
+                let span = (hi[j] - lo[j]).max(1e-6);
+                let length = if s > 0.0 {
+                    (qa - lo[j]) / span
+                } else {
+                    (hi[j] - qa) / span
+                }
+                .clamp(0.0, 1.0);
+                let threshold = p.spasticity.threshold_rad_per_s
+                    * (1.0 - p.spasticity.length_sensitivity.clamp(0.0, 1.0) * length);
+                let stretch = s * reflex_v[dof] - threshold;
                 if stretch > 0.0 {
                     out.spastic[dof] = -s * (gain[j] * stretch).min(p.spasticity.max_torque_nm);
                 }
@@ -438,11 +491,41 @@ impl Patient {
 
         // Voluntary effort towards the delayed target.
         let vo = &p.voluntary;
-        let drive = vo.effort * vo.strength_fraction;
+        let instructed = match self.instruction {
+            Instruction::Relax => vo.relaxed_effort,
+            Instruction::Hold | Instruction::Follow => vo.effort,
+        };
+        let dt = if self.effort_t_s.is_finite() {
+            (state.t_s - self.effort_t_s).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        self.effort_t_s = state.t_s;
+        let time = if instructed < self.effort_now {
+            RELAXATION_TIME_S
+        } else {
+            ACTIVATION_TIME_S
+        };
+        self.effort_now += (instructed - self.effort_now) * (1.0 - (-dt / time).exp());
+        if (instructed - self.effort_now).abs() < 1e-6 {
+            // Settled: exactly the instructed effort (the exponential never gets there).
+            self.effort_now = instructed;
+        }
+        let effort = finite_or_zero(self.effort_now).clamp(0.0, 1.0);
+        let drive = effort * vo.strength_fraction;
+        let scale = effort / REFERENCE_EFFORT;
         let delay = vo.reaction_delay_s.clamp(0.0, MAX_REACTION_DELAY_S);
         if drive > 0.0
-            && let Some(target) = self.targets.at(state.t_s - delay)
+            && let Some((seen_s, target)) = self.targets.entry_at(state.t_s - delay)
         {
+            // The target's velocity as seen (over the last 10 ms of what was shown, on the
+            // times it was shown at).
+            let earlier = self
+                .targets
+                .entry_at(state.t_s - delay - TARGET_VELOCITY_WINDOW_S)
+                .filter(|(earlier_s, _)| seen_s - earlier_s > 0.0);
+            let elevation = q[assiston::FLEXION] + self.offset[assiston::FLEXION];
+            let (set_point, _) = girdle::target(&p.girdle, elevation);
             let kp = vo.stiffness_nm_per_rad.to_array();
             let max = vo.max_torque_nm.to_array();
             for dof in 0..n {
@@ -451,19 +534,26 @@ impl Patient {
                     continue;
                 }
                 let r = r.clamp(-INPUT_POSITION_LIMIT, INPUT_POSITION_LIMIT);
+                let target_velocity = earlier
+                    .map(|(earlier_s, e)| (r - e[dof]) / (seen_s - earlier_s))
+                    .filter(|w| w.is_finite())
+                    .unwrap_or(0.0);
                 let (command, limit) = match self.roles[dof] {
                     Role::None => continue,
                     Role::Joint(j) => (
-                        kp[j] * ((r - q[dof]) - vo.damping_time_s * v[dof])
+                        scale
+                            * kp[j]
+                            * ((r - q[dof]) + vo.damping_time_s * (target_velocity - v[dof]))
                             - vo.gravity_compensation * out.gravity[dof],
                         drive * max[j],
                     ),
+                    // Relative to the girdle's own set-point (on AssistOn-Arm only).
                     Role::GhX => (
-                        girdle_stiffness(&p.girdle).0 * (r - self.home[dof]),
+                        scale * girdle_stiffness(&p.girdle).0 * (r - set_point[0]),
                         drive * vo.max_protraction_force_n,
                     ),
                     Role::GhZ => (
-                        girdle_stiffness(&p.girdle).1 * (r - self.home[dof]),
+                        scale * girdle_stiffness(&p.girdle).1 * (r - set_point[1]),
                         drive * vo.max_elevation_force_n,
                     ),
                 };
@@ -510,6 +600,10 @@ impl Body for Patient {
 
     fn observe_target(&mut self, t_s: f64, target: &[f64; MAX_DOFS]) {
         self.targets.push(t_s, target);
+    }
+
+    fn observe_instruction(&mut self, _t_s: f64, instruction: Instruction) {
+        self.instruction = instruction;
     }
 }
 

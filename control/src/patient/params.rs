@@ -315,8 +315,13 @@ impl Default for TissueParams {
 /// typically spastic group (see [`super::STRETCH_DIRECTION`]: elevation, horizontal abduction
 /// and external rotation stretch the shoulder adductors/internal rotators; elbow extension,
 /// supination and wrist extension stretch the flexors/pronators), and
-/// `tau = −s · min(G · max(0, v_s − v_th), max_torque)`. It always opposes the stretch, so it
-/// only dissipates. The reflex latency (~30–50 ms) is neglected.
+/// `tau = −s · min(G · max(0, v_s(t − L) − v_th(ℓ)), max_torque)` with the reflex latency `L`
+/// and a threshold that falls as the muscle lengthens, `v_th(ℓ) = v_th (1 − λ ℓ)` (ℓ = 0 with
+/// the muscle shortest, 1 longest across the joint's range): the faster the stretch, the
+/// earlier in the range the reflex catches — Tardieu's velocity-dependent angle of catch, and
+/// the Modified Ashworth "catch" at a point of the range (Bohannon & Smith 1987; the length
+/// dependence of the stretch-reflex threshold: Levin & Feldman 1994). It always opposes the
+/// stretch, so it only dissipates.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SpasticityParams {
@@ -328,6 +333,11 @@ pub struct SpasticityParams {
     pub threshold_rad_per_s: f64,
     /// Cap of the reflex torque per joint, N·m. Typical 5–30 (assumed).
     pub max_torque_nm: f64,
+    /// Stretch-reflex latency, s. Typical 0.03–0.05 (short-latency stretch reflex of the arm).
+    pub reflex_latency_s: f64,
+    /// Fall of the threshold with muscle length `λ`, 0..1: 0 length-independent; typical
+    /// 0.3–0.8 (assumed; the threshold angle of Levin & Feldman falls with stretch velocity).
+    pub length_sensitivity: f64,
 }
 
 impl Default for SpasticityParams {
@@ -336,23 +346,36 @@ impl Default for SpasticityParams {
             gain_nm_s_per_rad: JointValues::splat(0.0),
             threshold_rad_per_s: 1.0,
             max_torque_nm: 20.0,
+            reflex_latency_s: 0.04,
+            length_sensitivity: 0.6,
         }
     }
 }
 
-/// Voluntary effort: a delayed PD-like intent towards the exercise's visual target, limited to
+/// The effort at which the intent gains are the preset's (`VoluntaryParams::stiffness_nm_per_rad`).
+pub const REFERENCE_EFFORT: f64 = 0.5;
+
+/// Voluntary effort: a delayed PD-like intent towards the exercise's visual target, its gains
+/// scaled by the effort (the preset's at [`REFERENCE_EFFORT`]) and limited to
 /// `effort · strength_fraction` of the healthy maxima.
 ///
-/// Rotational DoF with a delayed target `r`: `tau = clamp((Kp (r − q) − Kp T_d q̇
-/// − g_c · tau_gravity) · (1 + n), ±effort · strength · tau_max)`, where `n` is the motor
-/// noise and `tau_gravity` the limb's own weight on that DoF (internal-model compensation).
-/// GH translations: the patient shifts the girdle's set-point by `r − home`:
-/// `F = clamp(k_girdle (r − home) (1 + n), ±effort · strength · F_max)`.
+/// Rotational DoF with a delayed target `r`: `tau = clamp((e/e₀ · Kp ((r − q) + T_d (ṙ − q̇))
+/// − g_c · tau_gravity) · (1 + n), ±e · strength · tau_max)`, where `e` is the effort (the
+/// [`Self::relaxed_effort`] when the patient has been asked to relax), `n` the motor noise
+/// and `tau_gravity` the limb's own weight on that DoF (internal-model compensation); the
+/// damping acts on the velocity error, so following a moving target is not resisted.
+/// GH translations: the patient moves the GH centre from where its own girdle puts it (the
+/// SH-rhythm set-point `p(θ)`) towards the target: `F = clamp(e/e₀ · k_girdle (r − p(θ))
+/// (1 + n), ±e · strength · F_max)` — relative to the set-point, so a target on the SH rhythm
+/// asks for no force on top of the girdle's own pull.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct VoluntaryParams {
     /// How hard the patient tries, 0 (relaxed) .. 1 (maximal). Default 0.5 (assumed).
     pub effort: f64,
+    /// How hard the patient still tries when asked to relax (passive mode), 0..1. Default 0:
+    /// a patient asked to relax does (assumed); more models one who cannot (guarding).
+    pub relaxed_effort: f64,
     /// Maximal voluntary force as a fraction of the healthy maxima, 0..1. Healthy 1; after
     /// stroke typically 0.1–0.6 (assumed).
     pub strength_fraction: f64,
@@ -389,7 +412,8 @@ pub struct VoluntaryParams {
 impl Default for VoluntaryParams {
     fn default() -> Self {
         Self {
-            effort: 0.5,
+            effort: REFERENCE_EFFORT,
+            relaxed_effort: 0.0,
             strength_fraction: 1.0,
             reaction_delay_s: 0.18,
             stiffness_nm_per_rad: JointValues {
@@ -768,6 +792,19 @@ impl PatientParams {
 
         let vo = &self.voluntary;
         v.range("voluntary.effort", vo.effort, 0.0, 1.0);
+        v.range("voluntary.relaxed_effort", vo.relaxed_effort, 0.0, 1.0);
+        v.range(
+            "spasticity.reflex_latency_s",
+            sp.reflex_latency_s,
+            0.0,
+            MAX_REACTION_DELAY_S,
+        );
+        v.range(
+            "spasticity.length_sensitivity",
+            sp.length_sensitivity,
+            0.0,
+            1.0,
+        );
         v.range(
             "voluntary.strength_fraction",
             vo.strength_fraction,

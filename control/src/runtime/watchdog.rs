@@ -98,6 +98,10 @@ pub struct TickView<'a> {
     pub exercise_kept: bool,
     /// The device idles at home: the force tare follows the resting load.
     pub tare_follows: bool,
+    /// What the weight of the arm the device carries explains of each force channel's
+    /// reading at this pose (N, N·m; 0 where it carries none): supervision acts on the change
+    /// beyond it, so lifting a relaxed arm is not taken for a push.
+    pub carried_weight: &'a [f64; MAX_FORCES],
     /// The running exercise's prescribed interaction force limit, N (only lowers the device's).
     pub prescribed_force_limit_n: Option<f64>,
 }
@@ -121,6 +125,13 @@ pub struct Watchdog {
     /// The force channels' reading with the limb at rest (its weight in the cuffs), followed
     /// while idle and frozen during an exercise; supervision acts on the change.
     force_tare: [f64; MAX_FORCES],
+    /// [`TickView::carried_weight`] on the first tick the tare was frozen, per channel (the
+    /// device carries nothing while the tare follows; it starts carrying where it froze).
+    weight_tare: [f64; MAX_FORCES],
+    /// `weight_tare` is taken for the current freeze.
+    weight_tared: bool,
+    /// Readings the force tare has followed (its running-mean start).
+    tare_readings: u32,
     force_count: usize,
 }
 
@@ -137,6 +148,9 @@ impl Watchdog {
             stale_ticks: 0,
             last_interaction: [f64::NAN; 2],
             force_tare: [f64::NAN; MAX_FORCES],
+            weight_tare: [0.0; MAX_FORCES],
+            weight_tared: false,
+            tare_readings: 0,
             force_count,
         }
     }
@@ -175,6 +189,26 @@ impl Watchdog {
         change
     }
 
+    /// [`Self::force_change`] less the change of the carried weight's part since the tare:
+    /// what supervision limits.
+    fn supervised_change(
+        &self,
+        force: &[f64; MAX_FORCES],
+        carried_weight: &[f64; MAX_FORCES],
+    ) -> [f64; MAX_FORCES] {
+        let mut change = self.force_change(force);
+        for (c, (w, w0)) in change
+            .iter_mut()
+            .zip(carried_weight.iter().zip(&self.weight_tare))
+        {
+            let weight = w - w0;
+            if weight.is_finite() {
+                *c -= weight;
+            }
+        }
+        change
+    }
+
     /// Every check of the tick, in order of severity: faults (category 0) first, then the
     /// first protective stop (category 2) called for. Allocation-free.
     pub fn verdict(&mut self, t: &TickView) -> Verdict {
@@ -188,7 +222,7 @@ impl Watchdog {
             return Verdict::Fault(v);
         }
         if t.measured_ok {
-            self.follow_tare(t.force, t.dt_s, t.tare_follows);
+            self.follow_tare(t.force, t.carried_weight, t.dt_s, t.tare_follows);
         }
         let holding = t.supervision == Supervision::Holding;
         if self.late_streak >= OVERRUN_STREAK_TICKS && !holding && t.exercise_in_motion {
@@ -236,8 +270,10 @@ impl Watchdog {
         range
             .or_else(|| self.limits.velocity(t.velocity))
             .or_else(|| {
-                self.limits
-                    .force(&self.force_change(t.force), t.prescribed_force_limit_n)
+                self.limits.force(
+                    &self.supervised_change(t.force, t.carried_weight),
+                    t.prescribed_force_limit_n,
+                )
             })
             .map_or(Verdict::Continue, Verdict::ProtectiveStop)
     }
@@ -319,16 +355,37 @@ impl Watchdog {
         self.stale_ticks >= STALE_SENSOR_TICKS
     }
 
-    /// Follows the force sensors with [`FORCE_TARE_TAU_S`] while `follow`; the first reading
-    /// seeds it. Frozen otherwise (an exercise is supervised against the limb's resting load).
-    fn follow_tare(&mut self, force: &[f64; MAX_FORCES], dt_s: f64, follow: bool) {
-        let alpha = (dt_s / FORCE_TARE_TAU_S).clamp(0.0, 1.0);
+    /// Follows the force sensors with [`FORCE_TARE_TAU_S`] while `follow`, starting as the
+    /// running mean of the readings so far (an average seeded by one reading would keep that
+    /// reading's error for seconds: a simulated plant's first frame, before it has stepped,
+    /// reads no load). Frozen otherwise (an exercise is supervised against the limb's resting
+    /// load).
+    fn follow_tare(
+        &mut self,
+        force: &[f64; MAX_FORCES],
+        carried_weight: &[f64; MAX_FORCES],
+        dt_s: f64,
+        follow: bool,
+    ) {
+        let mean = 1.0 / (f64::from(self.tare_readings) + 1.0);
+        let alpha = (dt_s / FORCE_TARE_TAU_S).max(mean).clamp(0.0, 1.0);
         let n = self.force_count;
         for (t, f) in self.force_tare[..n].iter_mut().zip(&force[..n]) {
             if !t.is_finite() {
                 *t = *f;
             } else if follow {
                 *t += alpha * (f - *t);
+            }
+        }
+        if follow {
+            self.tare_readings = self.tare_readings.saturating_add(1);
+        }
+        if follow {
+            self.weight_tared = false;
+        } else if !self.weight_tared {
+            self.weight_tared = true;
+            for (w0, w) in self.weight_tare.iter_mut().zip(carried_weight) {
+                *w0 = if w.is_finite() { *w } else { 0.0 };
             }
         }
     }

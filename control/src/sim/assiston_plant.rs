@@ -977,4 +977,8 @@ impl Hardware for AssistOnArmSim {
     fn observe_reference(&mut self, now_s: f64, reference: &[f64; MAX_DOFS]) {
         self.body.observe_target(now_s, reference);
     }
+
+    fn observe_instruction(&mut self, now_s: f64, instruction: crate::body::Instruction) {
+        self.body.observe_instruction(now_s, instruction);
+    }
 }

@@ -206,4 +206,8 @@ impl<H: Hardware> Hardware for FaultyHardware<H> {
     fn observe_reference(&mut self, now_s: f64, reference: &[f64; MAX_DOFS]) {
         self.inner.observe_reference(now_s, reference);
     }
+
+    fn observe_instruction(&mut self, now_s: f64, instruction: crate::body::Instruction) {
+        self.inner.observe_instruction(now_s, instruction);
+    }
 }

@@ -439,6 +439,10 @@ impl Hardware for Oc5Sim {
     fn observe_reference(&mut self, now_s: f64, reference: &[f64; MAX_DOFS]) {
         self.body.observe_target(now_s, reference);
     }
+
+    fn observe_instruction(&mut self, now_s: f64, instruction: crate::body::Instruction) {
+        self.body.observe_instruction(now_s, instruction);
+    }
 }
 
 /// The mass matrix with the rotors and the body's diagonal inertia.

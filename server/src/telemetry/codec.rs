@@ -76,9 +76,12 @@ pub struct DecodedChunk {
     /// `effort[d][i]`: the commanded effort on DoF column `d` (N or N·m, to [`EFFORT_LSB`];
     /// NaN where the device commands none, and in chunks before version 3).
     pub effort: Vec<Vec<f32>>,
-    /// `device_effort[d][i]`: the part of the effort spent on the device's own modelled
-    /// dynamics (`Sample::device_effort`; NaN where no effort, and before version 3).
-    pub device_effort: Vec<Vec<f32>>,
+    /// `modelled_effort[d][i]`: the part of the effort spent on the device's own modelled
+    /// dynamics (`Sample::modelled_effort`; NaN where no effort, and before version 3).
+    pub modelled_effort: Vec<Vec<f32>>,
+    /// `limb_model_effort[d][i]`: its part for the nominal limb the device carries
+    /// (`Sample::limb_model_effort`; NaN where no effort, and before version 3).
+    pub limb_model_effort: Vec<Vec<f32>>,
     /// The support level per sample, 0..1 (NaN without an exercise, and before version 3).
     pub assistance: Vec<f32>,
 }
@@ -273,7 +276,8 @@ fn decode_v1(bytes: &[u8]) -> Result<DecodedChunk, DecodeError> {
         phase,
         rep,
         effort: vec![vec![f32::NAN; n]; n_dofs],
-        device_effort: vec![vec![f32::NAN; n]; n_dofs],
+        modelled_effort: vec![vec![f32::NAN; n]; n_dofs],
+        limb_model_effort: vec![vec![f32::NAN; n]; n_dofs],
         assistance: vec![f32::NAN; n],
     })
 }

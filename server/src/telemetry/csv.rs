@@ -15,15 +15,16 @@
 //!   (`exoarm_control::metrics::power::interaction_of`): the DoF's interface F/T channel
 //!   relative to its first reading of the exercise where the device has one (`ee_fx_n`,
 //!   `ee_fz_n`, `ee_ty_nm` on `gh_x_m`, `gh_z_m`, `flexion_rad`; the handle's torques), else
-//!   minus what the drives applied to the limb (the effort less its part spent on the
-//!   device's own modelled friction, inertia and weight, stored since codec version 3).
+//!   minus what the drives applied beyond the modelled loads (the effort less its part spent
+//!   on the device's own dynamics and on the nominal relaxed arm it carries, stored since
+//!   codec version 3): the limb's resistance net of its weight.
 //! - `support`: the assist-as-needed support level, 0..1 (`Sample::assistance`: 1 in passive
 //!   mode; empty before codec version 3).
 
 use std::fmt::Write;
 
-use exoarm_control::metrics::power::{ForceSource, Tare, interaction_of};
-use exoarm_control::runtime::MAX_FORCES;
+use exoarm_control::metrics::power::{DofLoad, ForceSource, Tare, interaction_of};
+use exoarm_control::runtime::{MAX_DOFS, MAX_FORCES};
 use serde::{Deserialize, Serialize};
 
 use super::codec::{DecodeError, DecodedChunk, phase_name};
@@ -119,19 +120,31 @@ impl RowWriter {
                 }
                 push_value(out, column[i]);
             }
-            self.tare
-                .observe(&force[..chunk.force.len().min(MAX_FORCES)]);
+            let mut limb_model = [f64::NAN; MAX_DOFS];
+            for (d, l) in limb_model.iter_mut().enumerate() {
+                if let Some(column) = chunk.limb_model_effort.get(d) {
+                    *l = f64::from(column[i]);
+                }
+            }
+            self.tare.observe(
+                chunk.t_s[i],
+                &force[..chunk.force.len().min(MAX_FORCES)],
+                &limb_model,
+            );
             let _ = write!(out, ",{},{}", phase_name(chunk.phase[i]), chunk.rep[i]);
             for d in 0..chunk.reference.len() {
                 let effort = chunk.effort.get(d).map_or(f32::NAN, |e| e[i]);
-                // What the drives applied to the limb: the effort less its part spent on the
-                // device itself (none recorded before version 3).
-                let device = chunk.device_effort.get(d).map_or(0.0, |e| e[i]);
-                let device = if device.is_finite() { device } else { 0.0 };
+                // The effort beyond the modelled loads (none recorded before version 3).
+                let modelled = chunk.modelled_effort.get(d).map_or(0.0, |e| e[i]);
+                let modelled = if modelled.is_finite() { modelled } else { 0.0 };
                 let interaction = match self.sources.get(d) {
                     Some(&source) if chunk.reference[d][i].is_finite() => {
-                        let limb = f64::from(effort) - f64::from(device);
-                        interaction_of(source, limb, &force, &self.tare) as f32
+                        let load = DofLoad {
+                            dof: d,
+                            effort_beyond_model: f64::from(effort) - f64::from(modelled),
+                            limb_model: limb_model.get(d).copied().unwrap_or(f64::NAN),
+                        };
+                        interaction_of(source, load, &force, &self.tare) as f32
                     }
                     _ => f32::NAN,
                 };

@@ -12,7 +12,7 @@ use crate::hardware::Hardware;
 use crate::patient::{ForceComponents, PatientParams, arm_added_inertia, arm_weight_force};
 use crate::runtime::estimator::VelocityEstimator;
 use crate::runtime::exercise_run::ActiveExercise;
-use crate::sample::MAX_DOFS;
+use crate::sample::{MAX_DOFS, MAX_FORCES};
 
 impl<H: Hardware> DeviceRuntime<H> {
     /// What the running exercise's device compensation follows: the reference where the
@@ -44,6 +44,38 @@ impl<H: Hardware> DeviceRuntime<H> {
             }
         }
         LimbLoad { share, tissue }
+    }
+
+    /// What the weight of the arm the device carries explains of each interface sensor's
+    /// reading at the measured pose: the nominal arm's weight on each task DoF times the
+    /// share the exercise (or the stop that holds it) carries; 0 elsewhere. The sensor reads
+    /// the limb's load on the device, so a relaxed arm's weight appears on it as it is lifted.
+    pub(super) fn carried_weight_on_sensors(&self) -> [f64; MAX_FORCES] {
+        let mut out = [0.0; MAX_FORCES];
+        let holding = self.protective.is_some() || self.lowering || self.rejoining;
+        let share = match (&self.exercise, &self.motion) {
+            (Some(ex), Motion::Exercise) => self.limb_load(ex).share,
+            _ => match self.held_load {
+                Some(load) if holding => load.share,
+                _ => return out,
+            },
+        };
+        let Some(task) = self.actuation.task() else {
+            return out;
+        };
+        let mut weight = [0.0; MAX_DOFS];
+        arm_weight_force(
+            self.description.model,
+            &self.nominal_arm,
+            &self.position,
+            &mut weight,
+        );
+        for (&dof, &channel) in task.dofs.iter().zip(&task.sensor) {
+            if let Some(w) = out.get_mut(channel) {
+                *w = share[dof] * weight[dof];
+            }
+        }
+        out
     }
 
     /// The device compensation ([`crate::actuation::compensation`]) of the running exercise,
@@ -168,9 +200,18 @@ impl<H: Hardware> DeviceRuntime<H> {
             for &i in self.actuation.joint_held() {
                 c.demand.joint_nm[i] = 0.0;
                 c.device_effort[i] = 0.0;
+                c.modelled_effort[i] = 0.0;
+                c.limb_model_effort[i] = 0.0;
             }
         }
-        c.scaled(fade)
+        // The modelled loads are reported in full while the compensation fades in or out:
+        // whoever carries them (the feed-forward or the impedance), they are not the limb's
+        // resistance.
+        let (modelled, limb) = (c.modelled_effort, c.limb_model_effort);
+        let mut c = c.scaled(fade);
+        c.modelled_effort = modelled;
+        c.limb_model_effort = limb;
+        c
     }
 
     /// Updates [`Self::matched_command_velocity`]: filtered while the exercise runs (its

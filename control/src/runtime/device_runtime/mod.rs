@@ -106,8 +106,13 @@ pub struct DeviceRuntime<H: Hardware> {
     reference: Reference,
     /// Generalized force commanded this tick (see [`Sample::effort`]).
     effort: [f64; MAX_DOFS],
-    /// Its part spent on the device's own dynamics (see [`Sample::device_effort`]).
-    device_effort: [f64; MAX_DOFS],
+    /// Its part spent on modelled loads (see [`Sample::modelled_effort`]).
+    modelled_effort: [f64; MAX_DOFS],
+    /// Its part for the nominal limb (see [`Sample::limb_model_effort`]).
+    limb_model_effort: [f64; MAX_DOFS],
+    /// That part on the running exercise's first closed-loop tick (the force sensor's tare
+    /// holds the resting limb's load of then); `None` until then.
+    limb_model_at_tare: Option<[f64; MAX_DOFS]>,
     /// The command reference's velocity of the previous tick (its difference is the
     /// reference acceleration of the compensation).
     previous_command_velocity: [f64; MAX_DOFS],
@@ -180,7 +185,9 @@ impl<H: Hardware> DeviceRuntime<H> {
             derived,
             reference: Reference::NONE,
             effort: actuation.no_effort(),
-            device_effort: [0.0; MAX_DOFS],
+            modelled_effort: [0.0; MAX_DOFS],
+            limb_model_effort: [0.0; MAX_DOFS],
+            limb_model_at_tare: None,
             previous_command_velocity: [0.0; MAX_DOFS],
             matched_command_velocity: [0.0; MAX_DOFS],
         }
@@ -238,12 +245,18 @@ impl<H: Hardware> DeviceRuntime<H> {
             self.last_now_s = now_s;
         }
         let first_tick = !self.ticked;
+        if first_tick {
+            // The patient rests in the device from the start (a no-op on hardware).
+            self.hardware
+                .observe_instruction(now_s, self.resting_instruction());
+        }
         self.ticked = true;
         self.ended_this_tick = None;
 
         let previous = self.position;
         self.hardware.read(now_s, &mut self.frame);
         let measured_ok = self.measure(dt_s);
+        let carried_weight = self.carried_weight_on_sensors();
         let verdict = self.watchdog.verdict(&TickView {
             now_s,
             dt_s,
@@ -265,6 +278,7 @@ impl<H: Hardware> DeviceRuntime<H> {
             ),
             exercise_kept: self.exercise.is_some(),
             tare_follows: self.state == DeviceState::Idle && !self.homing,
+            carried_weight: &carried_weight,
             prescribed_force_limit_n: self.exercise.and_then(|e| e.plan.max_interaction_force_n()),
         });
         self.sensors_ok = measured_ok && !matches!(verdict, Verdict::Fault(_));
@@ -380,7 +394,8 @@ impl<H: Hardware> DeviceRuntime<H> {
     fn control(&mut self, now_s: f64, dt_s: f64, events: &mut dyn FnMut(Event)) {
         let compensation_velocity = self.reference.command_velocity;
         let compensation = self.control_with_compensation(now_s, dt_s, events);
-        self.device_effort = compensation.device_effort;
+        self.modelled_effort = compensation.modelled_effort;
+        self.limb_model_effort = compensation.limb_model_effort;
         self.previous_command_velocity = compensation_velocity;
     }
 
@@ -422,9 +437,16 @@ impl<H: Hardware> DeviceRuntime<H> {
                 // is its negative; the inner loop drives that towards the desired interaction
                 // (the wrench less the end effector's own weight compensation and less what the
                 // compensation spends on the device itself: the sensor does not see that).
+                // The sensor's tare holds the limb's resting load at the start (a relaxed arm
+                // rests on the device): the desired interaction is counted from the limb
+                // model's load there too.
                 let change = self.watchdog.force_change(&self.force);
                 let sensed = nalgebra::Vector3::from(task.sensor.map(|c| change[c]));
-                let mut desired = demand.wrench - task.of(&compensation.device_effort);
+                let at_tare = *self
+                    .limb_model_at_tare
+                    .get_or_insert(compensation.limb_model_effort);
+                let mut desired =
+                    demand.wrench - task.of(&compensation.device_effort) - task.of(&at_tare);
                 desired[1] -= gains.task.gravity_feedforward_n;
                 demand.wrench += force_feedback_gain * (desired + sensed);
             }
@@ -524,7 +546,8 @@ impl<H: Hardware> DeviceRuntime<H> {
             position,
             force,
             effort: self.effort,
-            device_effort: self.device_effort,
+            modelled_effort: self.modelled_effort,
+            limb_model_effort: self.limb_model_effort,
             assistance: self.exercise.map_or(f64::NAN, |e| e.level),
         }
     }

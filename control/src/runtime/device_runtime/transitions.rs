@@ -3,6 +3,7 @@
 //! generates. See the [runtime's module docs](crate::runtime) for the diagram.
 
 use super::{DeviceRuntime, Motion};
+use crate::body::Instruction;
 use crate::control_law::mode_law::ModeLaw;
 use crate::hardware::{ActuatorCommand, Hardware};
 use crate::runtime::command::{Command, CommandError};
@@ -63,6 +64,8 @@ impl<H: Hardware> DeviceRuntime<H> {
     pub(super) fn end_exercise(&mut self, outcome: ExerciseOutcome, events: &mut dyn FnMut(Event)) {
         self.watchdog.disarm_deadman();
         if let Some(ex) = self.exercise.take() {
+            self.hardware
+                .observe_instruction(self.last_now_s, self.resting_instruction());
             self.ended_this_tick =
                 Some((ex.token, ex.rep, ex.started_s.unwrap_or(self.last_now_s)));
             events(Event::ExerciseEnded {
@@ -358,6 +361,16 @@ impl<H: Hardware> DeviceRuntime<H> {
         })
     }
 
+    /// What the patient is asked between exercises and in passive mode: to relax where the
+    /// device carries a relaxed arm, else to keep the arm light (hold it).
+    pub(super) fn resting_instruction(&self) -> Instruction {
+        if self.description.carries_a_relaxed_arm {
+            Instruction::Relax
+        } else {
+            Instruction::Hold
+        }
+    }
+
     pub(super) fn near_home(&self) -> bool {
         self.within_of_home(1.0)
     }
@@ -512,6 +525,15 @@ impl<H: Hardware> DeviceRuntime<H> {
         let step = ex.advance(now_s, dt_s, &self.home, &self.position, &mut self.reference);
         if step.started || step.level_changed {
             self.gains.retarget(now_s, ex.gains(&self.description));
+        }
+        if step.started {
+            self.limb_model_at_tare = None;
+            // The therapist's instruction: rest when the device moves you, move otherwise.
+            let instruction = match ex.plan.control().law {
+                ModeLaw::Impedance => self.resting_instruction(),
+                _ => Instruction::Follow,
+            };
+            self.hardware.observe_instruction(now_s, instruction);
         }
         self.exercise = Some(ex);
         let law = ex.plan.control().law;

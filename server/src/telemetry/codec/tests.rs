@@ -25,9 +25,14 @@ fn sample(i: usize) -> Sample {
         position,
         force,
         effort,
-        device_effort: {
+        modelled_effort: {
             let mut d = [0.0; MAX_DOFS];
             d[2] = 0.5 * t.sin();
+            d
+        },
+        limb_model_effort: {
+            let mut d = [0.0; MAX_DOFS];
+            d[2] = -2.25 + t;
             d
         },
         assistance: if i < 5 { 1.0 } else { 0.75 - t },
@@ -73,13 +78,22 @@ fn a_chunk_round_trips_with_f32_precision() {
         );
         assert!(chunk.effort[1][i].is_nan(), "no reference, no effort");
         assert_relative_eq!(
-            f64::from(chunk.device_effort[0][i]),
-            s.device_effort[2],
+            f64::from(chunk.modelled_effort[0][i]),
+            s.modelled_effort[2],
             epsilon = 1e-3
         );
         assert!(
-            chunk.device_effort[1][i].is_nan(),
-            "no effort, no device part"
+            chunk.modelled_effort[1][i].is_nan(),
+            "no effort, no modelled part"
+        );
+        assert_relative_eq!(
+            f64::from(chunk.limb_model_effort[0][i]),
+            s.limb_model_effort[2],
+            epsilon = 1e-3
+        );
+        assert!(
+            chunk.limb_model_effort[1][i].is_nan(),
+            "no effort, no limb part"
         );
         assert_eq!(chunk.assistance[i], s.assistance as f32);
     }

@@ -867,7 +867,8 @@ pub(super) fn decode_columns(
         phase: phase.into_iter().map(|p| p as u8).collect(),
         rep: rep.into_iter().map(|p| p as u32).collect(),
         effort: vec![vec![f32::NAN; n]; n_dofs],
-        device_effort: vec![vec![f32::NAN; n]; n_dofs],
+        modelled_effort: vec![vec![f32::NAN; n]; n_dofs],
+        limb_model_effort: vec![vec![f32::NAN; n]; n_dofs],
         assistance: vec![f32::NAN; n],
     };
     Ok((chunk, extra))

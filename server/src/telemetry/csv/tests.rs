@@ -1,15 +1,18 @@
 use super::*;
+use exoarm_control::metrics::power::TARE_SETTLE_S;
 
-fn chunk(n: usize, dofs: usize, forces: usize) -> DecodedChunk {
+/// `n` samples from exercise time `t0_s` on, 1 ms apart.
+fn chunk(t0_s: f64, n: usize, dofs: usize, forces: usize) -> DecodedChunk {
     DecodedChunk {
-        t_s: (0..n).map(|i| i as f64 * 0.001).collect(),
+        t_s: (0..n).map(|i| t0_s + i as f64 * 0.001).collect(),
         reference: vec![vec![f32::NAN; n]; dofs],
         position: vec![vec![0.0; n]; dofs],
         force: vec![vec![0.0; n]; forces],
         phase: vec![2; n],
         rep: vec![0; n],
         effort: vec![vec![f32::NAN; n]; dofs],
-        device_effort: vec![vec![f32::NAN; n]; dofs],
+        modelled_effort: vec![vec![f32::NAN; n]; dofs],
+        limb_model_effort: vec![vec![f32::NAN; n]; dofs],
         assistance: vec![f32::NAN; n],
     }
 }
@@ -25,24 +28,26 @@ fn the_header_follows_the_contract_and_empty_references_stay_empty() {
         "t_s,ref.gh_x_m,pos.gh_x_m,force.ee_fx_n,phase,rep,effort.gh_x_m,interaction.gh_x_m,\
          support\n"
     );
+    // From the tare's settling time on (before it, a sensed interaction is not known).
     let chunk = DecodedChunk {
-        t_s: vec![0.0, 0.001],
+        t_s: vec![TARE_SETTLE_S, TARE_SETTLE_S + 0.001],
         reference: vec![vec![f32::NAN, 0.5]],
         position: vec![vec![0.25, 0.5]],
         force: vec![vec![1.5, -2.0]],
         phase: vec![1, 2],
         rep: vec![0, 1],
         effort: vec![vec![f32::NAN, 3.25]],
-        device_effort: vec![vec![f32::NAN, 0.5]],
+        modelled_effort: vec![vec![f32::NAN, 0.5]],
+        limb_model_effort: vec![vec![f32::NAN, 0.0]],
         assistance: vec![f32::NAN, 1.0],
     };
     let mut out = String::new();
     RowWriter::new(&layout).write_rows(&mut out, &chunk);
-    // The interaction on gh_x_m is the F/T channel's change from the exercise's first
-    // reading (1.5 N), where the DoF has a reference.
+    // The interaction on gh_x_m is the F/T channel's change from its reading at the tare
+    // (1.5 N), where the DoF has a reference.
     assert_eq!(
         out,
-        "0.000000,,0.25,1.5,ramp_in,0,,,\n0.001000,0.5,0.5,-2,steady,1,3.25,-3.5,1\n"
+        "0.250000,,0.25,1.5,ramp_in,0,,,\n0.251000,0.5,0.5,-2,steady,1,3.25,-3.5,1\n"
     );
 }
 
@@ -60,15 +65,16 @@ fn interaction_is_minus_the_effort_without_a_sensor_and_tared_across_chunks() {
         .map(String::from)
         .collect();
     let col = |name: &str| header.iter().position(|h| h == name).unwrap();
-    let mut first = chunk(2, 3, 2);
-    let mut second = chunk(1, 3, 2);
+    // The first sample before the tare settles, the rest after it.
+    let mut first = chunk(TARE_SETTLE_S - 0.001, 2, 3, 2);
+    let mut second = chunk(TARE_SETTLE_S + 0.001, 1, 3, 2);
     for c in [&mut first, &mut second] {
         for d in 0..2 {
             c.reference[d].fill(0.1);
         }
         c.assistance.fill(0.5);
     }
-    first.force[1] = vec![f32::NAN, 2.0]; // the tare is the first finite reading
+    first.force[1] = vec![1.0, 2.0]; // the tare is the reading when it settles
     first.effort[0] = vec![4.0, -1.5];
     first.effort[1] = vec![9.0, 9.0];
     second.force[1] = vec![2.75];
