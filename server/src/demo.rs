@@ -27,7 +27,10 @@
 //! steady cycles and needs two: the first and last repetitions ramp the amplitude; to 1.4 rad,
 //! since at 1.6 rad the severe and spastic shoulders trip the interaction-torque limit), active
 //! shoulder flexion (the device transparent: active range of motion, over its steady cycle)
-//! and assist-as-needed shoulder flexion (support level).
+//! and assist-as-needed shoulder flexion (support level). Then the session's training, as long
+//! as a clinic's (20–40 min of exercise in all, [`DemoPlan::exercise_minutes`], each session
+//! somewhere in that span): a passive elbow flexion/extension warm-up (a third of it) and
+//! active elbow training (the rest), each within the prescription.
 //!
 //! **Assist-as-needed.** Like a therapist with a real device, the demo starts each session's
 //! assist-as-needed exercise at the support level the previous session ended with
@@ -150,6 +153,10 @@ pub struct DemoPlan {
     pub start: OffsetDateTime,
     /// Seed of the first simulation (each exercise gets its own).
     pub seed: u64,
+    /// Minutes of exercise per session, `(fewest, most)`: each session's lies between, spread
+    /// over the span session by session; what the three measured exercises leave is elbow
+    /// training. `(0, 0)`: the measured exercises only.
+    pub exercise_minutes: (f64, f64),
 }
 
 impl DemoPlan {
@@ -161,7 +168,17 @@ impl DemoPlan {
             sessions_per_week,
             start: today - Duration::weeks(i64::from(weeks.max(1))) + Duration::days(1),
             seed: 1,
+            exercise_minutes: (20.0, 40.0),
         }
+    }
+
+    /// Minutes of exercise in session `k` (0-based): the span's fractions in golden-ratio
+    /// steps, so consecutive sessions differ and the span is covered evenly.
+    pub fn minutes_of_session(&self, k: u32) -> f64 {
+        const STEP: f64 = 0.618_033_988_749_895;
+        let (lo, hi) = self.exercise_minutes;
+        let u = (f64::from(k) * STEP).fract();
+        lo + u * (hi - lo).max(0.0)
     }
 
     pub fn sessions(&self) -> u32 {
@@ -274,12 +291,55 @@ pub fn session_exercises() -> Vec<(ExerciseType, Mode, Map<String, Value>)> {
     ]
 }
 
+/// Seconds of exercise the measured three take (their repetitions at their frequencies).
+fn measured_exercise_s() -> f64 {
+    session_exercises()
+        .iter()
+        .map(|(_, _, p)| {
+            let n = p["repetitions"].as_f64().unwrap_or(0.0);
+            let f = p["frequency_hz"].as_f64().unwrap_or(1.0);
+            n / f
+        })
+        .sum()
+}
+
+/// The elbow training that fills a session to `minutes` of exercise after the measured
+/// exercises: a passive warm-up (a third) and active training, each in blocks of at most
+/// `timing::MAX_DURATION_S` (whole seconds; none shorter than 30 s).
+pub fn training_exercises(minutes: f64) -> Vec<(ExerciseType, Mode, Map<String, Value>)> {
+    use exoarm_control::exercise::timing::MAX_DURATION_S;
+    let object = |v: Value| v.as_object().cloned().unwrap_or_default();
+    let training_s = (minutes * 60.0 - measured_exercise_s()).max(0.0);
+    let mut list = Vec::new();
+    // Elbow 74° ± 17° (57°..92°): inside every demo prescription.
+    for (mode, share, frequency_hz) in [
+        (Mode::Passive, 1.0 / 3.0, 0.2),
+        (Mode::Active, 2.0 / 3.0, 0.3),
+    ] {
+        let mut left_s = (training_s * share).floor();
+        while left_s >= 30.0 {
+            let block_s = left_s.min(MAX_DURATION_S);
+            list.push((
+                ExerciseType::ElbowFlexionExtension,
+                mode,
+                object(json!({"center_rad": 1.3, "amplitude_rad": 0.3,
+                              "frequency_hz": frequency_hz, "duration_s": block_s})),
+            ));
+            left_s -= block_s;
+        }
+    }
+    list
+}
+
 /// The exercises of one session given the support level the previous session's
-/// assist-as-needed exercise ended with (`None` at the first session: full support).
+/// assist-as-needed exercise ended with (`None` at the first session: full support), with
+/// training to `minutes` of exercise in all.
 pub fn session_exercises_after(
     support: Option<f64>,
+    minutes: f64,
 ) -> Vec<(ExerciseType, Mode, Map<String, Value>)> {
     let mut list = session_exercises();
+    list.extend(training_exercises(minutes));
     if let Some(level) = support.filter(|l| l.is_finite()) {
         for (_, mode, params) in &mut list {
             if *mode == Mode::ActiveAssisted {
@@ -416,7 +476,7 @@ pub async fn seed_sessions(
             + Duration::hours(9 + i64::from(index));
         // The whole session on the blocking pool, then its rows in one transaction (one
         // commit per session), then its telemetry and outcomes through the recorder.
-        let exercises = session_exercises_after(support);
+        let exercises = session_exercises_after(support, plan.minutes_of_session(k));
         let (d, list) = (description.clone(), exercises.clone());
         let seed = plan.seed + u64::from(index) * 100_000 + u64::from(k) * 10;
         let simulated = tokio::task::spawn_blocking(move || {
@@ -677,8 +737,8 @@ mod tests {
         for patient in &PATIENTS {
             let p = patient.prescription_limits().expect("a valid prescription");
             assert_eq!(p.iter().count(), patient.prescription.len());
-            for support in [None, Some(0.2), Some(0.537)] {
-                for (kind, mode, params) in session_exercises_after(support) {
+            for (support, minutes) in [(None, 40.0), (Some(0.2), 20.0), (Some(0.537), 0.0)] {
+                for (kind, mode, params) in session_exercises_after(support, minutes) {
                     let plan = plan_exercise(&d, kind, mode, &JsonParams(&params)).unwrap();
                     assert!(
                         check_prescription(&plan, &p).is_ok(),
@@ -687,7 +747,7 @@ mod tests {
                         mode.as_str(),
                         patient.display_name
                     );
-                    // Not at the edge: the shoulder movement has room to the prescribed limit.
+                    // Not at the edge: the movement has room to the prescribed limit.
                     let (movement, lo, hi) = plan.movement_range().unwrap();
                     let (min, max) = p.limit(movement).unwrap();
                     assert!(lo >= min && hi <= max - 3f64.to_radians());
@@ -697,9 +757,41 @@ mod tests {
     }
 
     #[test]
+    fn a_session_holds_20_to_40_minutes_of_exercise() {
+        let plan = DemoPlan::default();
+        let minutes: Vec<f64> = (0..plan.sessions())
+            .map(|k| plan.minutes_of_session(k))
+            .collect();
+        assert!(
+            minutes.iter().all(|m| (20.0..=40.0).contains(m)),
+            "{minutes:?}"
+        );
+        // Spread over the span, and no two consecutive sessions alike.
+        let (lo, hi) = minutes
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(lo, hi), m| (lo.min(*m), hi.max(*m)));
+        assert!(lo < 23.0 && hi > 37.0, "{lo}..{hi}");
+        assert!(minutes.windows(2).all(|w| (w[0] - w[1]).abs() > 1.0));
+        // The exercises of a session add up to its minutes (to a few seconds), as planned.
+        let d = DeviceDescription::for_model(DeviceModel::AssistOnArm);
+        for m in [20.0, 31.5, 40.0] {
+            let total_s: f64 = session_exercises_after(None, m)
+                .iter()
+                .map(|(kind, mode, p)| {
+                    plan_exercise(&d, *kind, *mode, &JsonParams(p))
+                        .unwrap()
+                        .expected_duration_s()
+                })
+                .sum();
+            assert!((total_s - 60.0 * m).abs() < 5.0, "{m} min: {total_s} s");
+        }
+        assert!(training_exercises(0.0).is_empty());
+    }
+
+    #[test]
     fn the_support_level_is_carried_over_as_the_next_initial_level() {
-        let first = session_exercises_after(None);
-        let next = session_exercises_after(Some(0.4567));
+        let first = session_exercises_after(None, 25.0);
+        let next = session_exercises_after(Some(0.4567), 25.0);
         for ((_, mode, a), (_, _, b)) in first.iter().zip(&next) {
             if *mode == Mode::ActiveAssisted {
                 assert!(

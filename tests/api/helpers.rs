@@ -277,6 +277,9 @@ impl TestApp {
             sessions_per_week: 1,
             start: exoarm_server::time_fmt::parse_rfc3339("2026-01-05T00:00:00Z").unwrap(),
             seed: 7,
+            // The measured exercises only: the report tests read their trends, not hours of
+            // elbow training.
+            exercise_minutes: (0.0, 0.0),
         };
         let (recorder, writer) = Recorder::spawn(self.pool.clone());
         let seeded = seed_sessions(&self.pool, &recorder, patient_id, &user.id, demo, &plan, 0)
