@@ -1,6 +1,7 @@
 //! Presets × metrics (issue 16): a metric is right only when it orders the patient presets the
 //! way a clinician expects. Passive elbow flexion/extension and passive shoulder flexion on
-//! AssistOn-Arm, for the four presets, every clinical metric the report shows.
+//! AssistOn-Arm, for the four presets, every clinical metric the report shows; active elbow
+//! flexion/extension (the device transparent) for what the patient does.
 
 use exoarm_control::device::{DeviceDescription, DeviceModel};
 use exoarm_control::exercise::ParamValue::Number as N;
@@ -159,4 +160,71 @@ fn passive_shoulder_flexion_metrics_order_the_presets_as_a_clinician_expects() {
         })
         .collect();
     check("passive shoulder flexion 52° ± 29°, 0.15 Hz", &rows);
+}
+
+/// Active elbow flexion/extension (the device transparent): the patient moves.
+fn active_elbow(preset: &str) -> ExerciseMetrics {
+    let d = DeviceDescription::for_model(DeviceModel::AssistOnArm);
+    let params = [
+        ("center_rad", N(1.3)),
+        ("amplitude_rad", N(0.5)),
+        ("frequency_hz", N(0.25)),
+        ("repetitions", N(5.0)),
+    ];
+    let plan = plan_exercise(
+        &d,
+        ExerciseType::ElbowFlexionExtension,
+        Mode::Active,
+        &ParamList(&params),
+    )
+    .unwrap();
+    let hardware = simulated_patient_hardware(&d, PatientParams::preset(preset).unwrap(), 11);
+    let r = run_exercise(d, hardware, plan, &mut |_| {}).unwrap();
+    assert_eq!(r.outcome, Some(ExerciseOutcome::Completed), "{preset}");
+    r.metrics
+}
+
+#[test]
+fn active_elbow_metrics_order_the_presets_as_a_clinician_expects() {
+    let rows: Vec<ExerciseMetrics> = PRESETS.iter().map(|p| active_elbow(p)).collect();
+    let mut t = String::from(
+        "active elbow 74° ± 29°, 0.25 Hz\n| preset | ROM ° | RMS error ° | SPARC | patient work J | device work J | active contribution |\n| --- | --- | --- | --- | --- | --- | --- |\n",
+    );
+    for (p, m) in PRESETS.iter().zip(&rows) {
+        t.push_str(&format!(
+            "| {p} | {:.1} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} |\n",
+            m.range_of_motion["elbow_rad"].to_degrees(),
+            m.rms_error["elbow_rad"].to_degrees(),
+            m.smoothness_sparc["elbow_rad"],
+            m.patient_work_j,
+            m.device_work_j,
+            m.active_contribution.unwrap_or(f64::NAN),
+        ));
+    }
+    println!("{t}");
+    let rom: Vec<f64> = rows
+        .iter()
+        .map(|m| m.range_of_motion["elbow_rad"])
+        .collect();
+    let error: Vec<f64> = rows.iter().map(|m| m.rms_error["elbow_rad"]).collect();
+    let sparc: Vec<f64> = rows
+        .iter()
+        .map(|m| m.smoothness_sparc["elbow_rad"])
+        .collect();
+    // The weaker the arm, the less of the target range it reaches and the worse it tracks;
+    // the healthy arm moves most smoothly.
+    assert!(
+        rom[0] > rom[1] && rom[1] > rom[2] && rom[0] > rom[3],
+        "ROM\n{t}"
+    );
+    assert!(error[1..].iter().all(|e| *e > error[0]), "RMS error\n{t}");
+    assert!(sparc[1..].iter().all(|s| *s < sparc[0]), "SPARC\n{t}");
+    for m in &rows {
+        // Transparent: the device does no work on the limb beyond its model's tolerance; where
+        // any work is read at all, it is the patient's.
+        assert!(m.device_work_j < 0.1, "device work\n{t}");
+        if let Some(c) = m.active_contribution {
+            assert!(c > 0.9, "active contribution\n{t}");
+        }
+    }
 }
