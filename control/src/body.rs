@@ -9,6 +9,7 @@
 //! API boundary: `sim::*` plants call a [`Body`]; `crate::patient` implements it. Below both,
 //! so neither imports the other for it.
 
+use crate::device::DeviceDescription;
 use crate::sample::MAX_DOFS;
 
 /// Kinematic state of the coupled DoFs handed to the body each substep.
@@ -52,6 +53,18 @@ pub enum Instruction {
     Relax,
     /// Move with the on-screen target (active-assisted, active, resistive modes).
     Follow,
+}
+
+impl Instruction {
+    /// What the patient is asked between exercises and in passive mode on `device`: to relax
+    /// where it carries a relaxed arm, else to keep the arm light (hold it).
+    pub fn resting_on(device: &DeviceDescription) -> Self {
+        if device.carries_a_relaxed_arm {
+            Instruction::Relax
+        } else {
+            Instruction::Hold
+        }
+    }
 }
 
 /// No limb in the device (bench tests, characterization of the device alone).

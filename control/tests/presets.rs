@@ -8,9 +8,9 @@ use exoarm_control::exercise::ParamValue::Number as N;
 use exoarm_control::exercise::{ExerciseType, Mode, ParamList, plan_exercise};
 use exoarm_control::metrics::ExerciseMetrics;
 use exoarm_control::patient::PatientParams;
-use exoarm_control::runtime::ExerciseOutcome;
-use exoarm_control::sim::simulated_patient_hardware;
-use exoarm_control::simulation::run_exercise;
+
+mod common;
+use common::run::run_to_completion;
 
 const PRESETS: [&str; 4] = [
     "healthy",
@@ -36,15 +36,8 @@ fn run(
         ("repetitions", N(5.0)),
     ];
     let plan = plan_exercise(&d, ty, Mode::Passive, &ParamList(&params)).unwrap();
-    let hardware = simulated_patient_hardware(&d, PatientParams::preset(preset).unwrap(), 11);
-    let r = run_exercise(d, hardware, plan, &mut |_| {}).unwrap();
-    assert_eq!(
-        r.outcome,
-        Some(ExerciseOutcome::Completed),
-        "{preset}: {:?}",
-        r.events
-    );
-    r.metrics
+    let patient = PatientParams::preset(preset).unwrap();
+    run_to_completion(&d, plan, patient, 11, preset, &mut |_| {}).metrics
 }
 
 /// One row of the table: the metrics a clinician reads for the moved joint.
@@ -178,10 +171,8 @@ fn active_elbow(preset: &str) -> ExerciseMetrics {
         &ParamList(&params),
     )
     .unwrap();
-    let hardware = simulated_patient_hardware(&d, PatientParams::preset(preset).unwrap(), 11);
-    let r = run_exercise(d, hardware, plan, &mut |_| {}).unwrap();
-    assert_eq!(r.outcome, Some(ExerciseOutcome::Completed), "{preset}");
-    r.metrics
+    let patient = PatientParams::preset(preset).unwrap();
+    run_to_completion(&d, plan, patient, 11, preset, &mut |_| {}).metrics
 }
 
 #[test]

@@ -240,18 +240,11 @@ impl Patient {
             home,
             targets: TargetBuffer::new(),
             velocities: TargetBuffer::new(),
-            // Strapped in at rest: relaxed where the device carries a relaxed arm (what the
-            // runtime asks between exercises), else holding the arm light.
-            instruction: if description.carries_a_relaxed_arm {
-                Instruction::Relax
-            } else {
-                Instruction::Hold
-            },
-            effort_now: if description.carries_a_relaxed_arm {
-                params.voluntary.relaxed_effort
-            } else {
-                params.voluntary.effort
-            },
+            // Strapped in at rest, as the runtime asks between exercises.
+            instruction: Instruction::resting_on(description),
+            effort_now: params
+                .voluntary
+                .instructed_effort(Instruction::resting_on(description)),
             effort_t_s: f64::NAN,
             rng: SplitMix64::new(seed),
             noise: [0.0; MAX_DOFS],
@@ -491,10 +484,7 @@ impl Patient {
 
         // Voluntary effort towards the delayed target.
         let vo = &p.voluntary;
-        let instructed = match self.instruction {
-            Instruction::Relax => vo.relaxed_effort,
-            Instruction::Hold | Instruction::Follow => vo.effort,
-        };
+        let instructed = vo.instructed_effort(self.instruction);
         let dt = if self.effort_t_s.is_finite() {
             (state.t_s - self.effort_t_s).clamp(0.0, 1.0)
         } else {

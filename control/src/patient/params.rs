@@ -409,6 +409,17 @@ pub struct VoluntaryParams {
     pub motor_noise_time_constant_s: f64,
 }
 
+impl VoluntaryParams {
+    /// The effort the patient puts in when asked `instruction`: [`Self::relaxed_effort`] when
+    /// asked to relax, [`Self::effort`] otherwise.
+    pub fn instructed_effort(&self, instruction: crate::body::Instruction) -> f64 {
+        match instruction {
+            crate::body::Instruction::Relax => self.relaxed_effort,
+            crate::body::Instruction::Hold | crate::body::Instruction::Follow => self.effort,
+        }
+    }
+}
+
 impl Default for VoluntaryParams {
     fn default() -> Self {
         Self {

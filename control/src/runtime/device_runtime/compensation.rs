@@ -63,13 +63,7 @@ impl<H: Hardware> DeviceRuntime<H> {
         let Some(task) = self.actuation.task() else {
             return out;
         };
-        let mut weight = [0.0; MAX_DOFS];
-        arm_weight_force(
-            self.description.model,
-            &self.nominal_arm,
-            &self.position,
-            &mut weight,
-        );
+        let weight = self.arm_weight();
         for (&dof, &channel) in task.dofs.iter().zip(&task.sensor) {
             if let Some(w) = out.get_mut(channel) {
                 *w = share[dof] * weight[dof];

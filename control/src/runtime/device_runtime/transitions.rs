@@ -361,14 +361,10 @@ impl<H: Hardware> DeviceRuntime<H> {
         })
     }
 
-    /// What the patient is asked between exercises and in passive mode: to relax where the
-    /// device carries a relaxed arm, else to keep the arm light (hold it).
+    /// What the patient is asked between exercises and in passive mode
+    /// ([`Instruction::resting_on`]).
     pub(super) fn resting_instruction(&self) -> Instruction {
-        if self.description.carries_a_relaxed_arm {
-            Instruction::Relax
-        } else {
-            Instruction::Hold
-        }
+        Instruction::resting_on(&self.description)
     }
 
     pub(super) fn near_home(&self) -> bool {

@@ -1,5 +1,6 @@
 use super::*;
 use approx::assert_relative_eq;
+use exoarm_control::kinematics::rng::SplitMix64;
 use exoarm_control::runtime::DeviceState;
 
 fn sample(i: usize) -> Sample {
@@ -403,30 +404,19 @@ mod properties {
         -7.5,
     ];
 
-    struct Rng(u64);
-    impl Rng {
-        fn next(&mut self) -> u64 {
-            self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-            z ^ (z >> 31)
-        }
-    }
-
-    fn values(g: &Gen, n: usize, specials: u32, rng: &mut Rng) -> Vec<f64> {
-        let mut k: i64 = (rng.next() % 2001) as i64 - 1000;
+    fn values(g: &Gen, n: usize, specials: u32, rng: &mut SplitMix64) -> Vec<f64> {
+        let mut k: i64 = (rng.next_u64() % 2001) as i64 - 1000;
         let mut v: Vec<f64> = (0..n)
             .map(|i| match *g {
-                Gen::Bits => f64::from_bits(rng.next()),
-                Gen::Special => SPECIALS[(rng.next() % SPECIALS.len() as u64) as usize],
+                Gen::Bits => f64::from_bits(rng.next_u64()),
+                Gen::Special => SPECIALS[(rng.next_u64() % SPECIALS.len() as u64) as usize],
                 Gen::Smooth { amplitude, rate } => amplitude * (i as f64 * rate).sin(),
                 Gen::Lattice { lsb, noise } => {
-                    k += (rng.next() % (2 * u64::from(noise) + 1)) as i64 - i64::from(noise);
+                    k += (rng.next_u64() % (2 * u64::from(noise) + 1)) as i64 - i64::from(noise);
                     (k as f64 / 1.0) * lsb
                 }
                 Gen::Steps { offset, lsb } => {
-                    k += (rng.next() % 5) as i64 - 2;
+                    k += (rng.next_u64() % 5) as i64 - 2;
                     offset + k as f64 * lsb
                 }
                 Gen::Constant(bits) => f64::from_bits(bits),
@@ -434,8 +424,8 @@ mod properties {
             .collect();
         for _ in 0..specials {
             if n > 0 {
-                let at = (rng.next() % n as u64) as usize;
-                v[at] = SPECIALS[(rng.next() % SPECIALS.len() as u64) as usize];
+                let at = (rng.next_u64() % n as u64) as usize;
+                v[at] = SPECIALS[(rng.next_u64() % SPECIALS.len() as u64) as usize];
             }
         }
         v
@@ -457,7 +447,7 @@ mod properties {
         specials: u32,
         seed: u64,
     ) -> (Vec<Sample>, Vec<usize>) {
-        let mut rng = Rng(seed);
+        let mut rng = SplitMix64::new(seed);
         let mut out: Vec<Sample> = (0..n).map(sample).collect();
         let mut t = 0.0;
         let start = 12.345_678_9f64;
@@ -468,14 +458,14 @@ mod properties {
                     t
                 }
                 Clock::Live => {
-                    let ns = 12_345_678_900 + i as u64 * 1_000_000 + rng.next() % 50_000;
+                    let ns = 12_345_678_900 + i as u64 * 1_000_000 + rng.next_u64() % 50_000;
                     std::time::Duration::from_nanos(ns).as_secs_f64() - start
                 }
-                Clock::Bits => f64::from_bits(rng.next()),
+                Clock::Bits => f64::from_bits(rng.next_u64()),
             };
-            s.phase = PHASES[(rng.next() % 3 / 2 * (i as u64 % 8)) as usize];
+            s.phase = PHASES[(rng.next_u64() % 3 / 2 * (i as u64 % 8)) as usize];
             s.rep = (i / 300) as u32
-                + if rng.next().is_multiple_of(50) {
+                + if rng.next_u64().is_multiple_of(50) {
                     u32::MAX / 3
                 } else {
                     0
@@ -508,7 +498,7 @@ mod properties {
         specials: u32,
         seed: u64,
     ) {
-        let mut rng = Rng(seed ^ 0x5eed);
+        let mut rng = SplitMix64::new(seed ^ 0x5eed);
         let n = samples.len();
         for (&d, g) in dofs.iter().zip(efforts) {
             let ev = values(g, n, specials, &mut rng);
